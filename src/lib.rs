@@ -1,0 +1,13 @@
+//! # pegrl
+//!
+//! A simulator and experiment runner for robotic peg-in-hole insertion under variable
+//! admittance control, reproducing Li, Yuan & Niu, *Robotic Peg-in-Hole Assembly Strategy
+//! Research Based on Reinforcement Learning Algorithm* (Applied Sciences 2022).
+//!
+//! Units inside the library are N, mm, s and rad; degrees appear only at the edges
+//! (configuration files, command line, figures).
+
+pub mod env;
+pub mod error;
+pub mod io;
+pub mod seeding;
