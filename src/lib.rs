@@ -11,3 +11,4 @@ pub mod env;
 pub mod error;
 pub mod io;
 pub mod seeding;
+pub mod record;

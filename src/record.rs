@@ -1,0 +1,82 @@
+//! What a run records: one row per episode and one row per adjustment step. These are
+//! the rows of `episodes.csv` and `steps.csv`, and what figures and statistics read.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Depth beyond the success depth with the contact force below the success force.
+    Success,
+    /// The contact force exceeded the failure threshold.
+    ForceLimit,
+    /// The step budget ran out.
+    StepLimit,
+}
+
+impl Outcome {
+    /// The name written to CSV.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::ForceLimit => "force_limit",
+            Outcome::StepLimit => "step_limit",
+        }
+    }
+}
+
+impl fmt::Display for Outcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One row of `episodes.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Episode number, from 1.
+    pub episode: usize,
+    /// Cumulative reward of the episode.
+    pub reward: f64,
+    /// Adjustment steps taken.
+    pub steps: usize,
+    /// Final insertion depth, mm.
+    pub depth_mm: f64,
+    /// Whether the episode succeeded.
+    pub success: bool,
+    /// Largest compensated contact force magnitude seen in the episode, N.
+    pub max_force_n: f64,
+    /// How the episode ended.
+    pub outcome: Outcome,
+}
+
+/// One row of `steps.csv`: the state after an adjustment step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Episode number, from 1.
+    pub episode: usize,
+    /// Adjustment step within the episode, from 1.
+    pub step: usize,
+    /// Insertion depth after the step, mm.
+    pub depth_mm: f64,
+    /// Compensated contact force in the hole frame, N.
+    pub fx: f64,
+    /// See `fx`.
+    pub fy: f64,
+    /// See `fx`.
+    pub fz: f64,
+    /// Compensated contact torque about the hole-frame axes at the sensor, N·m.
+    pub mx: f64,
+    /// See `mx`.
+    pub my: f64,
+    /// Peg tilt about the hole-frame x axis, degrees.
+    pub theta_x_deg: f64,
+    /// Peg tilt about the hole-frame y axis, degrees.
+    pub theta_y_deg: f64,
+    /// The action, as text (one stiffness, `k1;k2;k3`, or an x displacement in mm).
+    pub action: String,
+    /// Reward of the step.
+    pub reward: f64,
+}
