@@ -7,8 +7,22 @@
 //! Units inside the library are N, mm, s and rad; degrees appear only at the edges
 //! (configuration files, command line, figures).
 
+pub mod admittance;
+pub mod calibrate;
+pub mod ddpg;
 pub mod env;
 pub mod error;
+pub mod fuzzy;
+pub mod fuzzy_control;
 pub mod io;
-pub mod seeding;
+pub mod nn;
+pub mod noise;
+pub mod plot;
 pub mod record;
+pub mod replay;
+pub mod reward;
+pub mod sarsa;
+pub mod seeding;
+pub mod sensor;
+pub mod stats;
+pub mod wrench;
