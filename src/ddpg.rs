@@ -1,1 +1,1204 @@
-//! (in progress)
+//! DDPG, deep deterministic policy gradient (paper §2.2.3, §3.5, Table 2), for any
+//! environment with continuous observations and a box of actions.
+//!
+//! # Networks
+//! - **Actor** μ(s | θμ): `obs_dim → 64 → 64 → action_dim`, ReLU on the hidden layers,
+//!   tanh on the output; the tanh output u ∈ (−1, 1) is mapped affinely onto the action
+//!   box, a = (high + low)/2 + u·(high − low)/2 (for peg-in-hole: [K1, K2, K3] ∈ [0.1, 4]³).
+//! - **Critic** Q(s, a | θQ): `[s, u] → 64 → 64 → 1`, ReLU hidden, identity output. The
+//!   action enters at the input, concatenated with the state, scaled to u ∈ [−1, 1] like
+//!   the actor's output, so all critic inputs have the same order of magnitude.
+//! - Hidden sizes are [`DdpgConfig::actor_hidden`] / [`DdpgConfig::critic_hidden`]. Weights
+//!   are He-uniform before ReLU, Xavier-uniform before tanh/identity, biases zero (see
+//!   [`crate::nn`]), from `seeding::rng(seed, Stream::NetworkInit, 0 | 1)`.
+//! - **State scaling** is not done here: observations arrive already scaled to about
+//!   [−1, 1] by the environment's wrapper (for peg-in-hole, forces, torques, angles and
+//!   depth each divided by its range), because only the wrapper knows the ranges.
+//!
+//! # Algorithm (one update, on a minibatch of N transitions)
+//! 1. Target y_i = r_i + γ·(1 − terminated_i)·Q'(s'_i, μ'(s'_i)). A step that was only
+//!    *truncated* (step limit) bootstraps; a *terminated* one (success or failure) does not.
+//! 2. Critic: minimise L(θQ) = 1/N Σ (y_i − Q(s_i, a_i))² with Adam.
+//! 3. Actor: ascend the deterministic policy gradient 1/N Σ ∇a Q(s_i, a)|a=μ(s_i) ∇θμ μ(s_i),
+//!    through the critic just updated, with Adam.
+//! 4. Targets: θ' ← τθ + (1 − τ)θ' for both networks.
+//!
+//! One update runs after every stored transition once the memory holds
+//! [`DdpgConfig::learning_starts`] transitions ([`DdpgConfig::updates_per_step`] of them).
+//!
+//! # Exploration
+//! While training, `act(obs, true)` adds Gaussian noise of standard deviation
+//! σ_k·(high − low) per component, σ_k = max(σ_min, σ0·decayᵏ) in episode k
+//! ([`crate::noise`]), and clips to the box; defaults σ0 = 0.2, decay 0.9, σ_min = 0, so
+//! the noise fades out over the first few dozen episodes ("Gaussian noise added in the early
+//! training process"). `act(obs, false)` is the deterministic μ(s).
+//!
+//! # Deviations from the paper
+//! - **τ = 1** (Table 2) is kept as the default: the target networks are *copied* from the
+//!   online networks after every update, so the "target" of step 1 is the online pair of the
+//!   previous update — no target smoothing at all, unlike Lillicrap et al.'s τ = 0.001. It
+//!   makes learning faster and less stable; set `target_update_rate` below 1 to smooth.
+//! - The paper does not give the architecture, activations, initialisation, optimiser or
+//!   noise process: the choices above (64×64 ReLU, tanh output, He/Xavier, Adam with
+//!   β = (0.9, 0.999), decaying Gaussian noise) are ours. The critic takes the action at
+//!   its input rather than at the second layer, and there is no L2 weight decay.
+//! - The paper's loss formula lost its minus sign and the target actor's parameters; we use
+//!   the standard mean squared TD error with the target actor μ' and target critic Q'.
+//! - Learning starts when the memory holds one batch (50 transitions). The paper's text
+//!   ("approximately 14 episodes needed to fill the memory pool … then the models began to
+//!   learn") suggests it waited for the full memory of 300: set `learning_starts = 300` for
+//!   that reading.
+//! - Minibatches are drawn uniformly with replacement ([`crate::replay`]).
+//! - Optional gradient clipping by global norm (`max_grad_norm`, off by default).
+//!
+//! # Files
+//! [`Ddpg::save`] writes `actor.txt` and `critic.txt` into a folder. `critic.txt` is a
+//! network in the [`crate::nn`] text format; `actor.txt` prefixes it with the action box:
+//!
+//! ```text
+//! pegrl-ddpg-actor 1
+//! action_low 0.1 0.1 0.1
+//! action_high 4 4 4
+//! pegrl-mlp 1
+//! …                 (the actor network, nn text format)
+//! ```
+//!
+//! [`Actor::load`] reads `actor.txt` alone: the greedy policy, for evaluation.
+
+use crate::env::{Agent, Environment, Space, Step};
+use crate::error::{Error, Result};
+use crate::io::{create_dir_all, write_atomic};
+use crate::nn::{Activation, Adam, Mlp, TextReader, Workspace, clip_grad_norm};
+use crate::noise::{GaussianNoise, NoiseSchedule};
+use crate::replay::{Minibatch, ReplayMemory};
+use crate::seeding::{self, Stream};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// DDPG hyper-parameters; `Default` is the paper's Table 2 plus our choices for what it
+/// leaves open.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DdpgConfig {
+    /// Adam step size of the actor (Table 2: 0.005).
+    pub actor_lr: f64,
+    /// Adam step size of the critic (Table 2: 0.005).
+    pub critic_lr: f64,
+    /// τ of the target update θ' ← τθ + (1 − τ)θ' (Table 2: 1, i.e. copy every update).
+    pub target_update_rate: f64,
+    /// Transitions per minibatch (Table 2: 50).
+    pub batch_size: usize,
+    /// Replay memory capacity (Table 2: 300).
+    pub memory_size: usize,
+    /// Reward discount γ (Table 2: 0.95).
+    pub gamma: f64,
+    /// Hidden layer widths of the actor (ours: 64, 64).
+    pub actor_hidden: Vec<usize>,
+    /// Hidden layer widths of the critic (ours: 64, 64).
+    pub critic_hidden: Vec<usize>,
+    /// Exploration noise σ0 in the first episode, as a fraction of the action range (0.2).
+    pub noise_sigma0: f64,
+    /// Per-episode decay factor of σ (0.9).
+    pub noise_decay: f64,
+    /// Floor of σ (0).
+    pub noise_sigma_min: f64,
+    /// Updates start once the memory holds this many transitions (50, one batch).
+    pub learning_starts: usize,
+    /// Updates per stored transition (1).
+    pub updates_per_step: usize,
+    /// Clip each network's gradient to this global norm; 0 disables clipping (0).
+    pub max_grad_norm: f64,
+}
+
+impl Default for DdpgConfig {
+    fn default() -> Self {
+        DdpgConfig {
+            actor_lr: 0.005,
+            critic_lr: 0.005,
+            target_update_rate: 1.0,
+            batch_size: 50,
+            memory_size: 300,
+            gamma: 0.95,
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            noise_sigma0: 0.2,
+            noise_decay: 0.9,
+            noise_sigma_min: 0.0,
+            learning_starts: 50,
+            updates_per_step: 1,
+            max_grad_norm: 0.0,
+        }
+    }
+}
+
+/// Widest hidden layer and deepest network a config may ask for.
+const MAX_HIDDEN_WIDTH: usize = 4096;
+const MAX_HIDDEN_LAYERS: usize = 8;
+
+impl DdpgConfig {
+    /// Check every field; errors name `ddpg.<field>` in `file` and the allowed range.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for the first field out of range.
+    pub fn validate(&self, file: &str) -> Result<()> {
+        let in_range = |field: &str, v: f64, lo: f64, hi: f64, lo_open: bool| -> Result<()> {
+            let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
+            if ok {
+                Ok(())
+            } else {
+                let open = if lo_open { "(" } else { "[" };
+                Err(Error::config(
+                    file,
+                    format!("ddpg.{field}"),
+                    format!("must be in {open}{lo}, {hi}], got {v}"),
+                ))
+            }
+        };
+        let count = |field: &str, v: usize, lo: usize, hi: usize| -> Result<()> {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(Error::config(
+                    file,
+                    format!("ddpg.{field}"),
+                    format!("must be in [{lo}, {hi}], got {v}"),
+                ))
+            }
+        };
+        in_range("actor_lr", self.actor_lr, 0.0, 1.0, true)?;
+        in_range("critic_lr", self.critic_lr, 0.0, 1.0, true)?;
+        in_range("target_update_rate", self.target_update_rate, 0.0, 1.0, true)?;
+        count("memory_size", self.memory_size, 1, 10_000_000)?;
+        count("batch_size", self.batch_size, 1, self.memory_size.min(100_000))?;
+        in_range("gamma", self.gamma, 0.0, 1.0, false)?;
+        for (field, hidden) in
+            [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)]
+        {
+            if hidden.len() > MAX_HIDDEN_LAYERS {
+                return Err(Error::config(
+                    file,
+                    format!("ddpg.{field}"),
+                    format!(
+                        "must list 0 to {MAX_HIDDEN_LAYERS} layer widths, got {}",
+                        hidden.len()
+                    ),
+                ));
+            }
+            for &w in hidden {
+                count(field, w, 1, MAX_HIDDEN_WIDTH)?;
+            }
+        }
+        in_range("noise_sigma0", self.noise_sigma0, 0.0, 10.0, false)?;
+        in_range("noise_decay", self.noise_decay, 0.0, 1.0, false)?;
+        in_range("noise_sigma_min", self.noise_sigma_min, 0.0, self.noise_sigma0, false)?;
+        count("learning_starts", self.learning_starts, 1, self.memory_size)?;
+        count("updates_per_step", self.updates_per_step, 1, 1000)?;
+        in_range("max_grad_norm", self.max_grad_norm, 0.0, 1e12, false)?;
+        Ok(())
+    }
+
+    fn noise_schedule(&self) -> NoiseSchedule {
+        NoiseSchedule {
+            sigma0: self.noise_sigma0,
+            decay: self.noise_decay,
+            sigma_min: self.noise_sigma_min,
+        }
+    }
+}
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateStats {
+    /// L(θQ) before the critic step.
+    pub critic_loss: f64,
+    /// Mean Q(s, μ(s)) over the minibatch before the actor step (what the actor ascends).
+    pub mean_q: f64,
+}
+
+/// The affine map between the actor's tanh output u ∈ [−1, 1] and the action box.
+#[derive(Debug, Clone, PartialEq)]
+struct ActionBox {
+    low: Vec<f64>,
+    high: Vec<f64>,
+    mid: Vec<f64>,
+    half: Vec<f64>,
+}
+
+impl ActionBox {
+    fn new(low: &[f64], high: &[f64]) -> Result<Self> {
+        let ok = !low.is_empty()
+            && low.len() == high.len()
+            && low.iter().zip(high).all(|(l, h)| l.is_finite() && h.is_finite() && l < h);
+        if !ok {
+            return Err(Error::Other(format!(
+                "DDPG needs a non-empty box of finite action bounds with low < high, got \
+                 low {low:?}, high {high:?}"
+            )));
+        }
+        Ok(ActionBox {
+            low: low.to_vec(),
+            high: high.to_vec(),
+            mid: low.iter().zip(high).map(|(l, h)| 0.5 * (l + h)).collect(),
+            half: low.iter().zip(high).map(|(l, h)| 0.5 * (h - l)).collect(),
+        })
+    }
+
+    fn dim(&self) -> usize {
+        self.low.len()
+    }
+
+    /// a = mid + half·u, clipped (u from tanh is inside, rounding may not be).
+    fn to_action(&self, u: &[f64], action: &mut [f64]) {
+        for j in 0..self.dim() {
+            action[j] = (self.mid[j] + self.half[j] * u[j]).clamp(self.low[j], self.high[j]);
+        }
+    }
+
+    /// u = (a − mid)/half.
+    fn to_unit(&self, j: usize, a: f64) -> f64 {
+        (a - self.mid[j]) / self.half[j]
+    }
+}
+
+/// The actor network's layers for a config.
+fn actor_spec(hidden: &[usize], action_dim: usize) -> Vec<(usize, Activation)> {
+    let mut spec: Vec<_> = hidden.iter().map(|&w| (w, Activation::Relu)).collect();
+    spec.push((action_dim, Activation::Tanh));
+    spec
+}
+
+/// The critic network's layers for a config.
+fn critic_spec(hidden: &[usize]) -> Vec<(usize, Activation)> {
+    let mut spec: Vec<_> = hidden.iter().map(|&w| (w, Activation::Relu)).collect();
+    spec.push((1, Activation::Identity));
+    spec
+}
+
+/// Rows `[s_i, u_i]` of a critic input.
+fn fill_critic_input(
+    input: &mut [f64],
+    states: &[f64],
+    units: &[f64],
+    obs_dim: usize,
+    action_dim: usize,
+) {
+    let width = obs_dim + action_dim;
+    for ((row, s), u) in input
+        .chunks_exact_mut(width)
+        .zip(states.chunks_exact(obs_dim))
+        .zip(units.chunks_exact(action_dim))
+    {
+        row[..obs_dim].copy_from_slice(s);
+        row[obs_dim..].copy_from_slice(u);
+    }
+}
+
+/// A DDPG learner: actor, critic, their targets, Adam states, replay memory and noise.
+#[derive(Debug, Clone)]
+pub struct Ddpg {
+    config: DdpgConfig,
+    obs_dim: usize,
+    bounds: ActionBox,
+    actor: Mlp,
+    critic: Mlp,
+    actor_target: Mlp,
+    critic_target: Mlp,
+    actor_adam: Adam,
+    critic_adam: Adam,
+    memory: ReplayMemory,
+    noise: GaussianNoise,
+    batch: Minibatch,
+    ws_actor: Workspace,
+    ws_critic: Workspace,
+    ws_actor_target: Workspace,
+    ws_critic_target: Workspace,
+    ws_act: Workspace,
+    actor_grads: Vec<f64>,
+    critic_grads: Vec<f64>,
+    /// Scaled minibatch actions u_i, then the TD targets y_i.
+    units: Vec<f64>,
+    targets: Vec<f64>,
+    updates: u64,
+}
+
+impl Ddpg {
+    /// A fresh learner for observations of `obs_dim` components and actions in
+    /// `[action_low, action_high]`, every random stream derived from `seed`.
+    ///
+    /// # Errors
+    /// If the config is invalid (reported as `<ddpg config>`, validate it with its file name
+    /// first) or the bounds are not a finite non-empty box.
+    pub fn new(
+        obs_dim: usize,
+        action_low: &[f64],
+        action_high: &[f64],
+        config: &DdpgConfig,
+        seed: u64,
+    ) -> Result<Self> {
+        config.validate("<ddpg config>")?;
+        if obs_dim == 0 {
+            return Err(Error::Other("DDPG needs at least one observation component".into()));
+        }
+        let bounds = ActionBox::new(action_low, action_high)?;
+        let action_dim = bounds.dim();
+        let actor = Mlp::new(
+            obs_dim,
+            &actor_spec(&config.actor_hidden, action_dim),
+            &mut seeding::rng(seed, Stream::NetworkInit, 0),
+        );
+        let critic = Mlp::new(
+            obs_dim + action_dim,
+            &critic_spec(&config.critic_hidden),
+            &mut seeding::rng(seed, Stream::NetworkInit, 1),
+        );
+        let n = config.batch_size;
+        Ok(Ddpg {
+            obs_dim,
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor_adam: Adam::new(actor.num_params(), config.actor_lr),
+            critic_adam: Adam::new(critic.num_params(), config.critic_lr),
+            memory: ReplayMemory::new(
+                config.memory_size,
+                obs_dim,
+                action_dim,
+                seeding::rng(seed, Stream::Replay, 0),
+            ),
+            noise: GaussianNoise::new(action_low, action_high, config.noise_schedule(), seed),
+            batch: Minibatch::new(n, obs_dim, action_dim),
+            ws_actor: Workspace::new(&actor, n),
+            ws_critic: Workspace::new(&critic, n),
+            ws_actor_target: Workspace::new(&actor, n),
+            ws_critic_target: Workspace::new(&critic, n),
+            ws_act: Workspace::new(&actor, 1),
+            actor_grads: vec![0.0; actor.num_params()],
+            critic_grads: vec![0.0; critic.num_params()],
+            units: vec![0.0; n * action_dim],
+            targets: vec![0.0; n],
+            updates: 0,
+            actor,
+            critic,
+            bounds,
+            config: config.clone(),
+        })
+    }
+
+    /// A learner sized from `env`'s spaces.
+    ///
+    /// # Errors
+    /// If either space is not a box, or as [`Ddpg::new`].
+    pub fn for_env<E: Environment>(env: &E, config: &DdpgConfig, seed: u64) -> Result<Self> {
+        let obs_dim = match env.observation_space() {
+            Space::Box { low, .. } => low.len(),
+            other => {
+                return Err(Error::Other(format!(
+                    "DDPG needs a box observation space, got {other:?}"
+                )));
+            }
+        };
+        match env.action_space() {
+            Space::Box { low, high } => Ddpg::new(obs_dim, &low, &high, config, seed),
+            other => Err(Error::Other(format!("DDPG needs a box action space, got {other:?}"))),
+        }
+    }
+
+    /// The hyper-parameters.
+    pub fn config(&self) -> &DdpgConfig {
+        &self.config
+    }
+
+    /// Observation dimension.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Action dimension.
+    pub fn action_dim(&self) -> usize {
+        self.bounds.dim()
+    }
+
+    /// The actor network μ (tanh outputs in [−1, 1], before the map onto the box).
+    pub fn actor_network(&self) -> &Mlp {
+        &self.actor
+    }
+
+    /// The critic network Q (inputs: state, then the action scaled to [−1, 1]).
+    pub fn critic_network(&self) -> &Mlp {
+        &self.critic
+    }
+
+    /// The target actor μ'.
+    pub fn target_actor_network(&self) -> &Mlp {
+        &self.actor_target
+    }
+
+    /// The target critic Q'.
+    pub fn target_critic_network(&self) -> &Mlp {
+        &self.critic_target
+    }
+
+    /// The replay memory.
+    pub fn memory(&self) -> &ReplayMemory {
+        &self.memory
+    }
+
+    /// The exploration noise (its σ and episode counter).
+    pub fn noise(&self) -> &GaussianNoise {
+        &self.noise
+    }
+
+    /// Number of updates run so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The current greedy policy as a stand-alone [`Actor`].
+    pub fn actor(&self) -> Actor {
+        Actor::from_parts(self.actor.clone(), self.bounds.clone())
+    }
+
+    /// μ(s) mapped onto the box, with exploration noise when `explore`; the networks are not
+    /// touched.
+    ///
+    /// # Panics
+    /// If `observation` has the wrong dimension.
+    pub fn policy(&mut self, observation: &[f64], explore: bool) -> Vec<f64> {
+        let mut action = greedy(&self.actor, &self.bounds, &mut self.ws_act, observation);
+        if explore {
+            self.noise.perturb(&mut action);
+        }
+        action
+    }
+
+    /// Store a transition in the replay memory (no update).
+    ///
+    /// # Panics
+    /// If a vector has the wrong dimension.
+    pub fn remember(
+        &mut self,
+        observation: &[f64],
+        action: &[f64],
+        reward: f64,
+        next_observation: &[f64],
+        terminated: bool,
+    ) {
+        self.memory.push(observation, action, reward, next_observation, terminated);
+    }
+
+    /// One DDPG update on a minibatch sampled from the memory: critic step, actor step,
+    /// target update.
+    ///
+    /// # Panics
+    /// If the memory is empty.
+    pub fn update(&mut self) -> UpdateStats {
+        self.memory.sample(&mut self.batch);
+        self.compute_targets();
+        let critic_loss = self.critic_gradient();
+        if self.config.max_grad_norm > 0.0 {
+            clip_grad_norm(&mut self.critic_grads, self.config.max_grad_norm);
+        }
+        self.critic_adam.step(self.critic.params_mut(), &self.critic_grads);
+        let mean_q = self.actor_gradient();
+        if self.config.max_grad_norm > 0.0 {
+            clip_grad_norm(&mut self.actor_grads, self.config.max_grad_norm);
+        }
+        self.actor_adam.step(self.actor.params_mut(), &self.actor_grads);
+        let tau = self.config.target_update_rate;
+        self.actor_target.soft_update(&self.actor, tau);
+        self.critic_target.soft_update(&self.critic, tau);
+        self.updates += 1;
+        UpdateStats { critic_loss, mean_q }
+    }
+
+    /// y_i = r_i + γ·(1 − terminated_i)·Q'(s'_i, μ'(s'_i)) into `targets`, and the scaled
+    /// minibatch actions into `units`.
+    fn compute_targets(&mut self) {
+        let n = self.batch.size;
+        let (od, ad) = (self.obs_dim, self.action_dim());
+        self.ws_actor_target.input_mut(n).copy_from_slice(&self.batch.next_observations);
+        self.actor_target.forward(&mut self.ws_actor_target);
+        fill_critic_input(
+            self.ws_critic_target.input_mut(n),
+            &self.batch.next_observations,
+            self.ws_actor_target.output(),
+            od,
+            ad,
+        );
+        self.critic_target.forward(&mut self.ws_critic_target);
+        let next_q = self.ws_critic_target.output();
+        for i in 0..n {
+            let bootstrap =
+                if self.batch.terminated[i] { 0.0 } else { self.config.gamma * next_q[i] };
+            self.targets[i] = self.batch.rewards[i] + bootstrap;
+        }
+        for (k, (u, &a)) in self.units.iter_mut().zip(&self.batch.actions).enumerate() {
+            *u = self.bounds.to_unit(k % ad, a);
+        }
+    }
+
+    /// ∇θQ L(θQ) into `critic_grads`; returns L(θQ).
+    fn critic_gradient(&mut self) -> f64 {
+        let n = self.batch.size;
+        let (od, ad) = (self.obs_dim, self.action_dim());
+        fill_critic_input(
+            self.ws_critic.input_mut(n),
+            &self.batch.observations,
+            &self.units,
+            od,
+            ad,
+        );
+        self.critic.forward(&mut self.ws_critic);
+        let (q, grad) = self.ws_critic.output_and_grad_mut();
+        let mut loss = 0.0;
+        for i in 0..n {
+            let td = q[i] - self.targets[i];
+            loss += td * td;
+            grad[i] = 2.0 * td / n as f64;
+        }
+        self.critic.backward(&mut self.ws_critic, Some(&mut self.critic_grads), false);
+        loss / n as f64
+    }
+
+    /// The gradient of −1/N Σ Q(s_i, μ(s_i)) with respect to θμ into `actor_grads` (descending
+    /// it ascends the policy gradient); returns the mean Q. Leaves ∂/∂s of the critic in its
+    /// workspace.
+    fn actor_gradient(&mut self) -> f64 {
+        let n = self.batch.size;
+        let (od, ad) = (self.obs_dim, self.action_dim());
+        self.ws_actor.input_mut(n).copy_from_slice(&self.batch.observations);
+        self.actor.forward(&mut self.ws_actor);
+        fill_critic_input(
+            self.ws_critic.input_mut(n),
+            &self.batch.observations,
+            self.ws_actor.output(),
+            od,
+            ad,
+        );
+        self.critic.forward(&mut self.ws_critic);
+        let mean_q = self.ws_critic.output().iter().sum::<f64>() / n as f64;
+        self.ws_critic.output_grad_mut().fill(-1.0 / n as f64);
+        self.critic.backward(&mut self.ws_critic, None, true);
+        // ∂J/∂u_i is the action part of the critic's input gradient: the critic sees u itself,
+        // so no chain factor for the box map.
+        let width = od + ad;
+        let input_grad = self.ws_critic.input_grad();
+        let out_grad = self.ws_actor.output_grad_mut();
+        for (g, row) in out_grad.chunks_exact_mut(ad).zip(input_grad.chunks_exact(width)) {
+            g.copy_from_slice(&row[od..]);
+        }
+        self.actor.backward(&mut self.ws_actor, Some(&mut self.actor_grads), false);
+        mean_q
+    }
+
+    /// Write `actor.txt` (with the action box) and `critic.txt` into `dir`, creating it.
+    ///
+    /// # Errors
+    /// If a network has non-finite weights or a file cannot be written.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        create_dir_all(dir)?;
+        self.actor().save(&dir.join(ACTOR_FILE))?;
+        self.critic.save(&dir.join(CRITIC_FILE))
+    }
+
+    /// A learner whose actor and critic (and their targets) are read from a folder written by
+    /// [`Ddpg::save`]; memory, Adam moments and noise start fresh (warm start, not resume).
+    ///
+    /// # Errors
+    /// If a file does not parse, or the networks do not fit each other or `config`'s hidden
+    /// sizes.
+    pub fn load(dir: &Path, config: &DdpgConfig, seed: u64) -> Result<Self> {
+        let actor_path = dir.join(ACTOR_FILE);
+        let critic_path = dir.join(CRITIC_FILE);
+        let actor = Actor::load(&actor_path)?;
+        let critic = Mlp::load(&critic_path)?;
+        let obs_dim = actor.net.input_dim();
+        let mut ddpg = Ddpg::new(obs_dim, &actor.bounds.low, &actor.bounds.high, config, seed)?;
+        if !actor.net.same_shape(&ddpg.actor) {
+            return Err(Error::format(
+                &actor_path,
+                format!(
+                    "actor layers {:?} do not match ddpg.actor_hidden {:?}",
+                    actor.net.layer_spec(),
+                    config.actor_hidden
+                ),
+            ));
+        }
+        if !critic.same_shape(&ddpg.critic) {
+            return Err(Error::format(
+                &critic_path,
+                format!(
+                    "critic with {} inputs and layers {:?} does not match the actor ({} \
+                     observations, {} actions) and ddpg.critic_hidden {:?}",
+                    critic.input_dim(),
+                    critic.layer_spec(),
+                    obs_dim,
+                    ddpg.action_dim(),
+                    config.critic_hidden
+                ),
+            ));
+        }
+        ddpg.actor_target.copy_from(&actor.net);
+        ddpg.actor = actor.net;
+        ddpg.critic_target.copy_from(&critic);
+        ddpg.critic = critic;
+        Ok(ddpg)
+    }
+}
+
+/// File name of the actor inside a saved DDPG folder.
+pub const ACTOR_FILE: &str = "actor.txt";
+/// File name of the critic inside a saved DDPG folder.
+pub const CRITIC_FILE: &str = "critic.txt";
+const ACTOR_MAGIC: &str = "pegrl-ddpg-actor";
+const ACTOR_VERSION: u32 = 1;
+
+/// μ(s) mapped onto the box.
+fn greedy(net: &Mlp, bounds: &ActionBox, ws: &mut Workspace, observation: &[f64]) -> Vec<f64> {
+    assert_eq!(observation.len(), net.input_dim(), "observation dimension");
+    ws.input_mut(1).copy_from_slice(observation);
+    net.forward(ws);
+    let mut action = vec![0.0; bounds.dim()];
+    bounds.to_action(ws.output(), &mut action);
+    action
+}
+
+impl<E> Agent<E> for Ddpg
+where
+    E: Environment<Observation = Vec<f64>, Action = Vec<f64>>,
+{
+    fn act(&mut self, observation: &Vec<f64>, explore: bool) -> Vec<f64> {
+        self.policy(observation, explore)
+    }
+
+    fn learn(&mut self, observation: &Vec<f64>, action: &Vec<f64>, step: &Step<Vec<f64>, E::Info>) {
+        self.remember(observation, action, step.reward, &step.observation, step.terminated);
+        if self.memory.len() >= self.config.learning_starts {
+            for _ in 0..self.config.updates_per_step {
+                self.update();
+            }
+        }
+    }
+
+    fn end_episode(&mut self) {
+        self.noise.end_episode();
+    }
+}
+
+/// A trained actor alone: the deterministic policy a = box(μ(s)), for evaluation.
+#[derive(Debug, Clone)]
+pub struct Actor {
+    net: Mlp,
+    bounds: ActionBox,
+    ws: Workspace,
+}
+
+impl Actor {
+    fn from_parts(net: Mlp, bounds: ActionBox) -> Self {
+        let ws = Workspace::new(&net, 1);
+        Actor { net, bounds, ws }
+    }
+
+    /// The network (tanh outputs before the map onto the box).
+    pub fn network(&self) -> &Mlp {
+        &self.net
+    }
+
+    /// Lower action bounds.
+    pub fn action_low(&self) -> &[f64] {
+        &self.bounds.low
+    }
+
+    /// Upper action bounds.
+    pub fn action_high(&self) -> &[f64] {
+        &self.bounds.high
+    }
+
+    /// The action for `observation`.
+    ///
+    /// # Panics
+    /// If `observation` has the wrong dimension.
+    pub fn act(&mut self, observation: &[f64]) -> Vec<f64> {
+        greedy(&self.net, &self.bounds, &mut self.ws, observation)
+    }
+
+    /// The actor file format of the module doc.
+    ///
+    /// # Errors
+    /// If a weight is not finite.
+    pub fn to_text(&self) -> Result<String> {
+        let mut out = String::new();
+        let _ = writeln!(out, "{ACTOR_MAGIC} {ACTOR_VERSION}");
+        for (key, values) in [("action_low", &self.bounds.low), ("action_high", &self.bounds.high)]
+        {
+            out.push_str(key);
+            for v in values {
+                let _ = write!(out, " {v:e}");
+            }
+            out.push('\n');
+        }
+        self.net.write_text(&mut out)?;
+        Ok(out)
+    }
+
+    /// Parse the actor file format; `path` only names the file in errors.
+    ///
+    /// # Errors
+    /// [`Error::Format`] with the line number.
+    pub fn from_text(text: &str, path: &Path) -> Result<Actor> {
+        let mut reader = TextReader::new(text, path);
+        let (line, tokens) = reader.next_tokens("the `pegrl-ddpg-actor` header")?;
+        if tokens.first() != Some(&ACTOR_MAGIC) {
+            return Err(reader.error(
+                line,
+                format!("expected `{ACTOR_MAGIC} {ACTOR_VERSION}`, not a DDPG actor file"),
+            ));
+        }
+        let version: u32 = reader.field(line, &tokens, ACTOR_MAGIC, 1)?[0];
+        if version != ACTOR_VERSION {
+            return Err(reader.error(
+                line,
+                format!(
+                    "actor format version {version} is not supported (expected {ACTOR_VERSION})"
+                ),
+            ));
+        }
+        let (line_low, tokens) = reader.next_tokens("`action_low`")?;
+        let low: Vec<f64> =
+            reader.field(line_low, &tokens, "action_low", tokens.len().saturating_sub(1))?;
+        let (line_high, tokens) = reader.next_tokens("`action_high`")?;
+        let high: Vec<f64> = reader.field(line_high, &tokens, "action_high", low.len())?;
+        let bounds = ActionBox::new(&low, &high).map_err(|_| {
+            reader.error(line_high, "action bounds must be non-empty with low < high componentwise")
+        })?;
+        let net_start = line_high + 1;
+        let net = Mlp::read_text(&mut reader)?;
+        reader.expect_eof()?;
+        if net.output_dim() != bounds.dim() {
+            return Err(reader.error(
+                net_start,
+                format!(
+                    "network has {} outputs for {} action bounds",
+                    net.output_dim(),
+                    bounds.dim()
+                ),
+            ));
+        }
+        let spec = net.layer_spec();
+        if spec.last().map(|l| l.1) != Some(Activation::Tanh) {
+            return Err(reader.error(net_start, "the actor's output layer must be tanh"));
+        }
+        Ok(Actor::from_parts(net, bounds))
+    }
+
+    /// Write the actor file atomically.
+    ///
+    /// # Errors
+    /// If a weight is not finite or the file cannot be written.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        write_atomic(path, self.to_text()?.as_bytes())
+    }
+
+    /// Read an actor file (e.g. `<run>/actor.txt` written by [`Ddpg::save`]).
+    ///
+    /// # Errors
+    /// If the file cannot be read or does not parse.
+    pub fn load(path: &Path) -> Result<Actor> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Actor::from_text(&text, path)
+    }
+}
+
+impl PartialEq for Actor {
+    fn eq(&self, other: &Self) -> bool {
+        self.net == other.net && self.bounds == other.bounds
+    }
+}
+
+impl<E> Agent<E> for Actor
+where
+    E: Environment<Observation = Vec<f64>, Action = Vec<f64>>,
+{
+    /// Always greedy: a saved actor has no noise.
+    fn act(&mut self, observation: &Vec<f64>, _explore: bool) -> Vec<f64> {
+        Actor::act(self, observation)
+    }
+
+    /// A saved actor does not learn.
+    fn learn(
+        &mut self,
+        _observation: &Vec<f64>,
+        _action: &Vec<f64>,
+        _step: &Step<Vec<f64>, E::Info>,
+    ) {
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+
+    /// x' = x + a (per component), reward −|x'|₁, truncated after 5 steps: tiny and fast.
+    struct Drift {
+        x: Vec<f64>,
+        t: usize,
+    }
+
+    impl Environment for Drift {
+        type Observation = Vec<f64>;
+        type Action = Vec<f64>;
+        type Info = ();
+        fn observation_space(&self) -> Space {
+            Space::Box { low: vec![-1.0; 3], high: vec![1.0; 3] }
+        }
+        fn action_space(&self) -> Space {
+            Space::Box { low: vec![-0.5, -1.0], high: vec![0.5, 2.0] }
+        }
+        fn reset(&mut self, seed: u64) -> Vec<f64> {
+            let mut rng = seeding::rng(seed, Stream::InitialPose, 0);
+            self.x = (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
+            self.t = 0;
+            self.x.clone()
+        }
+        fn step(&mut self, a: &Vec<f64>) -> Step<Vec<f64>, ()> {
+            self.x[0] += a[0];
+            self.x[1] += 0.3 * a[1];
+            self.t += 1;
+            let reward = -self.x.iter().map(|v| v.abs()).sum::<f64>();
+            Step {
+                observation: self.x.clone(),
+                reward,
+                terminated: self.x[0].abs() > 3.0,
+                truncated: self.t >= 5,
+                info: (),
+            }
+        }
+    }
+
+    fn small_config() -> DdpgConfig {
+        DdpgConfig {
+            actor_hidden: vec![6, 5],
+            critic_hidden: vec![7, 4],
+            batch_size: 7,
+            memory_size: 40,
+            learning_starts: 7,
+            ..DdpgConfig::default()
+        }
+    }
+
+    fn train(agent: &mut Ddpg, episodes: u64) {
+        let mut env = Drift { x: vec![], t: 0 };
+        for e in 0..episodes {
+            let mut obs = env.reset(e);
+            Agent::<Drift>::begin_episode(agent);
+            loop {
+                let action = Agent::<Drift>::act(agent, &obs, true);
+                let step = env.step(&action);
+                Agent::<Drift>::learn(agent, &obs, &action, &step);
+                obs = step.observation.clone();
+                if step.done() {
+                    break;
+                }
+            }
+            Agent::<Drift>::end_episode(agent);
+        }
+    }
+
+    fn snapshot(agent: &Ddpg) -> Vec<Vec<f64>> {
+        [
+            agent.actor_network(),
+            agent.critic_network(),
+            agent.target_actor_network(),
+            agent.target_critic_network(),
+        ]
+        .iter()
+        .map(|n| n.params().to_vec())
+        .collect()
+    }
+
+    fn rel_err(a: f64, b: f64) -> f64 {
+        (a - b).abs() / (a.abs() + b.abs()).max(1e-7)
+    }
+
+    /// Forward-only L(θQ) on the current minibatch and targets.
+    fn critic_loss(agent: &mut Ddpg) -> f64 {
+        let n = agent.batch.size;
+        let (od, ad) = (agent.obs_dim, agent.action_dim());
+        fill_critic_input(
+            agent.ws_critic.input_mut(n),
+            &agent.batch.observations,
+            &agent.units,
+            od,
+            ad,
+        );
+        agent.critic.forward(&mut agent.ws_critic);
+        let q = agent.ws_critic.output();
+        (0..n).map(|i| (q[i] - agent.targets[i]).powi(2)).sum::<f64>() / n as f64
+    }
+
+    /// Forward-only J = −mean Q(s, μ(s)) for states `states`.
+    fn actor_objective(agent: &mut Ddpg, states: &[f64]) -> f64 {
+        let n = agent.batch.size;
+        let (od, ad) = (agent.obs_dim, agent.action_dim());
+        agent.ws_actor.input_mut(n).copy_from_slice(states);
+        agent.actor.forward(&mut agent.ws_actor);
+        fill_critic_input(agent.ws_critic.input_mut(n), states, agent.ws_actor.output(), od, ad);
+        agent.critic.forward(&mut agent.ws_critic);
+        -agent.ws_critic.output().iter().sum::<f64>() / n as f64
+    }
+
+    #[test]
+    fn actor_and_critic_gradients_match_central_differences() {
+        let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 11).unwrap();
+        train(&mut agent, 6); // fills the memory and moves the weights off their init
+        agent.memory.sample(&mut agent.batch);
+        agent.compute_targets();
+        let h = 1e-6;
+
+        // Critic parameters, loss L(θQ).
+        agent.critic_gradient();
+        let analytic = agent.critic_grads.clone();
+        let mut worst: f64 = 0.0;
+        for p in 0..agent.critic.num_params() {
+            let saved = agent.critic.params()[p];
+            agent.critic.params_mut()[p] = saved + h;
+            let up = critic_loss(&mut agent);
+            agent.critic.params_mut()[p] = saved - h;
+            let down = critic_loss(&mut agent);
+            agent.critic.params_mut()[p] = saved;
+            worst = worst.max(rel_err((up - down) / (2.0 * h), analytic[p]));
+        }
+        assert!(worst < 1e-4, "critic parameter gradient error {worst}");
+
+        // Actor parameters, J(θμ) = −mean Q(s, μ(s)) through the critic.
+        agent.actor_gradient();
+        let analytic = agent.actor_grads.clone();
+        let states = agent.batch.observations.clone();
+        let mut worst: f64 = 0.0;
+        for p in 0..agent.actor.num_params() {
+            let saved = agent.actor.params()[p];
+            agent.actor.params_mut()[p] = saved + h;
+            let up = actor_objective(&mut agent, &states);
+            agent.actor.params_mut()[p] = saved - h;
+            let down = actor_objective(&mut agent, &states);
+            agent.actor.params_mut()[p] = saved;
+            worst = worst.max(rel_err((up - down) / (2.0 * h), analytic[p]));
+        }
+        assert!(worst < 1e-4, "actor parameter gradient error {worst}");
+
+        // Input gradients: dJ/ds = ∂J/∂s (critic's state input) + ∂J/∂u·∂μ/∂s (through the
+        // actor), both from backward passes, against differences in s.
+        agent.actor_gradient();
+        let (od, ad) = (3, 2);
+        let critic_ds: Vec<f64> = agent
+            .ws_critic
+            .input_grad()
+            .chunks_exact(od + ad)
+            .flat_map(|row| row[..od].to_vec())
+            .collect();
+        agent.actor.backward(&mut agent.ws_actor, None, true);
+        let actor_ds = agent.ws_actor.input_grad().to_vec();
+        let mut worst: f64 = 0.0;
+        for k in 0..states.len() {
+            let mut s = states.clone();
+            s[k] += h;
+            let up = actor_objective(&mut agent, &s);
+            s[k] -= 2.0 * h;
+            let down = actor_objective(&mut agent, &s);
+            worst = worst.max(rel_err((up - down) / (2.0 * h), critic_ds[k] + actor_ds[k]));
+        }
+        assert!(worst < 1e-4, "state input gradient error {worst}");
+    }
+
+    #[test]
+    fn same_seed_same_weights_other_seed_other_weights() {
+        let run = |seed| {
+            let mut agent =
+                Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), seed).unwrap();
+            train(&mut agent, 12);
+            assert!(agent.updates() > 0);
+            snapshot(&agent)
+        };
+        let a = run(5);
+        assert_eq!(a, run(5));
+        assert_ne!(a, run(6));
+    }
+
+    #[test]
+    fn acting_and_evaluating_never_change_the_networks() {
+        let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 3).unwrap();
+        train(&mut agent, 10);
+        let before = snapshot(&agent);
+        let updates = agent.updates();
+        let mut env = Drift { x: vec![], t: 0 };
+        let obs = env.reset(99);
+        let greedy = Agent::<Drift>::act(&mut agent, &obs, false);
+        for _ in 0..20 {
+            assert_eq!(Agent::<Drift>::act(&mut agent, &obs, false), greedy);
+            let noisy = Agent::<Drift>::act(&mut agent, &obs, true);
+            assert!(noisy[0].abs() <= 0.5 && (-1.0..=2.0).contains(&noisy[1]));
+        }
+        // An evaluation episode: greedy acting, no learn.
+        let mut obs = env.reset(100);
+        loop {
+            let step = env.step(&Agent::<Drift>::act(&mut agent, &obs, false));
+            obs = step.observation.clone();
+            if step.done() {
+                break;
+            }
+        }
+        assert_eq!(snapshot(&agent), before);
+        assert_eq!(agent.updates(), updates);
+    }
+
+    #[test]
+    fn exploration_noise_is_used_and_decays() {
+        let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 3).unwrap();
+        let obs = vec![0.1, 0.2, 0.3];
+        let greedy = agent.policy(&obs, false);
+        let noisy = agent.policy(&obs, true);
+        assert_ne!(noisy, greedy);
+        assert_eq!(agent.noise().sigma(), 0.2);
+        Agent::<Drift>::end_episode(&mut agent);
+        assert!((agent.noise().sigma() - 0.18).abs() < 1e-12);
+    }
+
+    #[test]
+    fn terminal_transitions_do_not_bootstrap() {
+        let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 4).unwrap();
+        agent.remember(&[0.0; 3], &[0.0, 0.5], -1.5, &[0.2; 3], true);
+        agent.memory.sample(&mut agent.batch);
+        agent.compute_targets();
+        assert!(agent.targets.iter().all(|&y| y == -1.5));
+        let mut fresh = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 4).unwrap();
+        fresh.remember(&[0.0; 3], &[0.0, 0.5], -1.5, &[0.2; 3], false);
+        fresh.memory.sample(&mut fresh.batch);
+        fresh.compute_targets();
+        let q_next = {
+            let mut critic_in = vec![0.2; 3];
+            let u = fresh.target_actor_network().clone();
+            let mut ws = Workspace::new(&u, 1);
+            ws.input_mut(1).copy_from_slice(&[0.2; 3]);
+            u.forward(&mut ws);
+            critic_in.extend_from_slice(ws.output());
+            let c = fresh.target_critic_network().clone();
+            let mut wc = Workspace::new(&c, 1);
+            wc.input_mut(1).copy_from_slice(&critic_in);
+            c.forward(&mut wc);
+            wc.output()[0]
+        };
+        assert!((fresh.targets[0] - (-1.5 + 0.95 * q_next)).abs() < 1e-12);
+        // The stored action maps to u = (a − mid)/half: 0 → 0, 0.5 → 0.
+        assert_eq!(&fresh.units[..2], &[0.0, 0.0]);
+    }
+
+    #[test]
+    fn save_load_round_trips_exactly() {
+        let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 8).unwrap();
+        train(&mut agent, 8);
+        let dir = tempfile::tempdir().unwrap();
+        agent.save(dir.path()).unwrap();
+        let loaded = Ddpg::load(dir.path(), &small_config(), 8).unwrap();
+        assert_eq!(loaded.actor_network(), agent.actor_network());
+        assert_eq!(loaded.critic_network(), agent.critic_network());
+        assert_eq!(loaded.target_actor_network(), agent.actor_network());
+        let mut actor = Actor::load(&dir.path().join(ACTOR_FILE)).unwrap();
+        assert_eq!(actor, agent.actor());
+        assert_eq!(actor.action_low(), &[-0.5, -1.0]);
+        let obs = vec![0.3, -0.2, 0.9];
+        assert_eq!(actor.act(&obs), agent.policy(&obs, false));
+        // A config with other hidden sizes refuses the files, naming the file.
+        let other = DdpgConfig { actor_hidden: vec![6], ..small_config() };
+        let err = Ddpg::load(dir.path(), &other, 8).unwrap_err().to_string();
+        assert!(err.contains("actor.txt") && err.contains("actor_hidden"), "{err}");
+    }
+
+    #[test]
+    fn actor_file_errors_name_the_line() {
+        let agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 8).unwrap();
+        let text = agent.actor().to_text().unwrap();
+        let p = Path::new("actor.txt");
+        let bad = text.replacen("action_high 5e-1 2e0", "action_high 5e-1", 1);
+        let err = Actor::from_text(&bad, p).unwrap_err().to_string();
+        assert!(err.contains("line 3") && err.contains("action_high"), "{err}");
+        let bad = text.replacen("action_high 5e-1 2e0", "action_high -6e-1 2e0", 1);
+        assert!(Actor::from_text(&bad, p).unwrap_err().to_string().contains("line 3"));
+        let bad = text.replacen("pegrl-mlp 1", "pegrl-mlp x", 1);
+        assert!(Actor::from_text(&bad, p).unwrap_err().to_string().contains("line 4"));
+        assert!(Actor::from_text(&text, p).is_ok());
+    }
+
+    #[test]
+    fn validate_names_the_field_and_range() {
+        assert!(DdpgConfig::default().validate("c.toml").is_ok());
+        let cases = [
+            (DdpgConfig { actor_lr: 0.0, ..DdpgConfig::default() }, "ddpg.actor_lr"),
+            (DdpgConfig { critic_lr: f64::NAN, ..DdpgConfig::default() }, "ddpg.critic_lr"),
+            (
+                DdpgConfig { target_update_rate: 1.5, ..DdpgConfig::default() },
+                "ddpg.target_update_rate",
+            ),
+            (DdpgConfig { batch_size: 301, ..DdpgConfig::default() }, "ddpg.batch_size"),
+            (DdpgConfig { memory_size: 0, ..DdpgConfig::default() }, "ddpg.memory_size"),
+            (DdpgConfig { gamma: -0.1, ..DdpgConfig::default() }, "ddpg.gamma"),
+            (
+                DdpgConfig { actor_hidden: vec![64, 0], ..DdpgConfig::default() },
+                "ddpg.actor_hidden",
+            ),
+            (
+                DdpgConfig { critic_hidden: vec![1; 9], ..DdpgConfig::default() },
+                "ddpg.critic_hidden",
+            ),
+            (DdpgConfig { noise_decay: 1.1, ..DdpgConfig::default() }, "ddpg.noise_decay"),
+            (DdpgConfig { noise_sigma_min: 0.5, ..DdpgConfig::default() }, "ddpg.noise_sigma_min"),
+            (DdpgConfig { learning_starts: 0, ..DdpgConfig::default() }, "ddpg.learning_starts"),
+            (DdpgConfig { updates_per_step: 0, ..DdpgConfig::default() }, "ddpg.updates_per_step"),
+            (DdpgConfig { max_grad_norm: -1.0, ..DdpgConfig::default() }, "ddpg.max_grad_norm"),
+        ];
+        for (config, field) in cases {
+            match config.validate("c.toml") {
+                Err(Error::Config { file, field: f, message }) => {
+                    assert_eq!((file.as_str(), f.as_str()), ("c.toml", field));
+                    assert!(
+                        message.contains("must be in") || message.contains("must list"),
+                        "{message}"
+                    );
+                }
+                other => panic!("{field}: expected a config error, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn config_toml_round_trip_and_defaults() {
+        let config = DdpgConfig::default();
+        assert_eq!(
+            (
+                config.actor_lr,
+                config.critic_lr,
+                config.target_update_rate,
+                config.batch_size,
+                config.memory_size,
+                config.gamma
+            ),
+            (0.005, 0.005, 1.0, 50, 300, 0.95)
+        );
+        let text = toml::to_string(&config).unwrap();
+        assert_eq!(toml::from_str::<DdpgConfig>(&text).unwrap(), config);
+        let partial: DdpgConfig = toml::from_str("batch_size = 10").unwrap();
+        assert_eq!(partial.batch_size, 10);
+        assert_eq!(partial.memory_size, 300);
+        assert!(toml::from_str::<DdpgConfig>("batch = 10").is_err());
+    }
+
+    #[test]
+    fn for_env_reads_the_spaces_and_rejects_bad_bounds() {
+        let env = Drift { x: vec![], t: 0 };
+        let agent = Ddpg::for_env(&env, &small_config(), 1).unwrap();
+        assert_eq!((agent.obs_dim(), agent.action_dim()), (3, 2));
+        assert!(Ddpg::new(3, &[1.0], &[1.0], &small_config(), 1).is_err());
+        assert!(Ddpg::new(3, &[0.0], &[f64::INFINITY], &small_config(), 1).is_err());
+        assert!(Ddpg::new(0, &[0.0], &[1.0], &small_config(), 1).is_err());
+    }
+}

@@ -1,1 +1,1016 @@
-//! (in progress)
+//! Mamdani fuzzy inference, shared by the fuzzy reward ([`crate::reward`], paper §2.2.2)
+//! and the fuzzy stiffness controller ([`crate::fuzzy_control`], paper §3.3).
+//!
+//! The inference is the textbook Mamdani one: crisp inputs are clamped to their variable's
+//! range, a rule fires with the minimum of its antecedent memberships (AND = min), each
+//! rule clips its output set at its firing strength (implication = min), the clipped sets
+//! are combined with max (aggregation), and the crisp output is the area centroid of the
+//! aggregated curve. Because every membership function is piecewise linear, so is the
+//! aggregated curve; the centroid is integrated exactly between its breakpoints (set
+//! vertices, the points where a set crosses its clip level, and the crossings between
+//! different clipped sets) instead of being sampled, so the output is continuous in the
+//! inputs and free of discretisation steps that a learner could exploit.
+//!
+//! A rule table that is merely non-decreasing in an input does not make the output
+//! non-decreasing: with max aggregation, two neighbouring rules that share a conclusion
+//! let that set's clip level stay up while the inputs move, and the centroid can dip.
+//! The default reward and controller therefore use tables that change by one output set
+//! per input set, with narrow symmetric output sets (see their modules).
+//!
+//! # File format
+//!
+//! A system is a TOML table with `inputs` (an array of variables, in the order the crisp
+//! inputs are passed to [`MamdaniSystem::infer`]), one `output` variable, `rules`, and an
+//! optional `default`. A variable has a `name`, a `range = [lo, hi]` and its `sets`, each
+//! a `name`, a `shape` (`"triangle"` or `"trapezoid"`) and its `points`:
+//!
+//! - `shape = "triangle"`, `points = [a, b, c]`: 0 at `a`, 1 at the apex `b`, 0 at `c`;
+//! - `shape = "trapezoid"`, `points = [a, b, c, d]`: rises from `a` to `b`, 1 on
+//!   `[b, c]`, falls to 0 at `d`.
+//!
+//! Points (integers are read as numbers too) must be non-decreasing and inside the range. `a == b` (or `b == c` for a
+//! triangle's right side, `c == d` for a trapezoid) makes a vertical edge, which is how a
+//! "shoulder" set that stays at 1 up to the end of the range is written, e.g.
+//! `[0.0, 0.0, 5.0]` is 1 at 0 and falls to 0 at 5. Every value of an input's range must
+//! belong to at least one set, so that some rule can always match.
+//!
+//! A rule is `{ if = ["variable is SET", ...], then = "SET" }`: the antecedents (joined
+//! by AND) name input variables and their sets, `then` names a set of the output.
+//! `default` is the output returned when no rule fires at all; without it the midpoint of
+//! the output range is returned. With a complete rule base (every combination of input
+//! sets has a rule) and covered input ranges that never happens.
+//!
+//! ```toml
+//! # default = 0.5          # optional: output when no rule fires
+//!
+//! [[inputs]]
+//! name = "depth"
+//! range = [0.0, 35.0]
+//! sets = [
+//!     { name = "shallow", shape = "trapezoid", points = [0.0, 0.0, 10.0, 25.0] },
+//!     { name = "deep", shape = "trapezoid", points = [10.0, 25.0, 35.0, 35.0] },
+//! ]
+//!
+//! [output]
+//! name = "stiffness"
+//! range = [0.1, 4.0]
+//! sets = [
+//!     { name = "soft", shape = "triangle", points = [0.1, 0.1, 2.0] },
+//!     { name = "stiff", shape = "triangle", points = [2.0, 4.0, 4.0] },
+//! ]
+//!
+//! [[rules]]
+//! if = ["depth is shallow"]
+//! then = "stiff"
+//!
+//! [[rules]]
+//! if = ["depth is deep"]
+//! then = "soft"
+//! ```
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A piecewise-linear membership function over one variable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MembershipFunction {
+    /// 0 at `a`, rising to 1 at `b`, falling to 0 at `c`.
+    Triangle {
+        /// Left foot.
+        a: f64,
+        /// Apex.
+        b: f64,
+        /// Right foot.
+        c: f64,
+    },
+    /// 0 at `a`, rising to 1 at `b`, 1 up to `c`, falling to 0 at `d`.
+    Trapezoid {
+        /// Left foot.
+        a: f64,
+        /// Start of the plateau.
+        b: f64,
+        /// End of the plateau.
+        c: f64,
+        /// Right foot.
+        d: f64,
+    },
+}
+
+impl MembershipFunction {
+    /// The function as a trapezoid `[a, b, c, d]` (a triangle has `b == c`).
+    pub fn corners(&self) -> [f64; 4] {
+        match *self {
+            MembershipFunction::Triangle { a, b, c } => [a, b, b, c],
+            MembershipFunction::Trapezoid { a, b, c, d } => [a, b, c, d],
+        }
+    }
+
+    /// The points as written in a file: three for a triangle, four for a trapezoid.
+    pub fn points(&self) -> Vec<f64> {
+        match *self {
+            MembershipFunction::Triangle { a, b, c } => vec![a, b, c],
+            MembershipFunction::Trapezoid { a, b, c, d } => vec![a, b, c, d],
+        }
+    }
+
+    /// The shape's name as written in a file.
+    pub fn shape(&self) -> Shape {
+        match self {
+            MembershipFunction::Triangle { .. } => Shape::Triangle,
+            MembershipFunction::Trapezoid { .. } => Shape::Trapezoid,
+        }
+    }
+
+    /// Degree of membership of `x`, in [0, 1] (NaN for a NaN `x`).
+    ///
+    /// A vertical edge (`a == b` or `c == d`) belongs to the plateau, so a shoulder set
+    /// is 1 exactly at the end of the range.
+    pub fn membership(&self, x: f64) -> f64 {
+        if x.is_nan() {
+            return f64::NAN;
+        }
+        let [a, b, c, d] = self.corners();
+        if x < a || x > d {
+            0.0
+        } else if x < b {
+            (x - a) / (b - a)
+        } else if x <= c {
+            1.0
+        } else {
+            (d - x) / (d - c)
+        }
+    }
+
+    /// Builds a function from a shape and its points, or says why they do not fit.
+    pub fn from_points(shape: Shape, points: &[f64]) -> std::result::Result<Self, String> {
+        match (shape, points) {
+            (Shape::Triangle, &[a, b, c]) => Ok(MembershipFunction::Triangle { a, b, c }),
+            (Shape::Trapezoid, &[a, b, c, d]) => Ok(MembershipFunction::Trapezoid { a, b, c, d }),
+            (Shape::Triangle, _) => {
+                Err(format!("a triangle needs 3 points [a, b, c], got {}", points.len()))
+            }
+            (Shape::Trapezoid, _) => {
+                Err(format!("a trapezoid needs 4 points [a, b, c, d], got {}", points.len()))
+            }
+        }
+    }
+}
+
+/// The shape of a membership function, as named in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    /// `points = [a, b, c]`.
+    Triangle,
+    /// `points = [a, b, c, d]`.
+    Trapezoid,
+}
+
+/// A named fuzzy set of a variable: `{ name = "VB", shape = "triangle", points = [..] }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "SetFile", into = "SetFile")]
+pub struct FuzzySet {
+    /// The set's name, used by the rules (no spaces).
+    pub name: String,
+    /// Its membership function.
+    pub membership: MembershipFunction,
+}
+
+impl FuzzySet {
+    /// A triangular set.
+    pub fn triangle(name: &str, a: f64, b: f64, c: f64) -> Self {
+        FuzzySet { name: name.to_string(), membership: MembershipFunction::Triangle { a, b, c } }
+    }
+
+    /// A trapezoidal set.
+    pub fn trapezoid(name: &str, a: f64, b: f64, c: f64, d: f64) -> Self {
+        FuzzySet {
+            name: name.to_string(),
+            membership: MembershipFunction::Trapezoid { a, b, c, d },
+        }
+    }
+}
+
+/// How a [`FuzzySet`] is written: flat, so that a set fits on one line of TOML.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SetFile {
+    name: String,
+    shape: Shape,
+    points: Vec<f64>,
+}
+
+impl TryFrom<SetFile> for FuzzySet {
+    type Error = String;
+
+    fn try_from(file: SetFile) -> std::result::Result<Self, String> {
+        let membership = MembershipFunction::from_points(file.shape, &file.points)
+            .map_err(|message| format!("set `{}`: {message}", file.name))?;
+        Ok(FuzzySet { name: file.name, membership })
+    }
+}
+
+impl From<FuzzySet> for SetFile {
+    fn from(set: FuzzySet) -> Self {
+        SetFile { shape: set.membership.shape(), points: set.membership.points(), name: set.name }
+    }
+}
+
+/// A linguistic variable: a name, a range of crisp values and its sets (order preserved).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FuzzyVariable {
+    /// The name the rules use (no spaces).
+    pub name: String,
+    /// `[lo, hi]`: crisp inputs are clamped to it; the output centroid lies in it.
+    pub range: [f64; 2],
+    /// The variable's fuzzy sets.
+    pub sets: Vec<FuzzySet>,
+}
+
+impl FuzzyVariable {
+    /// Position of the set called `name`.
+    pub fn set_index(&self, name: &str) -> Option<usize> {
+        self.sets.iter().position(|set| set.name == name)
+    }
+
+    /// `x` clamped to the range (NaN stays NaN).
+    pub fn clamp(&self, x: f64) -> f64 {
+        // Not `f64::clamp`, which panics on a reversed range (an unvalidated file), and
+        // not a bare `max`/`min`, which would turn NaN into the lower bound.
+        if x.is_nan() { x } else { x.max(self.range[0]).min(self.range[1]) }
+    }
+
+    /// Memberships of `x` (clamped to the range) in every set, in order.
+    pub fn memberships(&self, x: f64) -> Vec<f64> {
+        let x = self.clamp(x);
+        self.sets.iter().map(|set| set.membership.membership(x)).collect()
+    }
+
+    fn validate(&self, file: &str, field: &str, require_cover: bool) -> Result<()> {
+        check_name(file, &format!("{field}.name"), &self.name)?;
+        let [lo, hi] = self.range;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(Error::config(
+                file,
+                format!("{field}.range"),
+                format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]"),
+            ));
+        }
+        if self.sets.is_empty() {
+            return Err(Error::config(
+                file,
+                format!("{field}.sets"),
+                format!("variable `{}` needs at least one set", self.name),
+            ));
+        }
+        for (j, set) in self.sets.iter().enumerate() {
+            let set_field = format!("{field}.sets[{j}]");
+            check_name(file, &format!("{set_field}.name"), &set.name)?;
+            if self.sets[..j].iter().any(|other| other.name == set.name) {
+                return Err(Error::config(
+                    file,
+                    format!("{set_field}.name"),
+                    format!("set `{}` appears twice in variable `{}`", set.name, self.name),
+                ));
+            }
+            let points = set.membership.points();
+            let points_field = format!("{set_field}.points");
+            if points.iter().any(|p| !p.is_finite()) {
+                return Err(Error::config(
+                    file,
+                    points_field,
+                    format!("set `{}`: points must be finite, got {points:?}", set.name),
+                ));
+            }
+            if points.windows(2).any(|w| w[0] > w[1]) {
+                return Err(Error::config(
+                    file,
+                    points_field,
+                    format!("set `{}`: points must be non-decreasing, got {points:?}", set.name),
+                ));
+            }
+            if points[0] < lo || points[points.len() - 1] > hi {
+                return Err(Error::config(
+                    file,
+                    points_field,
+                    format!(
+                        "set `{}`: points must be in the range [{lo}, {hi}], got {points:?}",
+                        set.name
+                    ),
+                ));
+            }
+            if points[0] == points[points.len() - 1] {
+                return Err(Error::config(
+                    file,
+                    points_field,
+                    format!("set `{}`: first and last point must differ, got {points:?}", set.name),
+                ));
+            }
+        }
+        if require_cover && let Some(gap) = first_uncovered(&self.sets, lo, hi) {
+            return Err(Error::config(
+                file,
+                format!("{field}.sets"),
+                format!(
+                    "no set of variable `{}` covers {gap}: every value of the range [{lo}, {hi}] \
+                     must have a membership above 0 in some set, or no rule can fire there",
+                    self.name
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The first point of `[lo, hi]` where every set's membership is 0, if any.
+///
+/// Each set is positive on the open interval `(a, d)`, plus `a` itself when `a == b` and
+/// `d` itself when `c == d`; the sweep walks those intervals in order of their left end.
+fn first_uncovered(sets: &[FuzzySet], lo: f64, hi: f64) -> Option<f64> {
+    let mut intervals: Vec<(f64, bool, f64, bool)> = sets
+        .iter()
+        .map(|set| {
+            let [a, b, c, d] = set.membership.corners();
+            (a, a == b, d, c == d)
+        })
+        .collect();
+    // Closed left ends first on ties, so that a shoulder can cover the point another set
+    // only approaches.
+    intervals.sort_by(|x, y| x.0.total_cmp(&y.0).then(y.1.cmp(&x.1)));
+    // [lo, reach] (closed) or [lo, reach) (open) is covered so far.
+    let mut reach = lo;
+    let mut closed = false;
+    for (a, left_closed, d, right_closed) in intervals {
+        if reach > hi || (reach == hi && closed) {
+            break;
+        }
+        let connects = a < reach || (a == reach && (closed || left_closed));
+        if !connects {
+            return Some(reach);
+        }
+        if d > reach {
+            reach = d;
+            closed = right_closed;
+        } else if d == reach {
+            closed |= right_closed;
+        }
+    }
+    if reach > hi || (reach == hi && closed) { None } else { Some(reach) }
+}
+
+fn check_name(file: &str, field: &str, name: &str) -> Result<()> {
+    if name.is_empty() || name.chars().any(char::is_whitespace) {
+        return Err(Error::config(
+            file,
+            field,
+            format!("must be a non-empty name without spaces, got `{name}`"),
+        ));
+    }
+    Ok(())
+}
+
+/// One antecedent of a rule, `"variable is SET"`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct Condition {
+    /// Name of an input variable.
+    pub variable: String,
+    /// Name of one of its sets.
+    pub set: String,
+}
+
+impl Condition {
+    /// `variable is set`.
+    pub fn new(variable: &str, set: &str) -> Self {
+        Condition { variable: variable.to_string(), set: set.to_string() }
+    }
+}
+
+impl std::str::FromStr for Condition {
+    type Err = String;
+
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        match text.split_whitespace().collect::<Vec<_>>().as_slice() {
+            [variable, "is", set] => Ok(Condition::new(variable, set)),
+            _ => Err(format!("a condition reads \"variable is SET\", got \"{text}\"")),
+        }
+    }
+}
+
+impl TryFrom<String> for Condition {
+    type Error = String;
+
+    fn try_from(text: String) -> std::result::Result<Self, String> {
+        text.parse()
+    }
+}
+
+impl From<Condition> for String {
+    fn from(condition: Condition) -> Self {
+        condition.to_string()
+    }
+}
+
+impl fmt::Display for Condition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} is {}", self.variable, self.set)
+    }
+}
+
+/// `if` all conditions hold (AND = min) `then` the output is the named set.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rule {
+    /// The antecedents, e.g. `["depth is VB", "force is G"]`.
+    #[serde(rename = "if")]
+    pub conditions: Vec<Condition>,
+    /// Name of a set of the output variable.
+    pub then: String,
+}
+
+impl Rule {
+    /// A rule from `(variable, set)` pairs and an output set.
+    pub fn new(conditions: &[(&str, &str)], then: &str) -> Self {
+        Rule {
+            conditions: conditions.iter().map(|(v, s)| Condition::new(v, s)).collect(),
+            then: then.to_string(),
+        }
+    }
+}
+
+/// A Mamdani fuzzy inference system: min AND, min implication, max aggregation, exact
+/// area-centroid defuzzification.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MamdaniSystem {
+    /// Output when no rule fires; the midpoint of the output range when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub default: Option<f64>,
+    /// Input variables, in the order [`MamdaniSystem::infer`] takes the crisp values.
+    pub inputs: Vec<FuzzyVariable>,
+    /// The output variable.
+    pub output: FuzzyVariable,
+    /// The rule base.
+    pub rules: Vec<Rule>,
+}
+
+impl MamdaniSystem {
+    /// Checks names, ranges, points and rules; `field_prefix` (e.g. `reward.process`)
+    /// starts every field name in the error.
+    pub fn validate(&self, file: &str, field_prefix: &str) -> Result<()> {
+        let field = |rest: &str| {
+            if field_prefix.is_empty() {
+                rest.to_string()
+            } else {
+                format!("{field_prefix}.{rest}")
+            }
+        };
+        if self.inputs.is_empty() {
+            return Err(Error::config(file, field("inputs"), "needs at least one input variable"));
+        }
+        for (i, input) in self.inputs.iter().enumerate() {
+            input.validate(file, &field(&format!("inputs[{i}]")), true)?;
+            if self.inputs[..i].iter().any(|other| other.name == input.name) {
+                return Err(Error::config(
+                    file,
+                    field(&format!("inputs[{i}].name")),
+                    format!("input `{}` appears twice", input.name),
+                ));
+            }
+        }
+        self.output.validate(file, &field("output"), false)?;
+        let [lo, hi] = self.output.range;
+        if let Some(default) = self.default
+            && !(lo..=hi).contains(&default)
+        {
+            return Err(Error::config(
+                file,
+                field("default"),
+                format!("must be in the output range [{lo}, {hi}], got {default}"),
+            ));
+        }
+        if self.rules.is_empty() {
+            return Err(Error::config(file, field("rules"), "needs at least one rule"));
+        }
+        for (r, rule) in self.rules.iter().enumerate() {
+            if rule.conditions.is_empty() {
+                return Err(Error::config(
+                    file,
+                    field(&format!("rules[{r}].if")),
+                    "needs at least one condition \"variable is SET\"",
+                ));
+            }
+            for (k, condition) in rule.conditions.iter().enumerate() {
+                let condition_field = field(&format!("rules[{r}].if[{k}]"));
+                let Some(input) = self.inputs.iter().find(|v| v.name == condition.variable) else {
+                    let names: Vec<&str> = self.inputs.iter().map(|v| v.name.as_str()).collect();
+                    return Err(Error::config(
+                        file,
+                        condition_field,
+                        format!(
+                            "\"{condition}\": no input called `{}`; inputs are {names:?}",
+                            condition.variable
+                        ),
+                    ));
+                };
+                if input.set_index(&condition.set).is_none() {
+                    let names: Vec<&str> = input.sets.iter().map(|s| s.name.as_str()).collect();
+                    return Err(Error::config(
+                        file,
+                        condition_field,
+                        format!(
+                            "\"{condition}\": input `{}` has no set `{}`; its sets are {names:?}",
+                            input.name, condition.set
+                        ),
+                    ));
+                }
+                if rule.conditions[..k].iter().any(|c| c.variable == condition.variable) {
+                    return Err(Error::config(
+                        file,
+                        condition_field,
+                        format!("\"{condition}\": input `{}` is tested twice", input.name),
+                    ));
+                }
+            }
+            if self.output.set_index(&rule.then).is_none() {
+                let names: Vec<&str> = self.output.sets.iter().map(|s| s.name.as_str()).collect();
+                return Err(Error::config(
+                    file,
+                    field(&format!("rules[{r}].then")),
+                    format!(
+                        "output `{}` has no set `{}`; its sets are {names:?}",
+                        self.output.name, rule.then
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Firing strength of every rule, in order: the minimum of its antecedent
+    /// memberships, inputs clamped to their ranges.
+    ///
+    /// `inputs` follows the order of [`MamdaniSystem::inputs`]. A condition on an
+    /// unknown variable or set (a system that failed validation), or on a missing input,
+    /// does not match; a NaN input makes the rules that test it NaN.
+    pub fn fire(&self, inputs: &[f64]) -> Vec<f64> {
+        debug_assert_eq!(inputs.len(), self.inputs.len(), "one crisp value per input");
+        self.rules
+            .iter()
+            .map(|rule| {
+                rule.conditions.iter().fold(1.0_f64, |strength, condition| {
+                    let membership = self
+                        .inputs
+                        .iter()
+                        .position(|v| v.name == condition.variable)
+                        .and_then(|i| Some((&self.inputs[i], *inputs.get(i)?)))
+                        .and_then(|(variable, x)| {
+                            let set = variable.set_index(&condition.set)?;
+                            Some(variable.sets[set].membership.membership(variable.clamp(x)))
+                        })
+                        .unwrap_or(0.0);
+                    if strength.is_nan() || membership.is_nan() {
+                        f64::NAN
+                    } else {
+                        strength.min(membership)
+                    }
+                })
+            })
+            .collect()
+    }
+
+    /// Clip level of every output set: the largest strength of the rules concluding it.
+    pub fn clip_levels(&self, inputs: &[f64]) -> Vec<f64> {
+        let strengths = self.fire(inputs);
+        let mut clips = vec![0.0_f64; self.output.sets.len()];
+        for (rule, strength) in self.rules.iter().zip(strengths) {
+            if let Some(j) = self.output.set_index(&rule.then) {
+                clips[j] = if strength.is_nan() { f64::NAN } else { clips[j].max(strength) };
+            }
+        }
+        clips
+    }
+
+    /// The crisp output for crisp `inputs` (in the order of [`MamdaniSystem::inputs`]):
+    /// the exact area centroid of the aggregated output, always inside the output range.
+    /// When no rule fires, [`MamdaniSystem::default`] or the output range midpoint. NaN
+    /// if an input is NaN, so that an upstream bug is not hidden behind a plausible value.
+    pub fn infer(&self, inputs: &[f64]) -> f64 {
+        if inputs.iter().any(|x| x.is_nan()) {
+            return f64::NAN;
+        }
+        let clips = self.clip_levels(inputs);
+        let clipped: Vec<(MembershipFunction, f64)> =
+            self.output.sets.iter().zip(clips).map(|(set, clip)| (set.membership, clip)).collect();
+        let [lo, hi] = self.output.range;
+        match clipped_centroid(&clipped, lo, hi) {
+            Some(centroid) => centroid.clamp(lo, hi),
+            None => self.fallback(),
+        }
+    }
+
+    /// What [`MamdaniSystem::infer`] returns when no rule fires.
+    pub fn fallback(&self) -> f64 {
+        self.default.unwrap_or(0.5 * (self.output.range[0] + self.output.range[1]))
+    }
+}
+
+/// Exact area centroid over `[lo, hi]` of `y ↦ max_j min(clip_j, μ_j(y))`, or `None` when
+/// that curve has no area (nothing fired).
+///
+/// The curve is piecewise linear. Its breakpoints are the sets' corners, the points where
+/// a set crosses its clip level, and the points where two clipped sets cross; the last
+/// kind is found per interval between the first two kinds, where every clipped set is a
+/// single line. On each final piece the area and first moment of a line are exact.
+fn clipped_centroid(sets: &[(MembershipFunction, f64)], lo: f64, hi: f64) -> Option<f64> {
+    let active: Vec<(MembershipFunction, f64)> = sets
+        .iter()
+        .copied()
+        .filter(|&(_, clip)| clip > 0.0)
+        .map(|(m, c)| (m, c.min(1.0)))
+        .collect();
+    if active.is_empty() || lo.is_nan() || hi.is_nan() || lo >= hi {
+        return None;
+    }
+    let mut breaks = vec![lo, hi];
+    for (membership, clip) in &active {
+        let [a, b, c, d] = membership.corners();
+        breaks.extend([a, b, c, d]);
+        if *clip < 1.0 {
+            if b > a {
+                breaks.push(a + clip * (b - a));
+            }
+            if d > c {
+                breaks.push(d - clip * (d - c));
+            }
+        }
+    }
+    breaks.retain(|x| x.is_finite());
+    for x in &mut breaks {
+        *x = x.clamp(lo, hi);
+    }
+    breaks.sort_by(f64::total_cmp);
+    breaks.dedup();
+
+    // Moments about `lo`, which keeps the products small when the range is far from 0.
+    let mut area = 0.0;
+    let mut moment = 0.0;
+    let mut ends: Vec<(f64, f64)> = Vec::with_capacity(active.len());
+    let mut cuts: Vec<f64> = Vec::new();
+    for w in breaks.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let width = q - p;
+        if width <= 0.0 {
+            continue;
+        }
+        // Each clipped set is one line on (p, q); sampling it strictly inside and
+        // extrapolating gives its one-sided limits at p and q even across a vertical edge.
+        ends.clear();
+        for (membership, clip) in &active {
+            let g1 = membership.membership(p + width / 3.0).min(*clip);
+            let g2 = membership.membership(p + 2.0 * width / 3.0).min(*clip);
+            ends.push((2.0 * g1 - g2, 2.0 * g2 - g1));
+        }
+        cuts.clear();
+        cuts.extend([0.0, 1.0]);
+        for i in 0..ends.len() {
+            for j in i + 1..ends.len() {
+                let dp = ends[i].0 - ends[j].0;
+                let dq = ends[i].1 - ends[j].1;
+                if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
+                    cuts.push(dp / (dp - dq));
+                }
+            }
+        }
+        cuts.sort_by(f64::total_cmp);
+        let envelope =
+            |u: f64| ends.iter().map(|&(gp, gq)| gp + (gq - gp) * u).fold(0.0_f64, f64::max);
+        for u in cuts.windows(2) {
+            let (u0, u1) = (u[0], u[1]);
+            if u1 <= u0 {
+                continue;
+            }
+            let x0 = p - lo + u0 * width;
+            let x1 = p - lo + u1 * width;
+            let (f0, f1) = (envelope(u0), envelope(u1));
+            let dx = x1 - x0;
+            area += 0.5 * (f0 + f1) * dx;
+            moment += dx / 6.0 * (f0 * (2.0 * x0 + x1) + f1 * (x0 + 2.0 * x1));
+        }
+    }
+    (area > 0.0 && moment.is_finite()).then(|| lo + moment / area)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::seeding::{self, Stream};
+    use rand::RngExt;
+
+    fn two_rule_system() -> MamdaniSystem {
+        MamdaniSystem {
+            default: None,
+            inputs: vec![
+                FuzzyVariable {
+                    name: "x".into(),
+                    range: [0.0, 10.0],
+                    sets: vec![
+                        FuzzySet::triangle("low", 0.0, 0.0, 10.0),
+                        FuzzySet::triangle("high", 0.0, 10.0, 10.0),
+                    ],
+                },
+                FuzzyVariable {
+                    name: "z".into(),
+                    range: [0.0, 10.0],
+                    sets: vec![
+                        FuzzySet::triangle("near", 0.0, 0.0, 10.0),
+                        FuzzySet::triangle("far", 0.0, 10.0, 10.0),
+                    ],
+                },
+            ],
+            output: FuzzyVariable {
+                name: "y".into(),
+                range: [0.0, 12.0],
+                sets: vec![
+                    FuzzySet::triangle("A", 0.0, 4.0, 8.0),
+                    FuzzySet::triangle("B", 4.0, 8.0, 12.0),
+                ],
+            },
+            rules: vec![
+                Rule::new(&[("x", "low"), ("z", "near")], "A"),
+                Rule::new(&[("x", "high")], "B"),
+            ],
+        }
+    }
+
+    /// x = 2.5, z = 2: low = 0.75, near = 0.8, high = 0.25, so rule 1 fires at
+    /// min(0.75, 0.8) = 0.75 and rule 2 at 0.25. A = tri(0, 4, 8) clipped at 0.75 and
+    /// B = tri(4, 8, 12) clipped at 0.25; their max is, piece by piece,
+    ///   [0, 3]   y/4            area 9/8   moment ∫ y²/4        = 27/12
+    ///   [3, 5]   3/4            area 3/2   moment 3/4 · 16/2    = 72/12
+    ///   [5, 7]   (8 − y)/4      area 1     moment ∫ y(8 − y)/4  = 70/12
+    ///   [7, 11]  1/4 (B's top)  area 1     moment 1/4 · 72/2    = 108/12
+    ///   [11, 12] (12 − y)/4     area 1/8   moment ∫ y(12 − y)/4 = 17/12
+    /// (A falls to B's clip level at y = 7, the crossing of two clipped sets.)
+    /// Area 19/4, moment 294/12 = 49/2, centroid 98/19.
+    #[test]
+    fn two_rule_example_matches_hand_centroid() {
+        let system = two_rule_system();
+        system.validate("<test>", "").unwrap();
+        let strengths = system.fire(&[2.5, 2.0]);
+        assert!((strengths[0] - 0.75).abs() < 1e-15 && (strengths[1] - 0.25).abs() < 1e-15);
+        let y = system.infer(&[2.5, 2.0]);
+        assert!((y - 98.0 / 19.0).abs() < 1e-9, "centroid {y}");
+    }
+
+    #[test]
+    fn inputs_are_clamped_to_their_range() {
+        let system = two_rule_system();
+        assert_eq!(system.fire(&[-3.0, 20.0]), system.fire(&[0.0, 10.0]));
+        assert_eq!(system.infer(&[-3.0, 20.0]), system.infer(&[0.0, 10.0]));
+        assert!(system.infer(&[f64::NAN, 1.0]).is_nan());
+        let strengths = system.fire(&[f64::NAN, 1.0]);
+        assert!(strengths[0].is_nan() && strengths[1].is_nan(), "{strengths:?}");
+    }
+
+    #[test]
+    fn symmetric_triangle_gives_its_apex() {
+        let triangle = MembershipFunction::Triangle { a: 2.0, b: 5.0, c: 8.0 };
+        for clip in [1.0, 0.7, 0.3, 1e-6] {
+            let y = clipped_centroid(&[(triangle, clip)], 0.0, 10.0).unwrap();
+            assert!((y - 5.0).abs() < 1e-12, "clip {clip}: {y}");
+        }
+        // A right-angled triangle: centroid one third from the vertical edge.
+        let shoulder = MembershipFunction::Triangle { a: 0.0, b: 0.0, c: 6.0 };
+        let y = clipped_centroid(&[(shoulder, 1.0)], 0.0, 10.0).unwrap();
+        assert!((y - 2.0).abs() < 1e-12, "{y}");
+    }
+
+    /// The trapezoid (0, 2, 6, 10) clipped at 1/2: rises on [0, 1], flat 1/2 on
+    /// [1, 8], falls on [8, 10]. Area 1/4 + 7/2 + 1/2 = 17/4; moment 1/6 + 63/4 + 13/3
+    /// = 81/4; centroid 81/17.
+    #[test]
+    fn clipped_trapezoid_matches_hand_centroid() {
+        let trapezoid = MembershipFunction::Trapezoid { a: 0.0, b: 2.0, c: 6.0, d: 10.0 };
+        let y = clipped_centroid(&[(trapezoid, 0.5)], 0.0, 10.0).unwrap();
+        assert!((y - 81.0 / 17.0).abs() < 1e-9, "{y}");
+    }
+
+    #[test]
+    fn nothing_fired_gives_the_fallback() {
+        let mut system = two_rule_system();
+        // Only "x is low AND z is far" remains; at z = 0, far = 0.
+        system.rules = vec![Rule::new(&[("x", "low"), ("z", "far")], "A")];
+        assert_eq!(system.infer(&[1.0, 0.0]), 6.0);
+        system.default = Some(1.5);
+        assert_eq!(system.infer(&[1.0, 0.0]), 1.5);
+        assert!((system.infer(&[0.0, 10.0]) - 4.0).abs() < 1e-12);
+    }
+
+    fn random_variable(rng: &mut seeding::Rng, name: &str, lo: f64, hi: f64) -> FuzzyVariable {
+        let count = rng.random_range(2..=5);
+        let sets = (0..count)
+            .map(|j| {
+                let mut points: Vec<f64> =
+                    (0..4).map(|_| rng.random_range(lo..hi)).collect::<Vec<_>>();
+                points.sort_by(f64::total_cmp);
+                let name = format!("s{j}");
+                // Some shoulders and triangles, so vertical edges and apexes occur.
+                match rng.random_range(0..4) {
+                    0 => FuzzySet::triangle(&name, points[0], points[1], points[3]),
+                    1 => FuzzySet::trapezoid(&name, lo, lo, points[1], points[2]),
+                    2 => FuzzySet::trapezoid(&name, points[1], points[2], hi, hi),
+                    _ => FuzzySet::trapezoid(&name, points[0], points[1], points[2], points[3]),
+                }
+            })
+            .collect();
+        FuzzyVariable { name: name.into(), range: [lo, hi], sets }
+    }
+
+    /// The aggregated curve, evaluated directly from the definition.
+    fn aggregated(system: &MamdaniSystem, strengths: &[f64], y: f64) -> f64 {
+        system
+            .rules
+            .iter()
+            .zip(strengths)
+            .map(|(rule, &s)| {
+                let j = system.output.set_index(&rule.then).unwrap();
+                system.output.sets[j].membership.membership(y).min(s)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn exact_centroid_matches_fine_riemann_sum_on_random_systems() {
+        let mut checked = 0;
+        for index in 0..40 {
+            let mut rng = seeding::rng(2022, Stream::Exploration, index);
+            let lo = rng.random_range(-5.0..5.0);
+            let hi = lo + rng.random_range(0.5..20.0);
+            let system = MamdaniSystem {
+                default: None,
+                inputs: vec![
+                    random_variable(&mut rng, "u", 0.0, 1.0),
+                    random_variable(&mut rng, "v", -2.0, 3.0),
+                ],
+                output: random_variable(&mut rng, "y", lo, hi),
+                rules: (0..rng.random_range(2..8))
+                    .map(|_| {
+                        let u = format!("s{}", rng.random_range(0..2));
+                        let v = format!("s{}", rng.random_range(0..2));
+                        let then = format!("s{}", rng.random_range(0..2));
+                        Rule::new(&[("u", &u), ("v", &v)], &then)
+                    })
+                    .collect(),
+            };
+            let inputs = [rng.random_range(0.0..1.0), rng.random_range(-2.0..3.0)];
+            let strengths = system.fire(&inputs);
+            let n = 400_000;
+            let dy = (hi - lo) / n as f64;
+            let (mut area, mut moment) = (0.0, 0.0);
+            for k in 0..n {
+                let y = lo + (k as f64 + 0.5) * dy;
+                let mu = aggregated(&system, &strengths, y);
+                area += mu * dy;
+                moment += mu * y * dy;
+            }
+            let exact = system.infer(&inputs);
+            if area < 1e-3 {
+                continue;
+            }
+            checked += 1;
+            let sampled = moment / area;
+            assert!(
+                (exact - sampled).abs() < 1e-6 * (hi - lo).max(1.0),
+                "system {index}: exact {exact}, sampled {sampled}, strengths {strengths:?}"
+            );
+        }
+        assert!(checked >= 20, "only {checked} random systems fired");
+    }
+
+    fn expect_field(system: &MamdaniSystem, field: &str) {
+        match system.validate("test.toml", "p") {
+            Err(Error::Config { file, field: got, .. }) => {
+                assert_eq!(file, "test.toml");
+                assert_eq!(got, field);
+            }
+            other => panic!("expected an error on {field}, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn validation_errors_name_the_field() {
+        let good = two_rule_system();
+        good.validate("test.toml", "p").unwrap();
+
+        let mut s = good.clone();
+        s.inputs[1].sets[0] = FuzzySet::triangle("near", 0.0, 5.0, 3.0);
+        expect_field(&s, "p.inputs[1].sets[0].points");
+
+        let mut s = good.clone();
+        s.output.sets[1] = FuzzySet::triangle("B", 4.0, 8.0, 13.0);
+        expect_field(&s, "p.output.sets[1].points");
+
+        let mut s = good.clone();
+        s.inputs[0].range = [10.0, 0.0];
+        expect_field(&s, "p.inputs[0].range");
+
+        let mut s = good.clone();
+        s.inputs[0].sets[1].name = "low".into();
+        expect_field(&s, "p.inputs[0].sets[1].name");
+
+        let mut s = good.clone();
+        s.rules[1] = Rule::new(&[("x", "medium")], "B");
+        expect_field(&s, "p.rules[1].if[0]");
+
+        let mut s = good.clone();
+        s.rules[0] = Rule::new(&[("x", "low"), ("w", "near")], "A");
+        expect_field(&s, "p.rules[0].if[1]");
+
+        let mut s = good.clone();
+        s.rules[0].then = "C".into();
+        expect_field(&s, "p.rules[0].then");
+
+        let mut s = good.clone();
+        s.default = Some(13.0);
+        expect_field(&s, "p.default");
+
+        // A gap between the input sets: nothing would fire at x = 5.
+        let mut s = good.clone();
+        s.inputs[0].sets = vec![
+            FuzzySet::triangle("low", 0.0, 0.0, 5.0),
+            FuzzySet::triangle("high", 5.0, 10.0, 10.0),
+        ];
+        expect_field(&s, "p.inputs[0].sets");
+        assert_eq!(first_uncovered(&s.inputs[0].sets, 0.0, 10.0), Some(5.0));
+        // Without a shoulder the range end has membership 0 everywhere.
+        s.inputs[0].sets = vec![FuzzySet::triangle("mid", 0.0, 5.0, 10.0)];
+        assert_eq!(first_uncovered(&s.inputs[0].sets, 0.0, 10.0), Some(0.0));
+        s.inputs[0].sets = vec![FuzzySet::trapezoid("all", 0.0, 0.0, 10.0, 10.0)];
+        assert_eq!(first_uncovered(&s.inputs[0].sets, 0.0, 10.0), None);
+    }
+
+    /// The example in this module's documentation is a valid system.
+    #[test]
+    fn module_doc_example_parses_and_validates() {
+        let source = include_str!("fuzzy.rs");
+        let example: String = source
+            .lines()
+            .skip_while(|line| *line != "//! ```toml")
+            .skip(1)
+            .take_while(|line| *line != "//! ```")
+            .map(|line| line.strip_prefix("//!").unwrap_or(line).trim_start_matches(' '))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let system: MamdaniSystem = toml::from_str(&example).unwrap();
+        system.validate("<doc>", "").unwrap();
+        assert!(system.infer(&[2.0]) > system.infer(&[30.0]));
+    }
+
+    #[test]
+    fn toml_form_reads_and_round_trips() {
+        let text = r#"
+            [[inputs]]
+            name = "x"
+            range = [0.0, 10.0]
+            sets = [
+                { name = "low", shape = "triangle", points = [0.0, 0.0, 10.0] },
+                { name = "high", shape = "trapezoid", points = [0.0, 10.0, 10.0, 10.0] },
+            ]
+
+            [output]
+            name = "y"
+            range = [0, 12]
+            sets = [
+                { name = "A", shape = "triangle", points = [0, 4, 8] },
+                { name = "B", shape = "triangle", points = [4, 8, 12] },
+            ]
+
+            [[rules]]
+            if = ["x is low"]
+            then = "A"
+
+            [[rules]]
+            if = ["x   is high"]
+            then = "B"
+        "#;
+        let system: MamdaniSystem = toml::from_str(text).unwrap();
+        system.validate("<test>", "").unwrap();
+        assert_eq!(system.rules[1].conditions[0], Condition::new("x", "high"));
+        assert_eq!(system.inputs[0].sets[1].membership.corners(), [0.0, 10.0, 10.0, 10.0]);
+        let written = toml::to_string(&system).unwrap();
+        let back: MamdaniSystem = toml::from_str(&written).unwrap();
+        assert_eq!(back, system);
+
+        let bad_points = text.replace("[0, 4, 8]", "[0, 4]");
+        let err = toml::from_str::<MamdaniSystem>(&bad_points).unwrap_err().to_string();
+        assert!(err.contains("set `A`: a triangle needs 3 points"), "{err}");
+        let bad_rule = text.replace("x is low", "x low");
+        let err = toml::from_str::<MamdaniSystem>(&bad_rule).unwrap_err().to_string();
+        assert!(err.contains("variable is SET"), "{err}");
+        let unknown = text.replace("name = \"low\",", "name = \"low\", colour = 1,");
+        assert!(toml::from_str::<MamdaniSystem>(&unknown).is_err());
+    }
+}

@@ -1,1 +1,848 @@
-//! (in progress)
+//! SARSA(λ) with eligibility traces and ε-greedy exploration (paper §2.2.2, DESIGN §4).
+//!
+//! The module reads top to bottom like the paper's pseudo-code: the hyper-parameters of
+//! Table 1 in [`SarsaConfig`], the state–action values in [`QTable`] (which is also the
+//! saved policy), then the learner [`Sarsa`].
+//!
+//! # The update
+//!
+//! After the pair `(s_t, a_t)` has been taken and the reward `r_t` and next state
+//! `s_{t+1}` observed, the learner picks `a_{t+1}` ε-greedily from `s_{t+1}` and then
+//!
+//! ```text
+//! e_t(s, a) = λ·e_{t−1}(s, a) + ω   if (s, a) = (s_t, a_t)
+//! e_t(s, a) = λ·e_{t−1}(s, a)       otherwise
+//! δ_t       = α·(r_t + γ·Q_t(s_{t+1}, a_{t+1}) − Q_t(s_t, a_t))
+//! Q_{t+1}(s, a) = Q_t(s, a) + δ_t·e_t(s, a)   for every pair
+//! ```
+//!
+//! This is the paper's form, kept on purpose: the traces decay by λ alone, not by γλ as in
+//! Sutton & Barto's accumulating traces, and α sits inside δ. The chosen `a_{t+1}` is what
+//! the next [`Agent::act`] call returns, so the action that is updated towards is the
+//! action that is taken (textbook on-policy SARSA).
+//!
+//! Episode ends follow Gymnasium: on `terminated` the target is `r_t` alone (the task is
+//! over, nothing to bootstrap from); on `truncated` (the step budget ran out) the target
+//! still bootstraps from `s_{t+1}`, because the state is not terminal, only the episode is.
+//!
+//! Evaluation calls `act` with `explore = false` and never calls `learn`: the greedy
+//! action is then a pure function of the table (ties go to the lowest index), and nothing
+//! in the learner changes.
+//!
+//! # The Q-table file (`pegrl Q-table v1`)
+//!
+//! A saved policy is a UTF-8 text file, one record per line, fields separated by single
+//! spaces, in this order:
+//!
+//! ```text
+//! # pegrl Q-table v1
+//! meta experiment sarsa
+//! meta seed 7
+//! states 7
+//! actions 5
+//! state_labels 5 10 15 22 26 28 30
+//! action_labels 0.1 1 1.5 2 4
+//! q 0 -0.5 -1.25 0.0 -3.0000000000000004 -2.0
+//! q 1 …
+//! …
+//! q 6 …
+//! ```
+//!
+//! - Line 1 is exactly `# pegrl Q-table v1`; a different version is refused.
+//! - `meta <key> <value>`: zero or more, keys unique, in any order; the key is one word,
+//!   the value is the rest of the line (it may contain spaces, not tabs or line breaks,
+//!   and has no leading or trailing space). They make the file self-describing
+//!   (experiment, seed, episodes …) and are not used by the learner.
+//! - `states <n>` and `actions <m>`: the table's shape, both at least 1.
+//! - `state_labels` and `action_labels`: exactly `n` and `m` words (for example the depth
+//!   bins in mm and the stiffness values), each free of whitespace.
+//! - `q <i> <v_0> … <v_{m−1}>`: one line per state, `i` running from 0 to `n − 1` in
+//!   order, each value a finite decimal written with Rust's shortest round-trip form
+//!   (`{:?}`), so saving and loading reproduces every bit.
+//! - Nothing follows the last `q` line except an optional final line break.
+//!
+//! Any deviation is an [`Error::Format`] that names the line number and what was expected.
+
+use crate::env::{Agent, Environment, Space, Step};
+use crate::error::{Error, Result};
+use crate::seeding::{self, Stream};
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+// ---------------------------------------------------------------------------------------
+// Hyper-parameters (Table 1)
+// ---------------------------------------------------------------------------------------
+
+/// The hyper-parameters of SARSA(λ). Defaults are the paper's Table 1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SarsaConfig {
+    /// Learning rate α, in (0, 1].
+    pub alpha: f64,
+    /// Discount factor γ, in [0, 1].
+    pub gamma: f64,
+    /// Probability ε of a uniformly random action, in [0, 1].
+    pub epsilon: f64,
+    /// Trace decay ("degradation") factor λ, in [0, 1].
+    pub lambda: f64,
+    /// Positive weight ω added to the trace of the visited pair, > 0. The paper does not
+    /// give its value; 1 makes the traces the textbook accumulating traces.
+    pub trace_weight: f64,
+}
+
+impl Default for SarsaConfig {
+    fn default() -> Self {
+        SarsaConfig { alpha: 0.95, gamma: 0.95, epsilon: 0.05, lambda: 0.95, trace_weight: 1.0 }
+    }
+}
+
+impl SarsaConfig {
+    /// Check every field against its allowed range; `file` names the configuration file
+    /// in the error.
+    pub fn validate(&self, file: &str) -> Result<()> {
+        // `!(x > lo)` rather than `x <= lo` so that NaN is refused too.
+        let check = |field: &str, value: f64, lo_open: bool, lo: f64, hi: Option<f64>| {
+            let above = if lo_open { value > lo } else { value >= lo };
+            let below = hi.is_none_or(|hi| value <= hi);
+            if above && below && value.is_finite() {
+                Ok(())
+            } else {
+                let range = match hi {
+                    Some(hi) => format!("{}{lo}, {hi}]", if lo_open { "(" } else { "[" }),
+                    None => format!("> {lo}"),
+                };
+                let message = if hi.is_some() {
+                    format!("must be in {range}, got {value}")
+                } else {
+                    format!("must be {range} and finite, got {value}")
+                };
+                Err(Error::config(file, format!("sarsa.{field}"), message))
+            }
+        };
+        check("alpha", self.alpha, true, 0.0, Some(1.0))?;
+        check("gamma", self.gamma, false, 0.0, Some(1.0))?;
+        check("epsilon", self.epsilon, false, 0.0, Some(1.0))?;
+        check("lambda", self.lambda, false, 0.0, Some(1.0))?;
+        check("trace_weight", self.trace_weight, true, 0.0, None)?;
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The Q-table, which is also the saved policy
+// ---------------------------------------------------------------------------------------
+
+/// The first line of every Q-table file.
+pub const QTABLE_HEADER: &str = "# pegrl Q-table v1";
+
+/// State–action values Q(s, a) for `n_states × n_actions` pairs, with labels for the
+/// states and actions and free key/value metadata, so that a saved policy says what it is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QTable {
+    n_states: usize,
+    n_actions: usize,
+    /// Row-major: `values[s * n_actions + a]`.
+    values: Vec<f64>,
+    state_labels: Vec<String>,
+    action_labels: Vec<String>,
+    meta: BTreeMap<String, String>,
+}
+
+/// A label or metadata key is one word of the file format.
+fn check_word(kind: &str, word: &str) -> Result<()> {
+    if word.is_empty() || word.chars().any(char::is_whitespace) {
+        Err(Error::Other(format!(
+            "Q-table {kind} `{word}` must be non-empty and free of whitespace"
+        )))
+    } else {
+        Ok(())
+    }
+}
+
+impl QTable {
+    /// An all-zero table whose labels are the indices `0 … n − 1`.
+    pub fn new(n_states: usize, n_actions: usize) -> Result<Self> {
+        Self::with_labels(
+            (0..n_states).map(|i| i.to_string()).collect(),
+            (0..n_actions).map(|i| i.to_string()).collect(),
+        )
+    }
+
+    /// An all-zero table with one state per state label and one action per action label,
+    /// e.g. the depth bins `["5", "10", …]` and the stiffness values `["0.1", "1", …]`.
+    pub fn with_labels(state_labels: Vec<String>, action_labels: Vec<String>) -> Result<Self> {
+        if state_labels.is_empty() || action_labels.is_empty() {
+            return Err(Error::Other(format!(
+                "a Q-table needs at least one state and one action, got {} × {}",
+                state_labels.len(),
+                action_labels.len()
+            )));
+        }
+        for label in &state_labels {
+            check_word("state label", label)?;
+        }
+        for label in &action_labels {
+            check_word("action label", label)?;
+        }
+        let (n_states, n_actions) = (state_labels.len(), action_labels.len());
+        Ok(QTable {
+            n_states,
+            n_actions,
+            values: vec![0.0; n_states * n_actions],
+            state_labels,
+            action_labels,
+            meta: BTreeMap::new(),
+        })
+    }
+
+    /// Number of states.
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+
+    /// Number of actions.
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+
+    /// Q(s, a).
+    ///
+    /// # Panics
+    /// If `state` or `action` is out of range (a programming error, not user input).
+    pub fn get(&self, state: usize, action: usize) -> f64 {
+        self.values[self.index(state, action)]
+    }
+
+    /// Set Q(s, a).
+    ///
+    /// # Panics
+    /// If `state` or `action` is out of range.
+    pub fn set(&mut self, state: usize, action: usize, value: f64) {
+        let i = self.index(state, action);
+        self.values[i] = value;
+    }
+
+    /// The values of every action in `state`.
+    ///
+    /// # Panics
+    /// If `state` is out of range.
+    pub fn row(&self, state: usize) -> &[f64] {
+        assert!(state < self.n_states, "state {state} outside 0..{}", self.n_states);
+        &self.values[state * self.n_actions..(state + 1) * self.n_actions]
+    }
+
+    /// All values, row-major (`state * n_actions + action`).
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// The state labels, one per state.
+    pub fn state_labels(&self) -> &[String] {
+        &self.state_labels
+    }
+
+    /// The action labels, one per action.
+    pub fn action_labels(&self) -> &[String] {
+        &self.action_labels
+    }
+
+    /// The metadata, sorted by key.
+    pub fn meta(&self) -> &BTreeMap<String, String> {
+        &self.meta
+    }
+
+    /// The metadata value of `key`, if any.
+    pub fn meta_value(&self, key: &str) -> Option<&str> {
+        self.meta.get(key).map(String::as_str)
+    }
+
+    /// Set (or replace) a metadata entry. The key is one word; the value is one line
+    /// without tabs and without leading or trailing whitespace (so it survives the file).
+    pub fn set_meta(&mut self, key: impl Into<String>, value: impl Into<String>) -> Result<()> {
+        let (key, value) = (key.into(), value.into());
+        check_word("metadata key", &key)?;
+        if value.trim() != value || value.chars().any(char::is_control) {
+            return Err(Error::Other(format!(
+                "Q-table metadata value `{value}` of `{key}` must be one line without control \
+                 characters or leading/trailing whitespace"
+            )));
+        }
+        self.meta.insert(key, value);
+        Ok(())
+    }
+
+    /// The action of highest value in `state`; ties go to the lowest index, so the greedy
+    /// policy is deterministic.
+    ///
+    /// # Panics
+    /// If `state` is out of range.
+    pub fn greedy(&self, state: usize) -> usize {
+        let row = self.row(state);
+        let mut best = 0;
+        for (a, &q) in row.iter().enumerate().skip(1) {
+            if q > row[best] {
+                best = a;
+            }
+        }
+        best
+    }
+
+    /// Check that this table fits an environment's observation and action spaces, both of
+    /// which must be discrete with the table's sizes (a saved policy for 7 depth bins cannot
+    /// drive an environment with 6).
+    pub fn check_spaces(&self, observation: &Space, action: &Space) -> Result<()> {
+        let fits = |space: &Space, n: usize| matches!(space, Space::Discrete(m) if *m == n);
+        if fits(observation, self.n_states) && fits(action, self.n_actions) {
+            Ok(())
+        } else {
+            Err(Error::Other(format!(
+                "the Q-table has {} states × {} actions, but the environment's spaces are \
+                 {observation:?} (observations) and {action:?} (actions)",
+                self.n_states, self.n_actions
+            )))
+        }
+    }
+
+    /// The table in the `pegrl Q-table v1` text format of the module documentation.
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write;
+        let mut out = String::new();
+        // Writing into a String cannot fail.
+        let _ = writeln!(out, "{QTABLE_HEADER}");
+        for (key, value) in &self.meta {
+            let _ = writeln!(out, "meta {key} {value}");
+        }
+        let _ = writeln!(out, "states {}", self.n_states);
+        let _ = writeln!(out, "actions {}", self.n_actions);
+        let _ = writeln!(out, "state_labels {}", self.state_labels.join(" "));
+        let _ = writeln!(out, "action_labels {}", self.action_labels.join(" "));
+        for s in 0..self.n_states {
+            let _ = write!(out, "q {s}");
+            for q in self.row(s) {
+                // `{:?}` is the shortest representation that parses back to the same bits.
+                let _ = write!(out, " {q:?}");
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Save atomically to `path`. A table holding NaN or ±∞ (a diverged learner) is
+    /// refused rather than written as a file that would not load.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        if let Some(i) = self.values.iter().position(|q| !q.is_finite()) {
+            return Err(Error::Other(format!(
+                "{}: not saved: Q(state {}, action {}) = {} is not finite",
+                path.display(),
+                i / self.n_actions,
+                i % self.n_actions,
+                self.values[i]
+            )));
+        }
+        crate::io::write_atomic(path, self.to_text().as_bytes())
+    }
+
+    /// Load a table saved by [`QTable::save`].
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse the text format; `path` only names the file in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let mut lines = Lines { inner: text.lines().enumerate(), path, last: 0 };
+
+        let (n, header) = lines.next_or("the header `# pegrl Q-table v1`")?;
+        if header != QTABLE_HEADER {
+            return Err(lines.error(n, format!("expected `{QTABLE_HEADER}`, found `{header}`")));
+        }
+
+        let mut meta = BTreeMap::new();
+        let (mut n, mut line) = lines.next_or("`meta <key> <value>` or `states <count>`")?;
+        while let Some(rest) = line.strip_prefix("meta ") {
+            let Some((key, value)) = rest.split_once(' ') else {
+                return Err(
+                    lines.error(n, format!("expected `meta <key> <value>`, found `{line}`"))
+                );
+            };
+            if key.is_empty() || value.is_empty() || value.trim() != value {
+                return Err(
+                    lines.error(n, format!("expected `meta <key> <value>`, found `{line}`"))
+                );
+            }
+            if meta.insert(key.to_string(), value.to_string()).is_some() {
+                return Err(lines.error(n, format!("metadata key `{key}` appears twice")));
+            }
+            (n, line) = lines.next_or("`states <count>`")?;
+        }
+
+        let n_states = lines.count(n, line, "states")?;
+        let (n, line) = lines.next_or("`actions <count>`")?;
+        let n_actions = lines.count(n, line, "actions")?;
+        let (n, line) = lines.next_or("`state_labels …`")?;
+        let state_labels = lines.words(n, line, "state_labels", n_states)?;
+        let (n, line) = lines.next_or("`action_labels …`")?;
+        let action_labels = lines.words(n, line, "action_labels", n_actions)?;
+
+        let mut values = Vec::with_capacity(n_states * n_actions);
+        for s in 0..n_states {
+            let (n, line) = lines.next_or(&format!("`q {s} <{n_actions} values>`"))?;
+            let words = line.split(' ').collect::<Vec<_>>();
+            if words.len() < 2 || words[0] != "q" || words[1] != s.to_string() {
+                return Err(lines.error(n, format!("expected `q {s} <values>`, found `{line}`")));
+            }
+            if words.len() - 2 != n_actions {
+                return Err(lines.error(
+                    n,
+                    format!("expected {n_actions} values after `q {s}`, found {}", words.len() - 2),
+                ));
+            }
+            for (a, word) in words[2..].iter().enumerate() {
+                match word.parse::<f64>() {
+                    Ok(q) if q.is_finite() => values.push(q),
+                    Ok(_) => {
+                        return Err(lines.error(
+                            n,
+                            format!("value {a} of state {s} must be finite, found `{word}`"),
+                        ));
+                    }
+                    Err(_) => {
+                        return Err(lines.error(
+                            n,
+                            format!("value {a} of state {s}: expected a number, found `{word}`"),
+                        ));
+                    }
+                }
+            }
+        }
+        if let Some((n, line)) = lines.inner.next() {
+            return Err(lines.error(
+                n + 1,
+                format!("expected the end of the file after `q {}`, found `{line}`", n_states - 1),
+            ));
+        }
+
+        Ok(QTable { n_states, n_actions, values, state_labels, action_labels, meta })
+    }
+
+    fn index(&self, state: usize, action: usize) -> usize {
+        assert!(
+            state < self.n_states && action < self.n_actions,
+            "pair (state {state}, action {action}) outside the {} × {} Q-table",
+            self.n_states,
+            self.n_actions
+        );
+        state * self.n_actions + action
+    }
+}
+
+/// Line reader of the parser: hands out 1-based line numbers and builds the errors.
+struct Lines<'a, I> {
+    inner: I,
+    path: &'a Path,
+    last: usize,
+}
+
+impl<'a, I: Iterator<Item = (usize, &'a str)>> Lines<'a, I> {
+    fn error(&self, line: usize, message: String) -> Error {
+        Error::format(self.path, format!("line {line}: {message}"))
+    }
+
+    fn next_or(&mut self, expected: &str) -> Result<(usize, &'a str)> {
+        match self.inner.next() {
+            Some((i, line)) => {
+                self.last = i + 1;
+                Ok((i + 1, line))
+            }
+            None => Err(self
+                .error(self.last + 1, format!("expected {expected}, found the end of the file"))),
+        }
+    }
+
+    fn count(&self, n: usize, line: &str, keyword: &str) -> Result<usize> {
+        line.strip_prefix(keyword)
+            .and_then(|rest| rest.strip_prefix(' '))
+            .and_then(|value| value.parse::<usize>().ok())
+            .filter(|&count| count >= 1)
+            .ok_or_else(|| {
+                self.error(n, format!("expected `{keyword} <count ≥ 1>`, found `{line}`"))
+            })
+    }
+
+    fn words(&self, n: usize, line: &str, keyword: &str, count: usize) -> Result<Vec<String>> {
+        let mut words = line.split(' ');
+        if words.next() != Some(keyword) {
+            return Err(
+                self.error(n, format!("expected `{keyword} <{count} labels>`, found `{line}`"))
+            );
+        }
+        let labels = words.map(str::to_string).collect::<Vec<_>>();
+        if labels.len() != count || labels.iter().any(String::is_empty) {
+            return Err(self.error(
+                n,
+                format!("expected {count} single-space-separated labels after `{keyword}`, found `{line}`"),
+            ));
+        }
+        Ok(labels)
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The learner
+// ---------------------------------------------------------------------------------------
+
+/// SARSA(λ) over a discrete state space (the depth bins) and a discrete action space
+/// (the stiffness values), exactly as in paper §2.2.2.
+#[derive(Debug, Clone)]
+pub struct Sarsa {
+    /// The hyper-parameters.
+    pub config: SarsaConfig,
+    q: QTable,
+    /// Eligibility traces e(s, a), laid out like the Q values.
+    traces: Vec<f64>,
+    rng: seeding::Rng,
+    /// `(s′, a′)` chosen inside `learn`, to be returned by the next `act` from `s′`.
+    pending: Option<(usize, usize)>,
+}
+
+impl Sarsa {
+    /// A learner with an all-zero table of `n_states × n_actions`, exploring with the
+    /// `Exploration` stream of `seed`. Call [`SarsaConfig::validate`] first.
+    pub fn new(n_states: usize, n_actions: usize, config: SarsaConfig, seed: u64) -> Result<Self> {
+        Ok(Self::from_table(QTable::new(n_states, n_actions)?, config, seed))
+    }
+
+    /// A learner that starts from `table` (a labelled empty table, or a saved policy).
+    pub fn from_table(table: QTable, config: SarsaConfig, seed: u64) -> Self {
+        let traces = vec![0.0; table.values.len()];
+        Sarsa {
+            config,
+            q: table,
+            traces,
+            rng: seeding::rng(seed, Stream::Exploration, 0),
+            pending: None,
+        }
+    }
+
+    /// The current Q-table.
+    pub fn table(&self) -> &QTable {
+        &self.q
+    }
+
+    /// The Q-table, for setting metadata before saving.
+    pub fn table_mut(&mut self) -> &mut QTable {
+        &mut self.q
+    }
+
+    /// Give up the learner, keep the table.
+    pub fn into_table(self) -> QTable {
+        self.q
+    }
+
+    /// The eligibility trace e(s, a).
+    pub fn trace(&self, state: usize, action: usize) -> f64 {
+        self.traces[self.q.index(state, action)]
+    }
+
+    /// The greedy action in `state` (ties → lowest index).
+    pub fn greedy(&self, state: usize) -> usize {
+        self.q.greedy(state)
+    }
+
+    /// With probability ε a uniformly random action, otherwise a greedy one with ties
+    /// broken uniformly at random (so an all-zero table explores evenly rather than always
+    /// trying action 0 first).
+    pub fn epsilon_greedy(&mut self, state: usize) -> usize {
+        let n = self.q.n_actions;
+        // A comparison rather than `random_bool`, which panics on an ε outside [0, 1].
+        if self.rng.random::<f64>() < self.config.epsilon {
+            return self.rng.random_range(0..n);
+        }
+        let row = self.q.row(state);
+        let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let ties = (0..n).filter(|&a| row[a] == best).collect::<Vec<_>>();
+        match ties.len() {
+            0 => self.q.greedy(state), // every value NaN: nothing to prefer
+            1 => ties[0],
+            k => ties[self.rng.random_range(0..k)],
+        }
+    }
+
+    /// The paper's update for the transition `(state, action) → reward` with the
+    /// bootstrap pair `next = Some((s′, a′))`, or `None` when `s′` is terminal.
+    pub fn update(
+        &mut self,
+        state: usize,
+        action: usize,
+        reward: f64,
+        next: Option<(usize, usize)>,
+    ) {
+        let SarsaConfig { alpha, gamma, lambda, trace_weight, .. } = self.config;
+        let visited = self.q.index(state, action);
+        for e in &mut self.traces {
+            *e *= lambda;
+        }
+        self.traces[visited] += trace_weight;
+        // Both values are read before any is written: δ uses Q_t throughout.
+        let target = match next {
+            Some((s2, a2)) => reward + gamma * self.q.get(s2, a2),
+            None => reward,
+        };
+        let delta = alpha * (target - self.q.values[visited]);
+        for (q, e) in self.q.values.iter_mut().zip(&self.traces) {
+            *q += delta * e;
+        }
+    }
+
+    /// Forget the traces and the pending a′, as at the start of an episode.
+    fn clear_episode(&mut self) {
+        self.traces.fill(0.0);
+        self.pending = None;
+    }
+}
+
+impl<E: Environment<Observation = usize, Action = usize>> Agent<E> for Sarsa {
+    /// In training (`explore`), the a′ chosen by the previous `learn` if this is its s′,
+    /// else a fresh ε-greedy choice. In evaluation, the greedy action (ties → lowest
+    /// index), without touching the generator, the traces or the table.
+    fn act(&mut self, observation: &usize, explore: bool) -> usize {
+        if !explore {
+            return self.q.greedy(*observation);
+        }
+        match self.pending.take() {
+            Some((s, a)) if s == *observation => a,
+            _ => self.epsilon_greedy(*observation),
+        }
+    }
+
+    /// Choose a′ from s′ (unless s′ is terminal), then apply the paper's update.
+    fn learn(&mut self, observation: &usize, action: &usize, step: &Step<usize, E::Info>) {
+        let next = if step.terminated {
+            None
+        } else {
+            // Truncation bootstraps from s′ too: only the episode ended, not the task.
+            let s2 = step.observation;
+            Some((s2, self.epsilon_greedy(s2)))
+        };
+        self.update(*observation, *action, step.reward, next);
+        self.pending = if step.done() { None } else { next };
+    }
+
+    fn begin_episode(&mut self) {
+        self.clear_episode();
+    }
+
+    fn end_episode(&mut self) {
+        self.pending = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An environment type only to name `Agent<E>`; its methods are never called.
+    struct Dummy;
+
+    impl Environment for Dummy {
+        type Observation = usize;
+        type Action = usize;
+        type Info = ();
+        fn observation_space(&self) -> Space {
+            Space::Discrete(2)
+        }
+        fn action_space(&self) -> Space {
+            Space::Discrete(2)
+        }
+        fn reset(&mut self, _seed: u64) -> usize {
+            0
+        }
+        fn step(&mut self, _action: &usize) -> Step<usize, ()> {
+            unreachable!("the unit tests drive `learn` directly")
+        }
+    }
+
+    fn step(observation: usize, reward: f64, terminated: bool, truncated: bool) -> Step<usize, ()> {
+        Step { observation, reward, terminated, truncated, info: () }
+    }
+
+    /// Q = [[1, 2], [0.5, −1]], e = [[0.2, 0.5], [0.4, 1]], α = 0.5, γ = 0.9, λ = 0.8,
+    /// ω = 1.5, ε = 0 (so a′ is the unique greedy action of s′ = 1, namely 0).
+    fn example() -> Sarsa {
+        let config =
+            SarsaConfig { alpha: 0.5, gamma: 0.9, epsilon: 0.0, lambda: 0.8, trace_weight: 1.5 };
+        let mut sarsa = Sarsa::new(2, 2, config, 1).unwrap();
+        for (i, q) in [1.0, 2.0, 0.5, -1.0].into_iter().enumerate() {
+            sarsa.q.set(i / 2, i % 2, q);
+        }
+        sarsa.traces = vec![0.2, 0.5, 0.4, 1.0];
+        sarsa
+    }
+
+    fn assert_close(got: &[f64], want: &[f64]) {
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "got {got:?}, want {want:?}");
+        }
+    }
+
+    #[test]
+    fn one_update_matches_the_papers_equations() {
+        let mut sarsa = example();
+        // (s, a) = (0, 1), r = −1, s′ = 1, not terminal.
+        Agent::<Dummy>::learn(&mut sarsa, &0, &1, &step(1, -1.0, false, false));
+        // e: visited (0,1) → 0.8·0.5 + 1.5 (accumulating); the others → 0.8·e (λ alone, no γ).
+        assert_close(&sarsa.traces, &[0.16, 1.9, 0.32, 0.8]);
+        // δ = 0.5·(−1 + 0.9·Q(1,0) − Q(0,1)) = 0.5·(−1 + 0.45 − 2) = −1.275; Q += δ·e.
+        assert_close(sarsa.q.values(), &[0.796, -0.4225, 0.092, -2.02]);
+        // The a′ used in the target is the one the next `act` returns.
+        assert_eq!(sarsa.pending, Some((1, 0)));
+        assert_eq!(Agent::<Dummy>::act(&mut sarsa, &1, true), 0);
+        assert_eq!(sarsa.pending, None);
+    }
+
+    #[test]
+    fn terminated_does_not_bootstrap_and_truncated_does() {
+        let mut sarsa = example();
+        Agent::<Dummy>::learn(&mut sarsa, &0, &1, &step(1, -1.0, true, false));
+        // δ = 0.5·(−1 − 2) = −1.5.
+        assert_close(sarsa.q.values(), &[0.76, -0.85, 0.02, -2.2]);
+        assert_eq!(sarsa.pending, None);
+
+        let mut sarsa = example();
+        Agent::<Dummy>::learn(&mut sarsa, &0, &1, &step(1, -1.0, false, true));
+        assert_close(sarsa.q.values(), &[0.796, -0.4225, 0.092, -2.02]);
+        // The episode is over: no a′ is carried into the next one.
+        assert_eq!(sarsa.pending, None);
+    }
+
+    #[test]
+    fn begin_episode_clears_traces_and_pending_action() {
+        let mut sarsa = example();
+        Agent::<Dummy>::learn(&mut sarsa, &0, &1, &step(1, -1.0, false, false));
+        assert!(sarsa.pending.is_some());
+        Agent::<Dummy>::begin_episode(&mut sarsa);
+        assert!(sarsa.traces.iter().all(|&e| e == 0.0));
+        assert_eq!(sarsa.pending, None);
+        assert_eq!(sarsa.trace(0, 1), 0.0);
+    }
+
+    #[test]
+    fn pending_action_is_only_used_from_its_state() {
+        // ε = 1: every choice is random, so returning the pending a′ is the only way the
+        // same action can be guaranteed.
+        let config = SarsaConfig { epsilon: 1.0, ..SarsaConfig::default() };
+        let mut sarsa = Sarsa::new(3, 50, config, 3).unwrap();
+        sarsa.pending = Some((2, 17));
+        assert_eq!(Agent::<Dummy>::act(&mut sarsa, &2, true), 17);
+        sarsa.pending = Some((2, 17));
+        let draws = (0..20).map(|_| Agent::<Dummy>::act(&mut sarsa, &1, true)).collect::<Vec<_>>();
+        assert!(draws.iter().any(|&a| a != 17), "a′ of state 2 leaked into state 1: {draws:?}");
+    }
+
+    #[test]
+    fn random_tie_breaking_is_uniform_and_greedy_ties_go_low() {
+        let config = SarsaConfig { epsilon: 0.0, ..SarsaConfig::default() };
+        let mut sarsa = Sarsa::new(1, 4, config, 11).unwrap();
+        // Actions 1 and 3 tie for the best value; 0 and 2 must never be picked.
+        for (a, q) in [-1.0, 0.5, -1.0, 0.5].into_iter().enumerate() {
+            sarsa.q.set(0, a, q);
+        }
+        let mut counts = [0usize; 4];
+        for _ in 0..4000 {
+            counts[sarsa.epsilon_greedy(0)] += 1;
+        }
+        assert_eq!(counts[0] + counts[2], 0, "{counts:?}");
+        assert!((1800..=2200).contains(&counts[1]), "{counts:?}");
+        assert_eq!(sarsa.greedy(0), 1);
+        assert_eq!(Agent::<Dummy>::act(&mut sarsa, &0, false), 1);
+    }
+
+    #[test]
+    fn epsilon_explores_at_the_configured_rate() {
+        let config = SarsaConfig { epsilon: 0.2, ..SarsaConfig::default() };
+        let mut sarsa = Sarsa::new(1, 5, config, 5).unwrap();
+        sarsa.q.set(0, 4, 1.0);
+        let n = 20_000;
+        let other = (0..n).filter(|_| sarsa.epsilon_greedy(0) != 4).count();
+        // A random action is a non-greedy one with probability ε·4/5 = 0.16.
+        let rate = other as f64 / n as f64;
+        assert!((rate - 0.16).abs() < 0.01, "non-greedy rate {rate}");
+    }
+
+    #[test]
+    fn defaults_are_table_1_and_validate_names_the_field() {
+        let c = SarsaConfig::default();
+        assert_eq!(
+            (c.alpha, c.gamma, c.epsilon, c.lambda, c.trace_weight),
+            (0.95, 0.95, 0.05, 0.95, 1.0)
+        );
+        c.validate("x.toml").unwrap();
+        let bad = [
+            (SarsaConfig { alpha: 0.0, ..c.clone() }, "sarsa.alpha"),
+            (SarsaConfig { alpha: 1.5, ..c.clone() }, "sarsa.alpha"),
+            (SarsaConfig { gamma: -0.1, ..c.clone() }, "sarsa.gamma"),
+            (SarsaConfig { epsilon: f64::NAN, ..c.clone() }, "sarsa.epsilon"),
+            (SarsaConfig { lambda: 1.01, ..c.clone() }, "sarsa.lambda"),
+            (SarsaConfig { trace_weight: 0.0, ..c.clone() }, "sarsa.trace_weight"),
+            (SarsaConfig { trace_weight: f64::INFINITY, ..c.clone() }, "sarsa.trace_weight"),
+        ];
+        for (config, name) in bad {
+            match config.validate("x.toml") {
+                Err(Error::Config { file, field, message }) => {
+                    assert_eq!((file.as_str(), field.as_str()), ("x.toml", name));
+                    assert!(message.contains("got"), "{message}");
+                }
+                other => panic!("{name}: expected a config error, got {other:?}"),
+            }
+        }
+        // Edges of the closed ranges are allowed.
+        SarsaConfig { alpha: 1.0, gamma: 0.0, epsilon: 1.0, lambda: 0.0, trace_weight: 1e-9 }
+            .validate("x.toml")
+            .unwrap();
+    }
+
+    #[test]
+    fn config_reads_from_toml_and_refuses_unknown_fields() {
+        let c: SarsaConfig = toml::from_str("alpha = 0.5\nlambda = 0.9").unwrap();
+        assert_eq!(c, SarsaConfig { alpha: 0.5, lambda: 0.9, ..SarsaConfig::default() });
+        assert!(toml::from_str::<SarsaConfig>("alpah = 0.5").is_err());
+        let back: SarsaConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn table_rejects_bad_shapes_labels_and_metadata() {
+        assert!(QTable::new(0, 3).is_err());
+        assert!(QTable::new(3, 0).is_err());
+        assert!(QTable::with_labels(vec!["5 mm".into()], vec!["1".into()]).is_err());
+        assert!(QTable::with_labels(vec!["".into()], vec!["1".into()]).is_err());
+        let mut t = QTable::new(2, 2).unwrap();
+        assert!(t.set_meta("two words", "x").is_err());
+        assert!(t.set_meta("k", " padded").is_err());
+        assert!(t.set_meta("k", "a\nb").is_err());
+        t.set_meta("note", "several words are fine").unwrap();
+        assert_eq!(t.meta_value("note"), Some("several words are fine"));
+        assert!(t.check_spaces(&Space::Discrete(2), &Space::Discrete(2)).is_ok());
+        assert!(t.check_spaces(&Space::Discrete(3), &Space::Discrete(2)).is_err());
+        let continuous = Space::Box { low: vec![0.0; 2], high: vec![1.0; 2] };
+        assert!(t.check_spaces(&Space::Discrete(2), &continuous).is_err());
+    }
+
+    #[test]
+    fn text_format_is_the_documented_one() {
+        let mut t =
+            QTable::with_labels(vec!["5".into(), "10".into()], vec!["0.1".into(), "4".into()])
+                .unwrap();
+        t.set_meta("experiment", "sarsa").unwrap();
+        t.set(0, 1, -0.1);
+        t.set(1, 0, 1.0 / 3.0);
+        let want = "# pegrl Q-table v1\nmeta experiment sarsa\nstates 2\nactions 2\n\
+                    state_labels 5 10\naction_labels 0.1 4\nq 0 0.0 -0.1\n\
+                    q 1 0.3333333333333333 0.0\n";
+        assert_eq!(t.to_text(), want);
+        assert_eq!(QTable::parse(want, Path::new("t")).unwrap(), t);
+    }
+}

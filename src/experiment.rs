@@ -1,0 +1,620 @@
+//! One experiment run end to end: the resolved configuration, the episode loop, and the run
+//! folder (`config.toml`, `episodes.csv`, `steps.csv`, the paper-style figure and the saved
+//! policy).
+//!
+//! Resolution order: built-in defaults (the paper's values, identical to
+//! `experiments/<name>.toml`), then the `--config` file, then command-line flags. The run
+//! folder keeps the resolved configuration, so `pegrl run --config <run>/config.toml`
+//! repeats a run byte for byte.
+
+use crate::calibrate::CalibrationConfig;
+use crate::contact::ContactConfig;
+use crate::ddpg::{ACTOR_FILE, Actor, Ddpg, DdpgConfig};
+use crate::env::{Agent, Environment};
+use crate::error::{Error, Result};
+use crate::fuzzy_control::{FuzzyControlConfig, FuzzyStiffness};
+use crate::geometry::GeometryConfig;
+use crate::io::{create_dir_all, write_atomic, write_atomic_with};
+use crate::peg_env::{ControlConfig, PegAction, PegEnvConfig, PegInHole, PegInfo, TaskConfig};
+use crate::record::{EpisodeRecord, Outcome, StepRecord};
+use crate::reward::RewardConfig;
+use crate::runner::{ConstantAgent, run_episode};
+use crate::sarsa::{QTable, Sarsa, SarsaConfig};
+use crate::seeding::{self, Stream};
+use crate::sensor::SensorConfig;
+use crate::tasks::{ContinuousPeg, DepthBins, FuzzyAgent, ObservationScale};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// The experiments of the paper, plus the constant-admittance baseline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExperimentKind {
+    /// Constant admittance (Table 1 stiffness on every axis), no learning.
+    Constant,
+    /// SARSA(λ) moving x directly, other axes constant admittance (paper §3.2).
+    Position,
+    /// Mamdani fuzzy stiffness controller (paper §3.3).
+    Fuzzy,
+    /// SARSA(λ) variable stiffness (paper §3.4).
+    Sarsa,
+    /// DDPG variable stiffness (paper §3.5).
+    Ddpg,
+}
+
+impl ExperimentKind {
+    /// Every experiment, in the paper's order, the baseline first.
+    pub const ALL: [ExperimentKind; 5] = [
+        ExperimentKind::Constant,
+        ExperimentKind::Position,
+        ExperimentKind::Fuzzy,
+        ExperimentKind::Sarsa,
+        ExperimentKind::Ddpg,
+    ];
+
+    /// The name used on the command line and in folders.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExperimentKind::Constant => "constant",
+            ExperimentKind::Position => "position",
+            ExperimentKind::Fuzzy => "fuzzy",
+            ExperimentKind::Sarsa => "sarsa",
+            ExperimentKind::Ddpg => "ddpg",
+        }
+    }
+
+    /// The paper's figure for this experiment.
+    pub fn figure_title(self) -> &'static str {
+        match self {
+            ExperimentKind::Constant => "Constant admittance (Table 1 stiffness)",
+            ExperimentKind::Position => "Fig. 7: assembly using position control",
+            ExperimentKind::Fuzzy => "Fig. 8: compliance assembly using fuzzy control",
+            ExperimentKind::Sarsa => "Fig. 9: variable stiffness using SARSA",
+            ExperimentKind::Ddpg => "Fig. 12: variable stiffness using DDPG",
+        }
+    }
+
+    /// Episodes of the paper's figure (the default of `--episodes`).
+    pub fn default_episodes(self) -> usize {
+        match self {
+            ExperimentKind::Ddpg => 50,
+            _ => 30,
+        }
+    }
+
+    /// Whether the experiment learns (and so saves a policy).
+    pub fn learns(self) -> bool {
+        matches!(self, ExperimentKind::Position | ExperimentKind::Sarsa | ExperimentKind::Ddpg)
+    }
+}
+
+impl fmt::Display for ExperimentKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ExperimentKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        ExperimentKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| {
+            Error::Usage(format!(
+                "unknown experiment `{s}`: expected one of constant, position, fuzzy, sarsa, ddpg"
+            ))
+        })
+    }
+}
+
+/// Which experiment, how long, which seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// The experiment.
+    pub experiment: ExperimentKind,
+    /// Number of episodes (≥ 1).
+    pub episodes: usize,
+    /// Seed of every random stream of the run.
+    pub seed: u64,
+}
+
+/// The discrete state and action sets of the SARSA experiments (paper §3.2, §3.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiscreteConfig {
+    /// Depth state edges S, mm: state i holds depths in (S[i−1], S[i]].
+    pub depth_bins_mm: Vec<f64>,
+    /// Stiffness action set A of the sarsa experiment (applied to every axis).
+    pub stiffness_actions: Vec<f64>,
+    /// x displacement action set A1 of the position experiment, mm.
+    pub position_actions_mm: Vec<f64>,
+}
+
+impl Default for DiscreteConfig {
+    fn default() -> Self {
+        DiscreteConfig {
+            depth_bins_mm: vec![5.0, 10.0, 15.0, 22.0, 26.0, 28.0, 30.0],
+            stiffness_actions: vec![0.1, 1.0, 1.5, 2.0, 4.0],
+            position_actions_mm: vec![-1.0, -0.5, 0.0, 0.5, 1.0],
+        }
+    }
+}
+
+/// The continuous action box of the DDPG experiment and its state scaling.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContinuousConfig {
+    /// Range of K1, K2, K3 (paper: 0.1 … 4).
+    pub stiffness_range: [f64; 2],
+    /// Scaling of the 8-dimensional state.
+    pub observation_scale: ObservationScale,
+}
+
+impl Default for ContinuousConfig {
+    fn default() -> Self {
+        ContinuousConfig { stiffness_range: [0.1, 4.0], observation_scale: Default::default() }
+    }
+}
+
+/// Everything one run needs: the file format of `experiments/*.toml` and `config.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Experiment, episodes, seed.
+    pub run: RunConfig,
+    /// Start distribution, success and failure.
+    #[serde(default)]
+    pub task: TaskConfig,
+    /// Peg and hole.
+    #[serde(default)]
+    pub geometry: GeometryConfig,
+    /// Contact material.
+    #[serde(default)]
+    pub contact: ContactConfig,
+    /// Inner admittance loop.
+    #[serde(default)]
+    pub control: ControlConfig,
+    /// F/T sensor.
+    #[serde(default)]
+    pub sensor: SensorConfig,
+    /// Gravity-compensation calibration.
+    #[serde(default)]
+    pub calibration: CalibrationConfig,
+    /// Fuzzy reward.
+    #[serde(default)]
+    pub reward: RewardConfig,
+    /// SARSA states and actions.
+    #[serde(default)]
+    pub discrete: DiscreteConfig,
+    /// SARSA(λ) hyper-parameters (Table 1).
+    #[serde(default)]
+    pub sarsa: SarsaConfig,
+    /// DDPG action box and state scaling.
+    #[serde(default)]
+    pub continuous: ContinuousConfig,
+    /// DDPG hyper-parameters (Table 2).
+    #[serde(default)]
+    pub ddpg: DdpgConfig,
+    /// Fuzzy controller.
+    #[serde(default)]
+    pub fuzzy: FuzzyControlConfig,
+}
+
+impl ExperimentConfig {
+    /// The built-in defaults of `kind`: the paper's values.
+    pub fn defaults(kind: ExperimentKind) -> Self {
+        ExperimentConfig {
+            run: RunConfig { experiment: kind, episodes: kind.default_episodes(), seed: 1 },
+            task: Default::default(),
+            geometry: Default::default(),
+            contact: Default::default(),
+            control: Default::default(),
+            sensor: Default::default(),
+            calibration: Default::default(),
+            reward: Default::default(),
+            discrete: Default::default(),
+            sarsa: Default::default(),
+            continuous: Default::default(),
+            ddpg: Default::default(),
+            fuzzy: Default::default(),
+        }
+    }
+
+    /// Read `path`; `expected`, when given, must match its `run.experiment`.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let file = path.display().to_string();
+        let config: ExperimentConfig = toml::from_str(&text).map_err(|e| {
+            Error::format(path, format!("not a valid experiment file: {}", e.to_string().trim()))
+        })?;
+        config.validate(&file)?;
+        Ok(config)
+    }
+
+    /// The environment's part of the configuration.
+    pub fn env_config(&self) -> PegEnvConfig {
+        PegEnvConfig {
+            task: self.task.clone(),
+            geometry: self.geometry.clone(),
+            contact: self.contact.clone(),
+            control: self.control.clone(),
+            sensor: self.sensor.clone(),
+            calibration: self.calibration.clone(),
+            reward: self.reward.clone(),
+        }
+    }
+
+    /// Check every section, naming `file`, the field and the allowed range.
+    pub fn validate(&self, file: &str) -> Result<()> {
+        if !(1..=1_000_000).contains(&self.run.episodes) {
+            return Err(Error::config(
+                file,
+                "run.episodes",
+                format!("must be in [1, 1000000], got {}", self.run.episodes),
+            ));
+        }
+        self.env_config().validate(file)?;
+        let d = &self.discrete;
+        if d.depth_bins_mm.is_empty()
+            || d.depth_bins_mm.windows(2).any(|w| w[0] >= w[1])
+            || d.depth_bins_mm.iter().any(|v| !v.is_finite())
+        {
+            return Err(Error::config(
+                file,
+                "discrete.depth_bins_mm",
+                format!(
+                    "must be a non-empty, strictly increasing list of mm, got {:?}",
+                    d.depth_bins_mm
+                ),
+            ));
+        }
+        let [lo, hi] = self.continuous.stiffness_range;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi) {
+            return Err(Error::config(
+                file,
+                "continuous.stiffness_range",
+                format!("must be [low, high] with 0 < low < high, got [{lo}, {hi}]"),
+            ));
+        }
+        if d.stiffness_actions.is_empty()
+            || d.stiffness_actions.iter().any(|k| !(k.is_finite() && *k > 0.0))
+        {
+            return Err(Error::config(
+                file,
+                "discrete.stiffness_actions",
+                format!(
+                    "must be a non-empty list of stiffnesses > 0, got {:?}",
+                    d.stiffness_actions
+                ),
+            ));
+        }
+        let lateral = self.control.max_lateral_step_mm;
+        if d.position_actions_mm.is_empty()
+            || d.position_actions_mm.iter().any(|x| !(x.is_finite() && x.abs() <= lateral))
+        {
+            return Err(Error::config(
+                file,
+                "discrete.position_actions_mm",
+                format!(
+                    "must be a non-empty list of displacements within ±control.max_lateral_step_mm ({lateral}), got {:?}",
+                    d.position_actions_mm
+                ),
+            ));
+        }
+        self.continuous.observation_scale.validate(file)?;
+        self.sarsa.validate(file)?;
+        self.ddpg.validate(file)?;
+        self.fuzzy.validate(file)?;
+        Ok(())
+    }
+
+    /// The TOML text of this configuration.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("every field of the configuration serialises")
+    }
+}
+
+/// What a finished run produced.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// One record per episode.
+    pub episodes: Vec<EpisodeRecord>,
+    /// One record per adjustment step.
+    pub steps: Vec<StepRecord>,
+    /// The learned policy, when the experiment learns.
+    pub policy: Option<Policy>,
+}
+
+/// A learned policy, ready to save.
+#[derive(Debug, Clone)]
+pub enum Policy {
+    /// A SARSA Q-table (position or sarsa experiment).
+    QTable(QTable),
+    /// A DDPG actor.
+    Actor(Box<Actor>),
+}
+
+/// Progress of a run: called after each episode with (episodes done, successes so far).
+pub type Progress<'a> = &'a mut dyn FnMut(usize, usize);
+
+/// Turn the steps of one episode into rows.
+fn records(
+    episode: usize,
+    steps: &[crate::env::Step<impl Clone, PegInfo>],
+) -> (EpisodeRecord, Vec<StepRecord>) {
+    let mut rows = Vec::with_capacity(steps.len());
+    let mut total = 0.0;
+    let mut max_force: f64 = 0.0;
+    for s in steps {
+        total += s.reward;
+        max_force = max_force.max(s.info.max_force_n);
+        let w = &s.info.wrench;
+        rows.push(StepRecord {
+            episode,
+            step: s.info.step,
+            depth_mm: s.info.depth_mm,
+            fx: w.force.x,
+            fy: w.force.y,
+            fz: w.force.z,
+            mx: w.torque.x,
+            my: w.torque.y,
+            theta_x_deg: s.info.tilt.0.to_degrees(),
+            theta_y_deg: s.info.tilt.1.to_degrees(),
+            action: s.info.action.clone(),
+            reward: s.reward,
+        });
+    }
+    let last = steps.last().expect("an episode has at least one step");
+    let outcome = last.info.outcome.unwrap_or(Outcome::StepLimit);
+    let record = EpisodeRecord {
+        episode,
+        reward: total,
+        steps: steps.len(),
+        depth_mm: last.info.depth_mm,
+        success: outcome == Outcome::Success,
+        max_force_n: max_force,
+        outcome,
+    };
+    (record, rows)
+}
+
+/// Run `agent` for `episodes` episodes on `env`, episode k starting from the seed
+/// `seeding::derive(seed, InitialPose, k)`.
+fn drive<E, A>(
+    env: &mut E,
+    agent: &mut A,
+    episodes: usize,
+    seed: u64,
+    train: bool,
+    progress: Progress<'_>,
+) -> (Vec<EpisodeRecord>, Vec<StepRecord>)
+where
+    E: Environment<Info = PegInfo>,
+    A: Agent<E>,
+{
+    let mut eps = Vec::with_capacity(episodes);
+    let mut rows = Vec::new();
+    let mut successes = 0;
+    for k in 0..episodes {
+        let steps =
+            run_episode(env, agent, seeding::derive(seed, Stream::InitialPose, k as u64), train);
+        let (record, mut step_rows) = records(k + 1, &steps);
+        successes += usize::from(record.success);
+        eps.push(record);
+        rows.append(&mut step_rows);
+        progress(k + 1, successes);
+    }
+    (eps, rows)
+}
+
+fn stiffness_labels(values: &[f64]) -> Vec<String> {
+    values.iter().map(|v| format!("{v}")).collect()
+}
+
+/// Run the experiment described by `config` (validated), training where it learns.
+pub fn run(config: &ExperimentConfig, progress: Progress<'_>) -> Result<RunResult> {
+    let seed = config.run.seed;
+    let episodes = config.run.episodes;
+    let env = PegInHole::new(config.env_config(), seed)?;
+    let d = &config.discrete;
+    let labels_s = stiffness_labels(&d.depth_bins_mm);
+    match config.run.experiment {
+        ExperimentKind::Constant => {
+            let mut env = env;
+            let k = config.control.translation.stiffness;
+            let k_rot = config.control.rotation.stiffness;
+            let mut agent = ConstantAgent(PegAction::Stiffness { k_xy: k, k_z: k, k_rot });
+            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress);
+            Ok(RunResult { episodes, steps, policy: None })
+        }
+        ExperimentKind::Fuzzy => {
+            let mut env = env;
+            let mut agent = FuzzyAgent(FuzzyStiffness::new(config.fuzzy.clone()));
+            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress);
+            Ok(RunResult { episodes, steps, policy: None })
+        }
+        kind @ (ExperimentKind::Sarsa | ExperimentKind::Position) => {
+            let (actions, labels_a): (Vec<PegAction>, Vec<String>) =
+                if kind == ExperimentKind::Sarsa {
+                    (
+                        d.stiffness_actions.iter().map(|&k| PegAction::uniform(k)).collect(),
+                        stiffness_labels(&d.stiffness_actions),
+                    )
+                } else {
+                    (
+                        d.position_actions_mm
+                            .iter()
+                            .map(|&dx| PegAction::PositionX { dx_mm: dx })
+                            .collect(),
+                        stiffness_labels(&d.position_actions_mm),
+                    )
+                };
+            let mut env = DepthBins::new(env, d.depth_bins_mm.clone(), actions)?;
+            let mut table = QTable::with_labels(labels_s, labels_a)?;
+            table.set_meta("experiment", kind.name())?;
+            let mut agent = Sarsa::from_table(table, config.sarsa.clone(), seed);
+            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress);
+            Ok(RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())) })
+        }
+        ExperimentKind::Ddpg => {
+            let mut env = ContinuousPeg::new(
+                env,
+                config.continuous.observation_scale.clone(),
+                config.continuous.stiffness_range,
+            );
+            let mut agent = Ddpg::for_env(&env, &config.ddpg, seed)?;
+            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress);
+            Ok(RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent.actor()))) })
+        }
+    }
+}
+
+/// Evaluate a saved policy greedily (no exploration, no learning) under `config`'s task.
+pub fn evaluate(
+    config: &ExperimentConfig,
+    policy: &Policy,
+    progress: Progress<'_>,
+) -> Result<RunResult> {
+    let seed = config.run.seed;
+    let env = PegInHole::new(config.env_config(), seed)?;
+    match policy {
+        Policy::QTable(table) => {
+            let kind = table.meta_value("experiment").unwrap_or("sarsa");
+            let parse = |labels: &[String], what: &str| -> Result<Vec<f64>> {
+                labels
+                    .iter()
+                    .map(|l| {
+                        l.parse::<f64>().map_err(|_| {
+                            Error::Other(format!("Q-table {what} label `{l}` is not a number"))
+                        })
+                    })
+                    .collect()
+            };
+            let bins = parse(table.state_labels(), "state")?;
+            let values = parse(table.action_labels(), "action")?;
+            let actions = match kind {
+                "position" => values.iter().map(|&dx| PegAction::PositionX { dx_mm: dx }).collect(),
+                "sarsa" => values.iter().map(|&k| PegAction::uniform(k)).collect(),
+                other => {
+                    return Err(Error::Other(format!("Q-table of unknown experiment `{other}`")));
+                }
+            };
+            let mut env = DepthBins::new(env, bins, actions)?;
+            let mut agent = Sarsa::from_table(table.clone(), config.sarsa.clone(), seed);
+            let (episodes, steps) =
+                drive(&mut env, &mut agent, config.run.episodes, seed, false, progress);
+            Ok(RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())) })
+        }
+        Policy::Actor(actor) => {
+            let mut env = ContinuousPeg::new(
+                env,
+                config.continuous.observation_scale.clone(),
+                config.continuous.stiffness_range,
+            );
+            let mut agent = (**actor).clone();
+            let (episodes, steps) =
+                drive(&mut env, &mut agent, config.run.episodes, seed, false, progress);
+            Ok(RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent))) })
+        }
+    }
+}
+
+/// File name of a saved SARSA Q-table in a run folder.
+pub const QTABLE_FILE: &str = "policy.qtable";
+
+/// Load a policy: a Q-table file, or a DDPG actor file (or the folder holding `actor.txt`).
+pub fn load_policy(path: &Path) -> Result<Policy> {
+    let actor_path = if path.is_dir() { path.join(ACTOR_FILE) } else { path.to_path_buf() };
+    if !actor_path.exists() {
+        return Err(Error::io(
+            &actor_path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such policy file"),
+        ));
+    }
+    let text = std::fs::read_to_string(&actor_path).map_err(|e| Error::io(&actor_path, e))?;
+    if text.starts_with(crate::sarsa::QTABLE_HEADER) {
+        Ok(Policy::QTable(QTable::parse(&text, &actor_path)?))
+    } else {
+        Ok(Policy::Actor(Box::new(Actor::from_text(&text, &actor_path)?)))
+    }
+}
+
+/// Serialise rows to CSV bytes.
+pub fn csv_bytes<T: Serialize>(rows: &[T], path: &Path) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| Error::format(path, e.to_string()))?;
+    }
+    w.into_inner().map_err(|e| Error::format(path, e.to_string()))
+}
+
+/// Read `episodes.csv`.
+pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRecord>> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| Error::format(path, e.to_string()))?;
+    r.deserialize().map(|row| row.map_err(|e| Error::format(path, e.to_string()))).collect()
+}
+
+/// Read `steps.csv`.
+pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| Error::format(path, e.to_string()))?;
+    r.deserialize().map(|row| row.map_err(|e| Error::format(path, e.to_string()))).collect()
+}
+
+/// Names of the files in a run folder.
+pub mod files {
+    /// The resolved configuration.
+    pub const CONFIG: &str = "config.toml";
+    /// One row per episode.
+    pub const EPISODES: &str = "episodes.csv";
+    /// One row per adjustment step.
+    pub const STEPS: &str = "steps.csv";
+    /// The paper-style figure (`figure.png`, `figure.svg`).
+    pub const FIGURE_STEM: &str = "figure";
+    /// Written last: its presence marks a complete run folder.
+    pub const DONE: &str = "DONE";
+}
+
+/// Check that `dir` can be used for results (created if missing) before any work is done.
+pub fn prepare_out_dir(dir: &Path) -> Result<()> {
+    create_dir_all(dir)?;
+    let probe = dir.join(".pegrl-write-test");
+    std::fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Write a run folder: configuration, CSVs, figure, policy, then the `DONE` marker. Every
+/// file is written atomically; a folder without `DONE` is incomplete.
+pub fn write_run(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Result<()> {
+    create_dir_all(dir)?;
+    let _ = std::fs::remove_file(dir.join(files::DONE));
+    write_atomic(&dir.join(files::CONFIG), config.to_toml().as_bytes())?;
+    let ep_path = dir.join(files::EPISODES);
+    write_atomic(&ep_path, &csv_bytes(&result.episodes, &ep_path)?)?;
+    let st_path = dir.join(files::STEPS);
+    write_atomic(&st_path, &csv_bytes(&result.steps, &st_path)?)?;
+    crate::plot::episode_figure_with_success_depth(
+        &result.episodes,
+        config.run.experiment.figure_title(),
+        &dir.join(files::FIGURE_STEM),
+        config.task.success_depth_mm,
+    )?;
+    match &result.policy {
+        Some(Policy::QTable(t)) => t.save(&dir.join(QTABLE_FILE))?,
+        Some(Policy::Actor(a)) => {
+            let path = dir.join(ACTOR_FILE);
+            let text = a.to_text()?;
+            write_atomic_with(&path, |tmp| {
+                std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(tmp, e))
+            })?
+        }
+        None => {}
+    }
+    write_atomic(&dir.join(files::DONE), b"")
+}
+
+/// The default run folder of an experiment: `runs/<experiment>/seed-<seed>`.
+pub fn default_out_dir(kind: ExperimentKind, seed: u64) -> PathBuf {
+    PathBuf::from("runs").join(kind.name()).join(format!("seed-{seed}"))
+}

@@ -1,0 +1,222 @@
+//! Views of the peg-in-hole environment for each learner, and the non-learning controllers.
+//!
+//! SARSA(λ) needs finite states and actions: [`DepthBins`] maps the insertion depth onto the
+//! paper's state set S and an action index onto a stiffness (or, for position control, an x
+//! displacement). DDPG needs real vectors: [`ContinuousPeg`] gives the 8-dimensional state
+//! [Fx, Fy, Fz, Mx, My, θx, θy, h], scaled to about [−1, 1], and takes [K1, K2, K3].
+//! Both pass the environment's [`PegInfo`] through, so every experiment logs the same rows.
+
+use crate::env::{Agent, Environment, Space, Step};
+use crate::error::{Error, Result};
+use crate::fuzzy_control::FuzzyStiffness;
+use crate::peg_env::{PegAction, PegInHole, PegInfo, PegObservation};
+use serde::{Deserialize, Serialize};
+
+/// The discrete state of the paper: the index of the first depth bin edge at or above the
+/// depth (depths beyond the last edge fall in the last bin).
+pub fn depth_state(depth_bins_mm: &[f64], depth_mm: f64) -> usize {
+    depth_bins_mm.iter().position(|&edge| depth_mm <= edge).unwrap_or(depth_bins_mm.len() - 1)
+}
+
+/// The peg-in-hole task with the paper's depth states and a finite action set.
+pub struct DepthBins {
+    env: PegInHole,
+    depth_bins_mm: Vec<f64>,
+    actions: Vec<PegAction>,
+}
+
+impl DepthBins {
+    /// Wrap `env` with state edges `depth_bins_mm` (increasing, mm) and `actions`.
+    pub fn new(env: PegInHole, depth_bins_mm: Vec<f64>, actions: Vec<PegAction>) -> Result<Self> {
+        if depth_bins_mm.is_empty() || depth_bins_mm.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(Error::Other(format!(
+                "depth bins must be non-empty and strictly increasing, got {depth_bins_mm:?}"
+            )));
+        }
+        if actions.is_empty() {
+            return Err(Error::Other("the action set is empty".into()));
+        }
+        Ok(DepthBins { env, depth_bins_mm, actions })
+    }
+
+    /// The wrapped environment.
+    pub fn inner(&self) -> &PegInHole {
+        &self.env
+    }
+
+    /// The action of index `a`.
+    pub fn action(&self, a: usize) -> PegAction {
+        self.actions[a]
+    }
+
+    fn state(&self, obs: &PegObservation) -> usize {
+        depth_state(&self.depth_bins_mm, obs.depth_mm)
+    }
+}
+
+impl Environment for DepthBins {
+    type Observation = usize;
+    type Action = usize;
+    type Info = PegInfo;
+
+    fn observation_space(&self) -> Space {
+        Space::Discrete(self.depth_bins_mm.len())
+    }
+
+    fn action_space(&self) -> Space {
+        Space::Discrete(self.actions.len())
+    }
+
+    fn reset(&mut self, seed: u64) -> usize {
+        let obs = self.env.reset(seed);
+        self.state(&obs)
+    }
+
+    fn step(&mut self, action: &usize) -> Step<usize, PegInfo> {
+        let a = self.actions[(*action).min(self.actions.len() - 1)];
+        let s = self.env.step(&a);
+        Step {
+            observation: self.state(&s.observation),
+            reward: s.reward,
+            terminated: s.terminated,
+            truncated: s.truncated,
+            info: s.info,
+        }
+    }
+}
+
+/// How the DDPG state is scaled: each component is divided by its scale, so typical values
+/// lie within about [−1, 1] (the networks train poorly on raw N, N·m, rad and mm together).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationScale {
+    /// Scale of Fx, Fy, Fz, N.
+    pub force_n: f64,
+    /// Scale of Mx, My, N·m.
+    pub torque_nm: f64,
+    /// Scale of θx, θy, degrees.
+    pub tilt_deg: f64,
+    /// Scale of the depth h, mm (h is mapped to 2·h/scale − 1).
+    pub depth_mm: f64,
+}
+
+impl Default for ObservationScale {
+    fn default() -> Self {
+        ObservationScale { force_n: 10.0, torque_nm: 0.2, tilt_deg: 10.0, depth_mm: 35.0 }
+    }
+}
+
+impl ObservationScale {
+    /// Check every scale is positive.
+    pub fn validate(&self, file: &str) -> Result<()> {
+        for (field, v) in [
+            ("observation_scale.force_n", self.force_n),
+            ("observation_scale.torque_nm", self.torque_nm),
+            ("observation_scale.tilt_deg", self.tilt_deg),
+            ("observation_scale.depth_mm", self.depth_mm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::config(file, field, format!("must be > 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The scaled 8-vector [Fx, Fy, Fz, Mx, My, θx, θy, h].
+    pub fn scale(&self, obs: &PegObservation) -> Vec<f64> {
+        let w = &obs.wrench;
+        let t = self.tilt_deg.to_radians();
+        vec![
+            w.force.x / self.force_n,
+            w.force.y / self.force_n,
+            w.force.z / self.force_n,
+            w.torque.x / self.torque_nm,
+            w.torque.y / self.torque_nm,
+            obs.tilt.0 / t,
+            obs.tilt.1 / t,
+            2.0 * obs.depth_mm / self.depth_mm - 1.0,
+        ]
+    }
+}
+
+/// The peg-in-hole task as DDPG sees it: scaled 8-vector in, [K1, K2, K3] out.
+pub struct ContinuousPeg {
+    env: PegInHole,
+    scale: ObservationScale,
+    stiffness_range: [f64; 2],
+}
+
+impl ContinuousPeg {
+    /// Wrap `env`; actions are clamped into `stiffness_range` on every axis group.
+    pub fn new(env: PegInHole, scale: ObservationScale, stiffness_range: [f64; 2]) -> Self {
+        ContinuousPeg { env, scale, stiffness_range }
+    }
+
+    /// The wrapped environment.
+    pub fn inner(&self) -> &PegInHole {
+        &self.env
+    }
+}
+
+impl Environment for ContinuousPeg {
+    type Observation = Vec<f64>;
+    type Action = Vec<f64>;
+    type Info = PegInfo;
+
+    fn observation_space(&self) -> Space {
+        Space::Box { low: vec![-1.0; 8], high: vec![1.0; 8] }
+    }
+
+    fn action_space(&self) -> Space {
+        let [lo, hi] = self.stiffness_range;
+        Space::Box { low: vec![lo; 3], high: vec![hi; 3] }
+    }
+
+    fn reset(&mut self, seed: u64) -> Vec<f64> {
+        let obs = self.env.reset(seed);
+        self.scale.scale(&obs)
+    }
+
+    fn step(&mut self, action: &Vec<f64>) -> Step<Vec<f64>, PegInfo> {
+        let [lo, hi] = self.stiffness_range;
+        let k = |i: usize| action.get(i).copied().unwrap_or(lo).clamp(lo, hi);
+        let a = PegAction::Stiffness { k_xy: k(0), k_z: k(1), k_rot: k(2) };
+        let s = self.env.step(&a);
+        Step {
+            observation: self.scale.scale(&s.observation),
+            reward: s.reward,
+            terminated: s.terminated,
+            truncated: s.truncated,
+            info: s.info,
+        }
+    }
+}
+
+/// The Mamdani fuzzy stiffness controller (paper §3.3) as an agent: depth and the largest
+/// force of the last step in, one stiffness for every axis out. It does not learn.
+pub struct FuzzyAgent(pub FuzzyStiffness);
+
+impl Agent<PegInHole> for FuzzyAgent {
+    fn act(&mut self, obs: &PegObservation, _explore: bool) -> PegAction {
+        PegAction::uniform(self.0.stiffness(obs.depth_mm, obs.max_force_n))
+    }
+
+    fn learn(&mut self, _: &PegObservation, _: &PegAction, _: &Step<PegObservation, PegInfo>) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn depth_states_follow_the_paper_bins() {
+        let bins = [5.0, 10.0, 15.0, 22.0, 26.0, 28.0, 30.0];
+        assert_eq!(depth_state(&bins, 0.0), 0);
+        assert_eq!(depth_state(&bins, 5.0), 0);
+        assert_eq!(depth_state(&bins, 5.1), 1);
+        assert_eq!(depth_state(&bins, 27.0), 5);
+        assert_eq!(depth_state(&bins, 29.9), 6);
+        assert_eq!(depth_state(&bins, 34.0), 6);
+        assert_eq!(depth_state(&bins, -1.0), 0);
+    }
+}
