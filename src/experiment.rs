@@ -618,3 +618,47 @@ pub fn write_run(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> R
 pub fn default_out_dir(kind: ExperimentKind, seed: u64) -> PathBuf {
     PathBuf::from("runs").join(kind.name()).join(format!("seed-{seed}"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The files under experiments/ are the built-in defaults, written out: they must never
+    /// drift apart (regenerate with `PEGRL_WRITE_EXPERIMENTS=1 cargo test`).
+    const UNITS: &str = "\
+# Units: a field's suffix names its unit (_mm, _n, _nm = N·m, _s, _deg, _mm_s, _kg, _m_s2).
+# [control.translation]: mass N·s²/mm, damping N·s/mm, stiffness N/mm, period_s s (Table 1).
+# [control.rotation]: the same numbers in N·m·s²/rad, N·m·s/rad, N·m/rad, about the peg tip.
+# Stability: contact.stiffness_n_per_mm × period_s must stay well below damping
+# (20 N/mm × 0.5 ms = 0.01 < 0.02 N·s/mm): the force is measured one cycle late.
+# [discrete]: depth_bins_mm are the SARSA states S (mm), stiffness_actions A (N/mm),
+# position_actions_mm A1 (mm). [continuous].stiffness_range bounds DDPG's K1, K2, K3.
+# [sarsa] Table 1, [ddpg] Table 2; learning rates, rates and discounts are unitless.
+";
+
+    #[test]
+    fn experiment_files_are_the_defaults() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
+        for kind in ExperimentKind::ALL {
+            let path = dir.join(format!("{}.toml", kind.name()));
+            let defaults = ExperimentConfig::defaults(kind);
+            if std::env::var_os("PEGRL_WRITE_EXPERIMENTS").is_some() {
+                let text = format!(
+                    "# pegrl experiment `{}`: the built-in defaults (the paper's values).\n{UNITS}\n{}",
+                    kind.name(),
+                    defaults.to_toml()
+                );
+                std::fs::write(&path, text).unwrap();
+            }
+            let loaded = ExperimentConfig::load(&path).unwrap();
+            assert_eq!(loaded, defaults, "{} differs from the defaults", path.display());
+        }
+    }
+
+    #[test]
+    fn defaults_validate() {
+        for kind in ExperimentKind::ALL {
+            ExperimentConfig::defaults(kind).validate("<defaults>").unwrap();
+        }
+    }
+}

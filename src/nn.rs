@@ -1192,7 +1192,7 @@ mod kernel {
         }
 
         /// Rows × vectors of one AVX-512 register block.
-        const MR512: usize = 12;
+        const MR512: usize = 10;
         const NV512: usize = 1;
 
         /// AVX-512: register blocks of up to MR512 rows × 8·NV512 columns, the right edge

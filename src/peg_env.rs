@@ -35,7 +35,9 @@ pub struct TaskConfig {
     /// Initial tilt θ range, degrees, drawn uniformly, about a random horizontal axis.
     pub tilt_deg: [f64; 2],
     /// Initial lateral offset of the tip from the hole axis, mm: the distance is drawn
-    /// uniformly in this range, the direction uniformly.
+    /// uniformly in this range, the direction uniformly. Up to the radial clearance
+    /// (1.5 mm), so the low rim of a tilted peg can land on the hole's edge: a compliant
+    /// peg is pushed into the hole by that contact, a position-controlled one jams.
     pub offset_mm: [f64; 2],
     /// Success needs a depth beyond this, mm.
     pub success_depth_mm: f64,
@@ -51,7 +53,7 @@ impl Default for TaskConfig {
     fn default() -> Self {
         TaskConfig {
             tilt_deg: [5.0, 10.0],
-            offset_mm: [0.0, 0.5],
+            offset_mm: [0.0, 1.5],
             success_depth_mm: 30.0,
             success_force_n: 2.0,
             failure_force_n: 40.0,

@@ -102,7 +102,7 @@ impl SarsaConfig {
     /// Check every field against its allowed range; `file` names the configuration file
     /// in the error.
     pub fn validate(&self, file: &str) -> Result<()> {
-        // `!(x > lo)` rather than `x <= lo` so that NaN is refused too.
+        // Written as "inside the range" tests, so NaN (which fails every comparison) is refused.
         let check = |field: &str, value: f64, lo_open: bool, lo: f64, hi: Option<f64>| {
             let above = if lo_open { value > lo } else { value >= lo };
             let below = hi.is_none_or(|hi| value <= hi);

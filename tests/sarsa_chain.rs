@@ -1,0 +1,364 @@
+//! SARSA(λ) end to end on a problem whose answer is known: a 6-state chain.
+//!
+//! States 0 … 5; action 1 moves right, action 0 moves left (state 0 stays put). Every
+//! step costs −1; reaching state 5 terminates the episode, and a budget of 100 steps
+//! truncates it. The optimal policy is "right" everywhere, reaching the goal from state 0
+//! in 5 steps.
+
+use pegrl::env::{Agent, Environment, Space, Step};
+use pegrl::error::Error;
+use pegrl::sarsa::{QTable, Sarsa, SarsaConfig};
+use pegrl::seeding::{self, Stream};
+use rand::RngExt;
+use std::path::Path;
+
+const N_STATES: usize = 6;
+const GOAL: usize = N_STATES - 1;
+const MAX_STEPS: usize = 100;
+const EPISODES: usize = 300;
+
+/// The chain. Episodes start in a random non-terminal state drawn from the reset seed,
+/// so that every state is learned from, not only those on the way from state 0.
+struct Chain {
+    position: usize,
+    steps: usize,
+}
+
+impl Environment for Chain {
+    type Observation = usize;
+    type Action = usize;
+    type Info = ();
+
+    fn observation_space(&self) -> Space {
+        Space::Discrete(N_STATES)
+    }
+
+    fn action_space(&self) -> Space {
+        Space::Discrete(2)
+    }
+
+    fn reset(&mut self, seed: u64) -> usize {
+        let mut rng = seeding::rng(seed, Stream::InitialPose, 0);
+        self.position = rng.random_range(0..GOAL);
+        self.steps = 0;
+        self.position
+    }
+
+    fn step(&mut self, action: &usize) -> Step<usize, ()> {
+        self.position =
+            if *action == 1 { self.position + 1 } else { self.position.saturating_sub(1) };
+        self.steps += 1;
+        let terminated = self.position == GOAL;
+        Step {
+            observation: self.position,
+            reward: -1.0,
+            terminated,
+            truncated: !terminated && self.steps >= MAX_STEPS,
+            info: (),
+        }
+    }
+}
+
+/// What one training episode did.
+struct Episode {
+    actions: Vec<usize>,
+    terminated: bool,
+}
+
+/// The episode loop: reset, begin_episode, then act / step / learn until done.
+fn run_episode(agent: &mut Sarsa, env: &mut Chain, seed: u64, learn: bool) -> Episode {
+    let mut observation = env.reset(seed);
+    Agent::<Chain>::begin_episode(agent);
+    let mut actions = Vec::new();
+    loop {
+        let action = Agent::<Chain>::act(agent, &observation, learn);
+        let step = env.step(&action);
+        if learn {
+            Agent::<Chain>::learn(agent, &observation, &action, &step);
+        }
+        actions.push(action);
+        observation = step.observation;
+        if step.done() {
+            Agent::<Chain>::end_episode(agent);
+            return Episode { actions, terminated: step.terminated };
+        }
+    }
+}
+
+/// Train with Table 1's hyper-parameters; returns the learner and every episode.
+fn train(run_seed: u64, episodes: usize) -> (Sarsa, Vec<Episode>) {
+    let config = SarsaConfig::default();
+    config.validate("<defaults>").unwrap();
+    let mut agent = Sarsa::new(N_STATES, 2, config, run_seed).unwrap();
+    let mut env = Chain { position: 0, steps: 0 };
+    let history = (0..episodes as u64)
+        .map(|k| {
+            let seed = seeding::derive(run_seed, Stream::InitialPose, k);
+            run_episode(&mut agent, &mut env, seed, true)
+        })
+        .collect();
+    (agent, history)
+}
+
+/// Greedy rollout from `start`: the number of steps to the goal, if it is reached.
+fn greedy_steps(agent: &mut Sarsa, start: usize) -> Option<usize> {
+    let mut env = Chain { position: start, steps: 0 };
+    let mut s = start;
+    for n in 1..=MAX_STEPS {
+        let a = Agent::<Chain>::act(agent, &s, false);
+        let step = env.step(&a);
+        s = step.observation;
+        if step.terminated {
+            return Some(n);
+        }
+    }
+    None
+}
+
+fn bits(table: &QTable) -> Vec<u64> {
+    table.values().iter().map(|q| q.to_bits()).collect()
+}
+
+/// The greedy policy is "right" in every non-terminal state.
+fn is_optimal(agent: &Sarsa) -> bool {
+    (0..GOAL).all(|s| agent.greedy(s) == 1)
+}
+
+#[test]
+fn table_1_learns_the_optimal_policy_of_the_chain() {
+    for run_seed in [1, 2, 3] {
+        let (mut agent, history) = train(run_seed, EPISODES);
+        for s in 0..GOAL {
+            let row = agent.table().row(s).to_vec();
+            assert_eq!(
+                agent.greedy(s),
+                1,
+                "seed {run_seed}: state {s} is not greedy-right: {row:?}"
+            );
+        }
+        for start in 0..GOAL {
+            assert_eq!(greedy_steps(&mut agent, start), Some(GOAL - start), "seed {run_seed}");
+        }
+        // Late training episodes reach the goal too (ε = 0.05 only rarely costs a detour).
+        let late = &history[EPISODES - 50..];
+        assert!(late.iter().all(|e| e.terminated), "seed {run_seed}: a late episode timed out");
+    }
+}
+
+/// Table 1's α = 0.95 with the paper's λ-only accumulating traces is not a stable
+/// combination: a pair revisited within an episode collects a trace well above 1, so
+/// α·e > 1 and the update overshoots. On this chain some seeds blow Q up by many orders of
+/// magnitude and the greedy policy keeps flipping. The rate below is what the paper's form
+/// achieves here; the test would fail if the update lost its direction or its credit
+/// assignment (a random table is optimal in 1 of 32 cases).
+#[test]
+fn table_1_success_rate_over_many_seeds() {
+    let optimal = (0..100).filter(|&seed| is_optimal(&train(seed, EPISODES).0)).count();
+    println!(
+        "Table 1 SARSA(λ) on the chain: optimal greedy policy after {EPISODES} episodes in {optimal}/100 seeds"
+    );
+    assert!(optimal >= 80, "only {optimal}/100 seeds learned the optimal policy");
+}
+
+/// Without ε, once the policy is "right" the learner only walks the chain forward, and
+/// SARSA(λ) must settle on the Bellman values of that policy, Q(s, right) = −(1 − γ^k)/(1 − γ)
+/// with k = 5 − s steps to go: this checks γ, the bootstrap from s′ and the absence of a
+/// bootstrap at the terminal state, not only the ordering of the values.
+#[test]
+fn without_exploration_q_settles_on_the_bellman_values() {
+    let config = SarsaConfig { epsilon: 0.0, ..SarsaConfig::default() };
+    let gamma = config.gamma;
+    let mut settled = 0;
+    for run_seed in 0..20 {
+        let mut agent = Sarsa::new(N_STATES, 2, config.clone(), run_seed).unwrap();
+        let mut env = Chain { position: 0, steps: 0 };
+        for k in 0..EPISODES as u64 {
+            run_episode(
+                &mut agent,
+                &mut env,
+                seeding::derive(run_seed, Stream::InitialPose, k),
+                true,
+            );
+        }
+        let exact = |s: usize| -(1.0 - gamma.powi((GOAL - s) as i32)) / (1.0 - gamma);
+        if (0..GOAL).all(|s| (agent.table().get(s, 1) - exact(s)).abs() < 1e-9)
+            && is_optimal(&agent)
+        {
+            settled += 1;
+        }
+    }
+    println!("ε = 0: Q(s, right) within 1e-9 of the Bellman values in {settled}/20 seeds");
+    assert!(settled >= 16, "only {settled}/20 seeds settled on the Bellman values");
+}
+
+#[test]
+fn same_seed_same_table_different_seed_different_exploration() {
+    let (a, history_a) = train(42, 60);
+    let (b, history_b) = train(42, 60);
+    assert_eq!(bits(a.table()), bits(b.table()));
+    let actions = |h: &[Episode]| h.iter().flat_map(|e| e.actions.clone()).collect::<Vec<_>>();
+    assert_eq!(actions(&history_a), actions(&history_b));
+
+    let (c, history_c) = train(43, 60);
+    assert_ne!(actions(&history_a), actions(&history_c));
+    assert_ne!(bits(a.table()), bits(c.table()));
+
+    // The exploration sequence itself (not only the start states, which also follow the
+    // seed) depends on the seed: the same fixed state, different ε-greedy draws.
+    let config = SarsaConfig { epsilon: 0.5, ..SarsaConfig::default() };
+    let draws = |seed| {
+        let mut agent = Sarsa::new(1, 5, config.clone(), seed).unwrap();
+        (0..64).map(|_| agent.epsilon_greedy(0)).collect::<Vec<_>>()
+    };
+    assert_eq!(draws(7), draws(7));
+    assert_ne!(draws(7), draws(8));
+}
+
+#[test]
+fn greedy_acting_is_deterministic_and_changes_nothing() {
+    let (mut agent, _) = train(5, 40);
+    let before = bits(agent.table());
+    let mut reference = agent.clone();
+    let first =
+        (0..N_STATES).map(|s| Agent::<Chain>::act(&mut agent, &s, false)).collect::<Vec<_>>();
+    for _ in 0..100 {
+        for (s, &action) in first.iter().enumerate() {
+            assert_eq!(Agent::<Chain>::act(&mut agent, &s, false), action);
+            assert_eq!(action, agent.greedy(s));
+        }
+    }
+    assert_eq!(bits(agent.table()), before);
+    // Greedy acting draws nothing from the exploration stream either.
+    for _ in 0..50 {
+        assert_eq!(agent.epsilon_greedy(2), reference.epsilon_greedy(2));
+    }
+
+    // A whole evaluation episode (act with explore = false, no learn) leaves the table alone.
+    let mut env = Chain { position: 0, steps: 0 };
+    let before = bits(agent.table());
+    let episode = run_episode(&mut agent, &mut env, 9, false);
+    assert_eq!(bits(agent.table()), before);
+    let again = run_episode(&mut agent, &mut env, 9, false);
+    assert_eq!(episode.actions, again.actions);
+
+    // Ties in evaluation go to the lowest index.
+    let mut fresh = Sarsa::new(3, 4, SarsaConfig::default(), 1).unwrap();
+    assert!((0..3).all(|s| Agent::<Chain>::act(&mut fresh, &s, false) == 0));
+}
+
+#[test]
+fn save_load_round_trips_bit_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("policy.qtable");
+    let (agent, _) = train(9, 30);
+    let labels = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let mut table = QTable::with_labels(
+        labels(&["5", "10", "15", "22", "26", "28"]),
+        labels(&["left", "right"]),
+    )
+    .unwrap();
+    for s in 0..N_STATES {
+        for a in 0..2 {
+            table.set(s, a, agent.table().get(s, a));
+        }
+    }
+    // Values that a lossy decimal format would spoil.
+    let awkward = [-0.0, 0.1 + 0.2, 5e-324, f64::MIN_POSITIVE, f64::MAX, -1.0 / 3.0];
+    for (i, q) in awkward.into_iter().enumerate() {
+        table.set(i, i % 2, q);
+    }
+    table.set_meta("experiment", "sarsa").unwrap();
+    table.set_meta("note", "chain test, 30 episodes").unwrap();
+    table.save(&path).unwrap();
+    let loaded = QTable::load(&path).unwrap();
+    assert_eq!(bits(&loaded), bits(&table));
+    assert_eq!(loaded, table);
+    assert_eq!(loaded.state_labels(), table.state_labels());
+    assert_eq!(loaded.action_labels(), ["left", "right"]);
+    assert_eq!(loaded.meta_value("note"), Some("chain test, 30 episodes"));
+    // Saving the loaded table reproduces the file byte for byte.
+    let again = dir.path().join("again.qtable");
+    loaded.save(&again).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(&again).unwrap());
+    // No temporary file is left behind.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+
+    // A loaded table drives a learner that acts like the saved one.
+    let mut resumed = Sarsa::from_table(loaded, SarsaConfig::default(), 9);
+    for s in 0..N_STATES {
+        assert_eq!(resumed.greedy(s), table.greedy(s));
+        assert_eq!(Agent::<Chain>::act(&mut resumed, &s, false), table.greedy(s));
+    }
+}
+
+/// The message of a format error, asserting the variant.
+fn format_error(text: &str) -> String {
+    match QTable::parse(text, Path::new("bad.qtable")) {
+        Err(e @ Error::Format { .. }) => e.to_string(),
+        other => panic!("expected a format error for {text:?}, got {other:?}"),
+    }
+}
+
+#[test]
+fn malformed_files_name_the_line_and_what_was_expected() {
+    let good = "# pegrl Q-table v1\nmeta experiment sarsa\nstates 2\nactions 3\n\
+                state_labels 5 10\naction_labels 0.1 1 4\nq 0 0.0 -1.5 2.0\nq 1 1.0 2.0 3.0\n";
+    QTable::parse(good, Path::new("good")).unwrap();
+    let cases: &[(&str, &str, &str)] = &[
+        ("# pegrl Q-table v1", "# pegrl Q-table v2", "line 1: expected `# pegrl Q-table v1`"),
+        ("states 2", "states two", "line 3: expected `states <count ≥ 1>`"),
+        ("states 2", "states 0", "line 3: expected `states <count ≥ 1>`"),
+        ("actions 3", "acts 3", "line 4: expected `actions <count ≥ 1>`"),
+        ("state_labels 5 10", "state_labels 5", "line 5: expected 2 single-space-separated labels"),
+        ("action_labels 0.1 1 4", "labels 0.1 1 4", "line 6: expected `action_labels <3 labels>`"),
+        ("q 0 0.0 -1.5 2.0", "q 0 0.0 -1.5", "line 7: expected 3 values after `q 0`, found 2"),
+        (
+            "q 0 0.0 -1.5 2.0",
+            "q 0 0.0 -1.5 2.0 4.0",
+            "line 7: expected 3 values after `q 0`, found 4",
+        ),
+        ("q 1 1.0 2.0 3.0", "q 2 1.0 2.0 3.0", "line 8: expected `q 1 <values>`"),
+        (
+            "q 1 1.0 2.0 3.0",
+            "q 1 1.0 NaN 3.0",
+            "line 8: value 1 of state 1 must be finite, found `NaN`",
+        ),
+        ("q 1 1.0 2.0 3.0", "q 1 1.0 2.0 inf", "line 8: value 2 of state 1 must be finite"),
+        (
+            "q 1 1.0 2.0 3.0",
+            "q 1 1.0 2,0 3.0",
+            "line 8: value 1 of state 1: expected a number, found `2,0`",
+        ),
+        ("meta experiment sarsa", "meta experiment", "line 2: expected `meta <key> <value>`"),
+    ];
+    for (from, to, want) in cases {
+        assert!(good.contains(from));
+        let message = format_error(&good.replacen(from, to, 1));
+        assert!(message.starts_with("bad.qtable: "), "{message}");
+        assert!(message.contains(want), "for `{to}`: got `{message}`, want `{want}`");
+    }
+    // Duplicate metadata, a missing row, trailing lines, an empty file.
+    let twice = good.replacen("meta experiment sarsa\n", "meta a 1\nmeta a 2\n", 1);
+    assert!(format_error(&twice).contains("line 3: metadata key `a` appears twice"));
+    let short = good.replacen("q 1 1.0 2.0 3.0\n", "", 1);
+    assert!(format_error(&short).contains("line 8: expected `q 1 <3 values>`, found the end"));
+    let long = format!("{good}q 2 0.0 0.0 0.0\n");
+    assert!(format_error(&long).contains("line 9: expected the end of the file after `q 1`"));
+    assert!(format_error("").contains("line 1: expected the header"));
+}
+
+#[test]
+fn missing_file_is_an_io_error_and_diverged_tables_are_not_saved() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.qtable");
+    match QTable::load(&missing) {
+        Err(Error::Io { path, .. }) => assert_eq!(path, missing),
+        other => panic!("expected an I/O error, got {other:?}"),
+    }
+    let mut table = QTable::new(2, 2).unwrap();
+    table.set(1, 0, f64::NAN);
+    let path = dir.path().join("nan.qtable");
+    let message = table.save(&path).unwrap_err().to_string();
+    assert!(message.contains("Q(state 1, action 0) = NaN is not finite"), "{message}");
+    assert!(!path.exists());
+}
