@@ -172,7 +172,7 @@ fn main() {
     let mut commanded = [0.0f64; 5];
     let mut previous = base;
     let mut cycle = |i: usize| {
-        if i % c.inner_cycles == 0 {
+        if i.is_multiple_of(c.inner_cycles) {
             // A new adjustment step: the filter restarts from the current pose.
             admittance.reset();
             commanded = [0.0; 5];
@@ -254,17 +254,24 @@ fn main() {
     };
     let action = PegAction::uniform(1.0);
     let mut steps = Vec::new();
+    // (µs, episode, step, depth before and after, contact regions after) of every step.
+    let mut slowest: Vec<(f64, usize, usize, f64, f64, usize)> = Vec::new();
     for e in 0..episodes {
         env.reset(env.episode_seed(e as u64));
         loop {
+            let before = env.pose().depth_mm();
             let t = Instant::now();
             let step = env.step(&action);
-            steps.push(t.elapsed().as_secs_f64() * 1e6);
+            let us = t.elapsed().as_secs_f64() * 1e6;
+            steps.push(us);
+            let i = &step.info;
+            slowest.push((us, e, i.step, before, i.depth_mm, i.contact_regions));
             if step.done() {
                 break;
             }
         }
     }
+    slowest.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut agent = ConstantAgent(action);
     let mut episode_times = Vec::with_capacity(episodes);
     let mut total_steps = 0;
@@ -288,4 +295,11 @@ fn main() {
     print_row("PegInHole::step", &mut steps);
     print_row("whole episode (run_episode)", &mut episode_times);
     println!("mean adjustment steps per episode: {:.2}", total_steps as f64 / episodes as f64);
+    println!("slowest adjustment steps:");
+    for (us, e, step, before, after, regions) in slowest.iter().take(5) {
+        println!(
+            "  {us:9.1} µs: episode {e}, step {step}, depth {before:.2} → {after:.2} mm, \
+             {regions} contact regions after"
+        );
+    }
 }

@@ -105,9 +105,9 @@ enum Command {
         /// Seeds (default: the expectations file's).
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000))]
         seeds: Option<u64>,
-        /// Experiment file laid over every experiment's defaults (e.g. a broken ε).
+        /// Check the folder as it is, without running what is missing or stale.
         #[arg(long)]
-        config: Option<PathBuf>,
+        reuse: bool,
     },
 }
 
@@ -244,6 +244,60 @@ fn calibrate(seed: u64, config: Option<PathBuf>, out: PathBuf) -> Result<()> {
     Ok(())
 }
 
+fn reproduce(seeds: u64, out: PathBuf, shard: Option<String>, episodes: Option<u64>) -> Result<()> {
+    let mut opts = pegrl::reproduce::ReproduceOptions::new(out);
+    opts.seeds = seeds as usize;
+    opts.episodes = episodes.map(|e| e as usize);
+    opts.shard = shard.map(|s| s.parse()).transpose()?;
+    let started = std::time::Instant::now();
+    let total = pegrl::reproduce::jobs(&opts).len() as u64;
+    let bar = progress_bar(total, "reproduce");
+    let summary = pegrl::reproduce::reproduce(&opts, &|done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    println!(
+        "reproduce: {} runs ({} run now, {} already finished) in {:.1} s, results in {}",
+        summary.jobs,
+        summary.ran,
+        summary.skipped,
+        started.elapsed().as_secs_f64(),
+        opts.out.display()
+    );
+    if summary.aggregate.is_some() {
+        println!();
+        print!("{}", pegrl::report::table3(&opts.out)?.markdown());
+    } else {
+        println!(
+            "shard done: run `pegrl compare {}` once every shard has finished",
+            opts.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn compare(dir: PathBuf) -> Result<()> {
+    let table = pegrl::report::table3(&dir)?;
+    table.write(&dir)?;
+    print!("{}", table.markdown());
+    Ok(())
+}
+
+fn check(expect: PathBuf, dir: PathBuf, seeds: Option<u64>, reuse: bool) -> Result<ExitCode> {
+    let expectations = pegrl::report::Expectations::load(&expect)?;
+    if !reuse {
+        reproduce(seeds.map_or(expectations.seeds as u64, |s| s), dir.clone(), None, None)?;
+    }
+    let lines = pegrl::report::check(&dir, &expectations)?;
+    let mut failed = 0;
+    for line in &lines {
+        if !line.pass {
+            failed += 1;
+        }
+        println!("{line}");
+    }
+    println!("check: {} of {} bounds hold", lines.len() - failed, lines.len());
+    Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
@@ -257,9 +311,11 @@ fn main() -> ExitCode {
         Command::Calibrate { seed, config, out } => {
             calibrate(seed, config, out).map(|_| ExitCode::SUCCESS)
         }
-        Command::Reproduce { .. } | Command::Compare { .. } | Command::Check { .. } => {
-            Err(Error::Other("not wired yet".into()))
+        Command::Reproduce { seeds, out, shard, episodes } => {
+            reproduce(seeds, out, shard, episodes).map(|_| ExitCode::SUCCESS)
         }
+        Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
+        Command::Check { expect, dir, seeds, reuse } => check(expect, dir, seeds, reuse),
     };
     match outcome {
         Ok(code) => code,

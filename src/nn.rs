@@ -1192,7 +1192,7 @@ mod kernel {
         }
 
         /// Rows × vectors of one AVX-512 register block.
-        const MR512: usize = 10;
+        const MR512: usize = 12;
         const NV512: usize = 1;
 
         /// AVX-512: register blocks of up to MR512 rows × 8·NV512 columns, the right edge
@@ -1550,34 +1550,49 @@ mod kernel_speed_probe {
     #[test]
     #[ignore]
     fn probe() {
-        let (m, n, k) = (50usize, 64usize, 64usize);
-        let a = vec![0.5; m * k];
-        let b = vec![0.25; k * n];
-        let mut c = vec![0.0; m * n];
+        // (m, n, k, transposed A, count per DDPG update)
+        let shapes: &[(usize, usize, usize, bool, usize)] = &[
+            (50, 64, 8, false, 2),
+            (50, 64, 64, false, 5),
+            (50, 3, 64, false, 2),
+            (50, 64, 11, false, 3),
+            (50, 1, 64, false, 3),
+            (8, 64, 50, true, 1),
+            (64, 64, 50, true, 2),
+            (64, 3, 50, true, 1),
+            (11, 64, 50, true, 1),
+            (64, 1, 50, true, 1),
+            (50, 64, 3, false, 1),
+            (50, 64, 1, false, 2),
+            (50, 11, 64, false, 1),
+        ];
+        let a = vec![0.5; 64 * 64];
+        let b = vec![0.25; 64 * 64];
+        let mut c = vec![0.0; 64 * 64];
+        let flops: usize = shapes.iter().map(|&(m, n, k, _, c)| 2 * m * n * k * c).sum();
         for isa in available() {
             let mut best = f64::MAX;
-            for _ in 0..20 {
+            for _ in 0..30 {
                 let t = std::time::Instant::now();
-                for _ in 0..1000 {
-                    gemm_with(
-                        isa,
-                        m,
-                        n,
-                        k,
-                        A { data: &a, row_stride: k, col_stride: 1 },
-                        &b,
-                        None,
-                        false,
-                        &mut c,
-                    );
-                    std::hint::black_box(&mut c);
+                for _ in 0..200 {
+                    for &(m, n, k, tr, count) in shapes {
+                        let view = if tr {
+                            A { data: &a, row_stride: 1, col_stride: m }
+                        } else {
+                            A { data: &a, row_stride: k, col_stride: 1 }
+                        };
+                        for _ in 0..count {
+                            gemm_with(isa, m, n, k, view, &b, None, false, &mut c);
+                            std::hint::black_box(&mut c);
+                        }
+                    }
                 }
-                best = best.min(t.elapsed().as_secs_f64() / 1000.0);
+                best = best.min(t.elapsed().as_secs_f64() / 200.0);
             }
             println!(
-                "{isa:?}: {:.2} µs, {:.1} GFLOP/s",
+                "{isa:?}: {:.2} µs per update's products, {:.1} GFLOP/s",
                 best * 1e6,
-                2.0 * (m * n * k) as f64 / best / 1e9
+                flops as f64 / best / 1e9
             );
         }
     }

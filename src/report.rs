@@ -248,6 +248,20 @@ impl Estimate {
     }
 }
 
+/// The `q` quantile (as in [`quantile`]) of converged episodes, a run that never converged
+/// counting as +∞; NaN for no runs.
+///
+/// Interpolating with ∞ directly gives ∞ − ∞ = NaN between two censored runs, so censored
+/// runs enter as a finite stand-in above every real episode, and any result above the
+/// largest real episode (it involved a censored run) is reported as ∞.
+fn censored_quantile(episodes: &[Option<usize>], q: f64) -> f64 {
+    const CENSORED: f64 = 1e300;
+    let values: Vec<f64> = episodes.iter().map(|e| e.map_or(CENSORED, |k| k as f64)).collect();
+    let largest = episodes.iter().flatten().max().map_or(0.0, |&k| k as f64);
+    let v = quantile(&values, q);
+    if v > largest { f64::INFINITY } else { v }
+}
+
 /// Our row of Table 3: one experiment over its seeds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OurRow {
@@ -286,8 +300,7 @@ impl OurRow {
     pub fn of(experiment: ExperimentKind, runs: &[RunSummary]) -> Self {
         let stream = |cell: u64| kind_index(experiment) * 100 + cell;
         let field = |f: fn(&RunSummary) -> f64| runs.iter().map(f).collect::<Vec<f64>>();
-        let to_converge: Vec<f64> =
-            runs.iter().map(|r| r.converged_episode.map_or(f64::INFINITY, |k| k as f64)).collect();
+        let to_converge: Vec<Option<usize>> = runs.iter().map(|r| r.converged_episode).collect();
         let after: Vec<f64> = runs.iter().filter_map(|r| r.success_from_converged).collect();
         OurRow {
             experiment,
@@ -295,9 +308,9 @@ impl OurRow {
             seeds: runs.len(),
             converged_seeds: runs.iter().filter(|r| r.converged_episode.is_some()).count(),
             trivially_converged_seeds: runs.iter().filter(|r| r.converged_only_trivially()).count(),
-            episodes_to_converge_median: median(&to_converge),
-            episodes_to_converge_q1: quantile(&to_converge, 0.25),
-            episodes_to_converge_q3: quantile(&to_converge, 0.75),
+            episodes_to_converge_median: censored_quantile(&to_converge, 0.5),
+            episodes_to_converge_q1: censored_quantile(&to_converge, 0.25),
+            episodes_to_converge_q3: censored_quantile(&to_converge, 0.75),
             steps_after_convergence: Estimate::of(&field(|r| r.steps_after_convergence), stream(1)),
             success_rate: Estimate::of(&field(|r| r.success_rate), stream(2)),
             success_after_convergence: Estimate::of(&after, stream(3)),
@@ -1172,6 +1185,19 @@ mod tests {
         let e = Expectations::load(&path).unwrap();
         assert_eq!(e.seeds, 10);
         assert_eq!(e.bounds.len(), 12);
+    }
+
+    #[test]
+    fn censored_quantiles() {
+        assert_eq!(censored_quantile(&[None, None], 0.5), f64::INFINITY);
+        assert_eq!(censored_quantile(&[Some(4), Some(2)], 0.5), 3.0);
+        assert_eq!(censored_quantile(&[Some(4), None], 0.5), f64::INFINITY);
+        assert_eq!(censored_quantile(&[Some(4), None], 0.0), 4.0);
+        // Sorted 2 4 ∞ ∞: q1 at h = 0.75 → 3.5; median between 4 and ∞.
+        let e = [None, Some(2), None, Some(4)];
+        assert_eq!(censored_quantile(&e, 0.25), 3.5);
+        assert_eq!(censored_quantile(&e, 0.5), f64::INFINITY);
+        assert!(censored_quantile(&[], 0.5).is_nan());
     }
 
     #[test]

@@ -21,6 +21,7 @@
 //! its runs are then skipped) or, for Table 3 alone, from `compare`.
 
 use crate::calibrate::{CalibrationConfig, run_calibration};
+use crate::config_file;
 use crate::error::{Error, Result};
 use crate::experiment::{self, ExperimentConfig, ExperimentKind, files};
 use crate::io::create_dir_all;
@@ -111,6 +112,11 @@ pub struct ReproduceOptions {
     /// The experiments; the job order follows [`ExperimentKind::ALL`] whatever the order
     /// given here, and duplicates count once.
     pub experiments: Vec<ExperimentKind>,
+    /// An experiment file laid over every experiment's defaults
+    /// ([`crate::config_file::resolve`]), e.g. to break the learners on purpose. It must not
+    /// name `run.experiment`; its `run.seed` is replaced by each job's seed, and its
+    /// `run.episodes` by `episodes` when that is given.
+    pub overlay: Option<PathBuf>,
 }
 
 impl ReproduceOptions {
@@ -122,6 +128,7 @@ impl ReproduceOptions {
             shard: None,
             episodes: None,
             experiments: ExperimentKind::ALL.to_vec(),
+            overlay: None,
         }
     }
 
@@ -153,15 +160,18 @@ pub struct Job {
 }
 
 impl Job {
-    /// The job's resolved configuration: the built-in defaults of its experiment with its
-    /// seed and, if given, the episode override.
-    pub fn config(&self, episodes: Option<usize>) -> ExperimentConfig {
-        let mut cfg = ExperimentConfig::defaults(self.kind);
+    /// The job's resolved configuration: the built-in defaults of its experiment, with
+    /// `opts.overlay` laid over them, its seed and, if given, `opts.episodes`. Validated.
+    pub fn config(&self, opts: &ReproduceOptions) -> Result<ExperimentConfig> {
+        let mut cfg = config_file::resolve(Some(self.kind), opts.overlay.as_deref())?;
         cfg.run.seed = self.seed;
-        if let Some(n) = episodes {
+        if let Some(n) = opts.episodes {
             cfg.run.episodes = n;
         }
-        cfg
+        let file =
+            opts.overlay.as_ref().map_or("<defaults>".to_string(), |p| p.display().to_string());
+        cfg.validate(&file)?;
+        Ok(cfg)
     }
 }
 
@@ -241,15 +251,13 @@ fn finished(dir: &Path, cfg: &ExperimentConfig) -> Result<bool> {
     Ok(true)
 }
 
-/// Run one job into its folder.
-fn run_job(out: &Path, job: &Job, episodes: Option<usize>) -> Result<()> {
-    let cfg = job.config(episodes);
-    cfg.validate("<defaults>")?;
+/// Run one job, configured by `cfg`, into its folder.
+fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
     let dir = run_dir(out, job.kind, job.seed);
     create_dir_all(&dir)?;
     remove_stale_temporaries(&dir);
-    let result = experiment::run(&cfg, &mut |_, _| {})?;
-    experiment::write_run(&dir, &cfg, &result)
+    let result = experiment::run(cfg, &mut |_, _| {})?;
+    experiment::write_run(&dir, cfg, &result)
 }
 
 /// Run the reproduction described by `opts`: every job of its shard in parallel (rayon),
@@ -257,8 +265,9 @@ fn run_job(out: &Path, job: &Job, episodes: Option<usize>) -> Result<()> {
 /// with (jobs finished or skipped, jobs of this invocation), from worker threads, once
 /// before any job and after every job.
 ///
-/// Every finished folder is checked before any job starts, so a folder of another
-/// configuration stops the reproduction at once. On the first failing job no new job
+/// Every job's configuration is resolved and every finished folder checked before any job
+/// starts, so a bad overlay or a folder of another configuration stops the reproduction at
+/// once. On the first failing job no new job
 /// starts; the error is returned once the running ones end, and a restart resumes.
 pub fn reproduce(
     opts: &ReproduceOptions,
@@ -269,16 +278,17 @@ pub fn reproduce(
     let jobs = jobs(opts);
     let mut todo = Vec::with_capacity(jobs.len());
     for job in &jobs {
-        if !finished(&run_dir(&opts.out, job.kind, job.seed), &job.config(opts.episodes))? {
-            todo.push(*job);
+        let cfg = job.config(opts)?;
+        if !finished(&run_dir(&opts.out, job.kind, job.seed), &cfg)? {
+            todo.push((*job, cfg));
         }
     }
     let total = jobs.len();
     let skipped = total - todo.len();
     let done = AtomicUsize::new(skipped);
     progress(skipped, total);
-    todo.par_iter().try_for_each(|job| {
-        run_job(&opts.out, job, opts.episodes)?;
+    todo.par_iter().try_for_each(|(job, cfg)| {
+        run_job(&opts.out, job, cfg)?;
         progress(done.fetch_add(1, Ordering::SeqCst) + 1, total);
         Ok::<(), Error>(())
     })?;

@@ -226,7 +226,7 @@ fn rotational_compliance_lets_a_ten_degree_peg_in() {
         assert_eq!(last.outcome, Some(Outcome::Success), "episode {e}: {last:?}");
         assert!(last.depth_mm > 30.0, "episode {e}: depth {}", last.depth_mm);
         // Reaching 30 mm needs l*(tilt) past ≈ 30 mm, i.e. a tilt below ≈ 6°: the contact
-        // torques must have turned the peg by some 4°, within the 5° per-step limit.
+        // torques must have turned the peg by some 4° on the way down.
         assert!(tilt < 6.5, "episode {e}: the peg did not straighten, tilt {tilt}°");
     }
 }

@@ -1,0 +1,448 @@
+//! Table 3 and the regression check on hand-made run folders, and the reproduction's
+//! sharding, restart and merge on tiny real runs.
+
+use pegrl::experiment::{self, ExperimentConfig, ExperimentKind, files};
+use pegrl::record::{EpisodeRecord, Outcome};
+use pegrl::report::{self, Expectations, TABLE3_CSV_HEADER};
+use pegrl::reproduce::{self, ReproduceOptions, Shard};
+use pegrl::stats::ConvergenceRule;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Write a finished run folder of `kind`, `seed` with the given episodes by hand.
+fn write_fixture_run(
+    dir: &Path,
+    kind: ExperimentKind,
+    seed: u64,
+    hole_mm: f64,
+    steps: &[usize],
+    success: &[bool],
+) {
+    let mut cfg = ExperimentConfig::defaults(kind);
+    cfg.run.seed = seed;
+    cfg.run.episodes = steps.len();
+    cfg.geometry.hole_diameter_mm = hole_mm;
+    let records: Vec<EpisodeRecord> = steps
+        .iter()
+        .zip(success)
+        .enumerate()
+        .map(|(i, (&s, &ok))| EpisodeRecord {
+            episode: i + 1,
+            reward: -(s as f64) / 4.0,
+            steps: s,
+            depth_mm: if ok { 31.0 } else { 12.0 },
+            success: ok,
+            max_force_n: if ok { 5.0 } else { 41.0 },
+            outcome: if ok { Outcome::Success } else { Outcome::ForceLimit },
+        })
+        .collect();
+    let run = report::run_dir(dir, kind, seed);
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join(files::CONFIG), cfg.to_toml()).unwrap();
+    let ep = run.join(files::EPISODES);
+    std::fs::write(&ep, experiment::csv_bytes(&records, &ep).unwrap()).unwrap();
+    std::fs::write(run.join(files::DONE), b"").unwrap();
+}
+
+/// Two experiments × two seeds of 10 episodes whose convergence is known by hand:
+/// - sarsa (clearance 2.5 mm), seed 1: three failures at 30 steps, then 8 steps: windows
+///   from episode 4 on sum to 40 = the last window's sum, so k = 4; seed 2: one failure at
+///   30, then 9 steps: k = 2. Medians of [4, 2]: 3, quartiles 2.5 and 3.5.
+/// - fuzzy (3 mm), seed 1: 16 steps always, k = 1; seed 2: 10, 20, 10, … all succeed:
+///   windows alternate 70 and 80 against the last's 80, so only the trivial last window
+///   (k = 6 = n − 4) qualifies and the run counts as not converged.
+///
+/// Plus an interrupted run (no `DONE`), which must be ignored.
+fn fixture() -> tempfile::TempDir {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let mut s1 = vec![30, 30, 30];
+    s1.extend([8; 7]);
+    let ok1: Vec<bool> = (0..10).map(|i| i >= 3).collect();
+    write_fixture_run(d, ExperimentKind::Sarsa, 1, 12.5, &s1, &ok1);
+    let mut s2 = vec![30];
+    s2.extend([9; 9]);
+    let ok2: Vec<bool> = (0..10).map(|i| i >= 1).collect();
+    write_fixture_run(d, ExperimentKind::Sarsa, 2, 12.5, &s2, &ok2);
+    write_fixture_run(d, ExperimentKind::Fuzzy, 1, 13.0, &[16; 10], &[true; 10]);
+    let alternating: Vec<usize> = (0..10).map(|i| if i % 2 == 0 { 10 } else { 20 }).collect();
+    write_fixture_run(d, ExperimentKind::Fuzzy, 2, 13.0, &alternating, &[true; 10]);
+    write_fixture_run(d, ExperimentKind::Sarsa, 3, 12.5, &[1; 10], &[false; 10]);
+    std::fs::remove_file(report::run_dir(d, ExperimentKind::Sarsa, 3).join(files::DONE)).unwrap();
+    tmp
+}
+
+#[test]
+fn collect_summarises_each_finished_run() {
+    let tmp = fixture();
+    let runs = report::collect(tmp.path()).unwrap();
+    assert_eq!(
+        runs.keys().copied().collect::<Vec<_>>(),
+        [ExperimentKind::Fuzzy, ExperimentKind::Sarsa]
+    );
+    let sarsa = &runs[&ExperimentKind::Sarsa];
+    assert_eq!(sarsa.iter().map(|r| r.seed).collect::<Vec<_>>(), [1, 2], "seed 3 has no DONE");
+    assert_eq!(sarsa[0].converged_episode, Some(4));
+    assert_eq!(sarsa[1].converged_episode, Some(2));
+    assert_eq!(sarsa[0].steps_after_convergence, 8.0);
+    assert_eq!(sarsa[0].success_rate, 0.7);
+    assert_eq!(sarsa[0].reward_after, -2.0);
+    assert_eq!(sarsa[0].clearance_mm, 2.5);
+    let fuzzy = &runs[&ExperimentKind::Fuzzy];
+    assert_eq!(fuzzy[0].converged_episode, Some(1));
+    assert_eq!(fuzzy[1].rule_episode, Some(6));
+    assert_eq!(fuzzy[1].converged_episode, None, "the trivial last window is not convergence");
+    assert_eq!(fuzzy[1].median_steps, 15.0);
+}
+
+#[test]
+fn table3_of_fixture() {
+    let tmp = fixture();
+    let t = report::table3(tmp.path()).unwrap();
+    assert_eq!(t.ours.len(), 2);
+    let fuzzy = &t.ours[0];
+    let sarsa = &t.ours[1];
+    assert_eq!(fuzzy.experiment, ExperimentKind::Fuzzy);
+    assert_eq!(sarsa.experiment, ExperimentKind::Sarsa);
+
+    assert_eq!(sarsa.clearance_mm, 2.5);
+    assert_eq!((sarsa.seeds, sarsa.converged_seeds, sarsa.trivially_converged_seeds), (2, 2, 0));
+    assert_eq!(sarsa.episodes_to_converge_median, 3.0);
+    assert_eq!(sarsa.episodes_to_converge_q1, 2.5);
+    assert_eq!(sarsa.episodes_to_converge_q3, 3.5);
+    let steps = sarsa.steps_after_convergence;
+    assert_eq!(steps.mean, 8.5);
+    // Two seeds at 8 and 9: every resample mean is 8, 8.5 or 9.
+    assert!(8.0 <= steps.lo && steps.lo <= steps.hi && steps.hi <= 9.0, "{steps:?}");
+    assert!(steps.lo < steps.hi, "two distinct seeds give a real interval: {steps:?}");
+    assert!((sarsa.success_rate.mean - 0.8).abs() < 1e-12);
+    assert_eq!(
+        (sarsa.success_after_convergence.lo, sarsa.success_after_convergence.hi),
+        (1.0, 1.0)
+    );
+    assert_eq!(sarsa.reward_after_convergence.mean, -2.125);
+
+    assert_eq!(fuzzy.clearance_mm, 3.0);
+    assert_eq!((fuzzy.converged_seeds, fuzzy.trivially_converged_seeds), (1, 1));
+    assert!(fuzzy.episodes_to_converge_median.is_infinite());
+    let f = fuzzy.steps_after_convergence;
+    assert_eq!((f.mean, f.lo, f.hi), (16.0, 16.0, 16.0), "both seeds' last 5 average 16");
+
+    // The same table twice: the bootstrap streams are fixed.
+    assert_eq!(report::table3(tmp.path()).unwrap(), t);
+
+    let md = t.markdown();
+    assert!(md.contains("| Fuzzy SARSA (ours) | 2.5 | 3.0 [2.5–3.5] (2/2) | 8.5 ["), "{md}");
+    assert!(
+        md.contains(
+            "| Fuzzy control (ours) | 3.0 | (no learning) | 16.0 [16.0, 16.0] | 100 % [100, 100] |"
+        ),
+        "{md}"
+    );
+    // Each of our rows is followed by the paper's; the references come last.
+    let ours_sarsa = md.find("Fuzzy SARSA (ours)").unwrap();
+    let paper_sarsa =
+        md.find("| Fuzzy SARSA (paper) | 3.0 | 23 | 7–8 | – | 100 % | ≈ −2.8 |").unwrap();
+    let q_learning = md.find("| Fuzzy Q-learning [13] | 1.0 | 160 | 26 |").unwrap();
+    assert!(ours_sarsa < paper_sarsa && paper_sarsa < q_learning, "{md}");
+    assert!(
+        md.contains("| PPO, asymmetric impedance [15] | 2.5 |") && md.contains("79–94 %"),
+        "{md}"
+    );
+    assert!(md.contains("Fuzzy DDPG (paper)") && md.contains("Position control (paper)"), "{md}");
+    assert!(md.contains("(1 run here)"), "the trivially converged fuzzy seed is flagged: {md}");
+    assert!(md.contains(&ConvergenceRule::default().describe()), "{md}");
+    assert!(md.ends_with("Seeds: 2 per method.\n"), "{md}");
+
+    let csv_text = t.to_csv();
+    let mut reader = csv::Reader::from_reader(csv_text.as_bytes());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header, TABLE3_CSV_HEADER);
+    let rows: Vec<BTreeMap<String, String>> = reader.deserialize().map(|r| r.unwrap()).collect();
+    assert_eq!(rows.len(), 2 + 6);
+    let sarsa_row =
+        rows.iter().find(|r| r["source"] == "ours" && r["experiment"] == "sarsa").unwrap();
+    assert_eq!(sarsa_row["episodes_to_converge_median"], "3");
+    assert_eq!(sarsa_row["steps_after_convergence"], "8.5");
+    assert_eq!(sarsa_row["clearance_mm"], "2.5");
+    assert_eq!(sarsa_row["seed_list"], "1 2");
+    let fuzzy_row =
+        rows.iter().find(|r| r["source"] == "ours" && r["experiment"] == "fuzzy").unwrap();
+    assert_eq!(fuzzy_row["episodes_to_converge_median"], "inf");
+    let ppo = rows.iter().find(|r| r["method"].starts_with("PPO")).unwrap();
+    assert_eq!(
+        (ppo["source"].as_str(), ppo["success_after_convergence_lo"].as_str()),
+        ("reference", "0.79")
+    );
+
+    let (md_path, csv_path) = t.write(tmp.path()).unwrap();
+    assert_eq!(std::fs::read_to_string(md_path).unwrap(), md);
+    assert_eq!(std::fs::read_to_string(csv_path).unwrap(), csv_text);
+}
+
+#[test]
+fn runs_of_one_experiment_must_share_their_configuration() {
+    let tmp = fixture();
+    // Seed 2 of fuzzy with another clearance than seed 1.
+    write_fixture_run(tmp.path(), ExperimentKind::Fuzzy, 2, 14.0, &[16; 10], &[true; 10]);
+    let msg = report::table3(tmp.path()).unwrap_err().to_string();
+    assert!(msg.contains("differ in more than the seed"), "{msg}");
+}
+
+const PASSING: &str = r#"
+seeds = 2
+[[bound]]
+metric = "sarsa.converged_fraction"
+by_episode = 4
+min = 1.0
+[[bound]]
+metric = "sarsa.steps_after_convergence"
+min = 8
+max = 9
+[[bound]]
+metric = "fuzzy.steps_after_convergence - sarsa.steps_after_convergence"
+above = 0
+[[bound]]
+metric = "fuzzy.success_from_converged"
+min = 0.95
+[[bound]]
+metric = "fuzzy.median_steps"
+min = 15
+max = 16
+"#;
+
+#[test]
+fn check_passes_when_every_bound_holds() {
+    let tmp = fixture();
+    let e = Expectations::parse(PASSING, "pass.toml").unwrap();
+    let lines = report::check(tmp.path(), &e).unwrap();
+    assert_eq!(lines.len(), 5);
+    assert!(report::all_pass(&lines), "{lines:#?}");
+    assert_eq!(lines[1].to_string(), "PASS sarsa.steps_after_convergence = 8.5 within [8, 9]");
+    assert_eq!(lines[2].value, 7.5);
+    assert_eq!(lines[4].value, 15.5);
+}
+
+#[test]
+fn check_fails_and_names_metric_value_and_bound() {
+    let tmp = fixture();
+    let text = r#"
+seeds = 2
+[[bound]]
+metric = "sarsa.steps_after_convergence"
+min = 6
+max = 8
+[[bound]]
+metric = "sarsa.converged_fraction"
+by_episode = 3
+min = 0.8
+[[bound]]
+metric = "ddpg.success_rate"
+min = 0.9
+[[bound]]
+metric = "sarsa.success_rate"
+below = 0.75
+[[bound]]
+metric = "fuzzy.success_rate"
+min = 1
+"#;
+    let e = Expectations::parse(text, "fail.toml").unwrap();
+    let lines = report::check(tmp.path(), &e).unwrap();
+    assert!(!report::all_pass(&lines));
+    let shown: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    assert_eq!(shown[0], "FAIL sarsa.steps_after_convergence = 8.5 outside [6, 8]");
+    // Seed 1 converges at 4 > 3: half the seeds.
+    assert_eq!(shown[1], "FAIL sarsa.converged_fraction (by episode 3) = 0.5 outside [0.8, ∞)");
+    assert_eq!(shown[2], "FAIL ddpg.success_rate = NaN outside [0.9, ∞) (no finished ddpg runs)");
+    assert_eq!(shown[3], "FAIL sarsa.success_rate = 0.8 outside (−∞, 0.75)");
+    assert!(lines[4].pass, "{}", shown[4]);
+    assert_eq!(lines.iter().filter(|l| !l.pass).count(), 4);
+}
+
+/// Every file under `dir`, relative path → bytes.
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                out.insert(
+                    path.strip_prefix(root).unwrap().to_path_buf(),
+                    std::fs::read(&path).unwrap(),
+                );
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// The run folders only (`<experiment>/seed-*/…`).
+fn run_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    tree(dir)
+        .into_iter()
+        .filter(|(p, _)| p.components().count() == 3 && p.to_string_lossy().contains("seed-"))
+        .collect()
+}
+
+fn tiny(out: &Path) -> ReproduceOptions {
+    ReproduceOptions {
+        seeds: 2,
+        out: out.to_path_buf(),
+        shard: None,
+        episodes: Some(2),
+        experiments: vec![ExperimentKind::Constant, ExperimentKind::Sarsa],
+        overlay: None,
+    }
+}
+
+#[test]
+fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    let calls = Mutex::new(Vec::new());
+    let summary = reproduce::reproduce(&tiny(a.path()), &|done, total| {
+        calls.lock().unwrap().push((done, total))
+    })
+    .unwrap();
+    assert_eq!((summary.jobs, summary.ran, summary.skipped), (4, 4, 0));
+    let calls = calls.into_inner().unwrap();
+    assert_eq!(calls.first(), Some(&(0, 4)));
+    assert_eq!(calls.last(), Some(&(4, 4)));
+    assert_eq!(calls.len(), 5);
+    let agg = summary.aggregate.expect("unsharded runs aggregate");
+    assert_eq!(agg.table.ours.len(), 2);
+    for stem in [
+        "aggregate-constant",
+        "aggregate-sarsa",
+        "trajectory-constant",
+        "trajectory-sarsa",
+        reproduce::FIG11_STEM,
+    ] {
+        for ext in ["png", "svg"] {
+            let f = a.path().join(reproduce::FIGURES_DIR).join(format!("{stem}.{ext}"));
+            assert!(f.is_file(), "{}", f.display());
+        }
+    }
+    assert!(a.path().join(reproduce::CALIBRATION_CSV).is_file());
+
+    let mut ran = 0;
+    for i in 1..=3 {
+        let mut opts = tiny(b.path());
+        opts.shard = Some(format!("{i}/3").parse::<Shard>().unwrap());
+        let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+        assert!(s.aggregate.is_none(), "a shard does not aggregate");
+        assert_eq!(s.jobs, if i == 1 { 2 } else { 1 });
+        ran += s.ran;
+    }
+    assert_eq!(ran, 4);
+    assert!(!b.path().join(report::TABLE3_MD).exists());
+
+    let (ra, rb) = (run_files(a.path()), run_files(b.path()));
+    assert_eq!(ra.keys().collect::<Vec<_>>(), rb.keys().collect::<Vec<_>>());
+    for name in [files::EPISODES, files::STEPS, files::CONFIG, files::DONE] {
+        assert_eq!(ra.keys().filter(|p| p.ends_with(name)).count(), 4, "{name}");
+    }
+    for (path, bytes) in &ra {
+        assert!(
+            rb[path] == *bytes,
+            "{} differs between the unsharded and the sharded run",
+            path.display()
+        );
+    }
+    assert!(ra.keys().all(|p| !p.to_string_lossy().contains(".tmp-")), "no temporary file left");
+
+    // Merging: an unsharded pass over the shards' folder skips every run and gives the same
+    // table as the unsharded run.
+    let s = reproduce::reproduce(&tiny(b.path()), &|_, _| {}).unwrap();
+    assert_eq!((s.ran, s.skipped), (0, 4));
+    for f in [report::TABLE3_MD, report::TABLE3_CSV, reproduce::CALIBRATION_CSV] {
+        assert_eq!(
+            std::fs::read(a.path().join(f)).unwrap(),
+            std::fs::read(b.path().join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    assert_eq!(report::table3(b.path()).unwrap().to_csv(), agg.table.to_csv());
+    assert_eq!(
+        agg.table.ours[1].episodes_to_converge_median,
+        f64::INFINITY,
+        "2 episodes never converge"
+    );
+}
+
+#[test]
+fn restart_reruns_only_the_interrupted_run_and_refuses_a_foreign_one() {
+    let a = tempfile::tempdir().unwrap();
+    let mut opts = tiny(a.path());
+    opts.experiments = vec![ExperimentKind::Constant];
+    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    let before = run_files(a.path());
+
+    // An interrupted run: no DONE, a truncated CSV and a stray temporary file.
+    let run = report::run_dir(a.path(), ExperimentKind::Constant, 2);
+    std::fs::remove_file(run.join(files::DONE)).unwrap();
+    std::fs::write(run.join(files::STEPS), b"episode,st").unwrap();
+    std::fs::write(run.join(".steps.csv.tmp-99999"), b"half").unwrap();
+    assert_eq!(report::collect(a.path()).unwrap()[&ExperimentKind::Constant].len(), 1);
+    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    assert_eq!((s.ran, s.skipped), (1, 1));
+    assert_eq!(run_files(a.path()), before);
+
+    // A finished run of another configuration is neither skipped nor overwritten.
+    opts.episodes = Some(3);
+    let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err();
+    assert!(e.to_string().contains("another configuration"), "{e}");
+    assert_eq!(run_files(a.path()), before);
+}
+
+#[test]
+fn shipped_expectations_cover_the_issue_bounds() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/expectations.toml");
+    let e = Expectations::load(&path).unwrap();
+    let metrics: Vec<&str> = e.bounds.iter().map(|b| b.metric.as_str()).collect();
+    for m in [
+        "position.success_rate",
+        "fuzzy.success_rate",
+        "fuzzy.median_steps",
+        "sarsa.converged_fraction",
+        "sarsa.steps_after_convergence",
+        "sarsa.success_from_converged",
+        "ddpg.converged_fraction",
+        "ddpg.steps_after_convergence",
+        "ddpg.success_from_converged",
+        "ddpg.reward_after_convergence - sarsa.reward_after_convergence",
+        "fuzzy.steps_after_convergence - sarsa.steps_after_convergence",
+        "fuzzy.success_rate - position.success_rate",
+    ] {
+        assert!(metrics.contains(&m), "{m} missing");
+    }
+    let by = |m: &str| e.bounds.iter().find(|b| b.metric == m).unwrap().by_episode;
+    assert_eq!(by("sarsa.converged_fraction"), Some(25));
+    assert_eq!(by("ddpg.converged_fraction"), Some(30));
+}
+
+#[test]
+fn overlay_is_laid_over_every_experiment() {
+    let a = tempfile::tempdir().unwrap();
+    let overlay = a.path().join("broken.toml");
+    std::fs::write(&overlay, "[sarsa]\nepsilon = 0.9\n[run]\nepisodes = 7\nseed = 99\n").unwrap();
+    let mut opts = tiny(&a.path().join("out"));
+    opts.seeds = 1;
+    opts.overlay = Some(overlay.clone());
+    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    for kind in [ExperimentKind::Constant, ExperimentKind::Sarsa] {
+        let run = report::run_dir(&opts.out, kind, 1);
+        let cfg = ExperimentConfig::load(&run.join(files::CONFIG)).unwrap();
+        assert_eq!(cfg.sarsa.epsilon, 0.9, "{kind}");
+        assert_eq!((cfg.run.seed, cfg.run.episodes), (1, 2), "the job's seed and --episodes win");
+        assert_eq!(cfg.run.experiment, kind);
+    }
+    // An overlay that names one experiment cannot be laid over the others.
+    std::fs::write(&overlay, "[run]\nexperiment = \"ddpg\"\n").unwrap();
+    let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("run.experiment"), "{e}");
+}
