@@ -80,6 +80,11 @@ pub struct ContactPoint {
     pub penetration_mm: f64,
     /// Index of the hole part touched (a wall stave, or the floor).
     pub part: usize,
+    /// Share of the pair's contact stiffness carried by this point: 1 / (active points of
+    /// its manifold). parry approximates a cap by a square, so a flat face pressed on the
+    /// floor reports five points; without sharing, that face would be five times stiffer
+    /// than a corner and the loop would leave its stability limit (k_env·T < B).
+    pub weight: f64,
 }
 
 /// What one contact evaluation found.
@@ -192,6 +197,7 @@ impl ContactModel {
             if normal == Vector::ZERO {
                 continue;
             }
+            let first = out.len();
             for c in &manifold.points {
                 if c.dist >= 0.0 {
                     continue;
@@ -202,7 +208,17 @@ impl ContactModel {
                 if out.iter().any(|p| (p.point - point).length() < DUPLICATE_MM) {
                     continue;
                 }
-                out.push(ContactPoint { point, normal, penetration_mm: -c.dist, part });
+                out.push(ContactPoint {
+                    point,
+                    normal,
+                    penetration_mm: -c.dist,
+                    part,
+                    weight: 1.0,
+                });
+            }
+            let active = out.len() - first;
+            for p in &mut out[first..] {
+                p.weight = 1.0 / active as f64;
             }
         }
         out
@@ -228,7 +244,7 @@ impl ContactModel {
         let mut force = Vector::ZERO;
         let mut torque = Vector::ZERO;
         for p in &points {
-            let fn_mag = k * p.penetration_mm;
+            let fn_mag = k * p.penetration_mm * p.weight;
             let mut f = -p.normal * fn_mag;
             // Velocity of the material point of the peg now at the contact.
             let local = body_now.inverse_transform_point(p.point);

@@ -65,6 +65,10 @@
 //!
 //! [`Actor::load`] reads `actor.txt` alone: the greedy policy, for evaluation.
 
+// Numeric kernels index several parallel arrays with one counter; iterator chains would
+// hide the matrix index arithmetic the gradient checks are written against.
+#![allow(clippy::needless_range_loop)]
+
 use crate::env::{Agent, Environment, Space, Step};
 use crate::error::{Error, Result};
 use crate::io::{create_dir_all, write_atomic};

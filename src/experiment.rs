@@ -221,7 +221,7 @@ impl ExperimentConfig {
         }
     }
 
-    /// Read `path`; `expected`, when given, must match its `run.experiment`.
+    /// Read and validate a complete experiment file.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let file = path.display().to_string();
@@ -589,6 +589,10 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
 pub fn write_run(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Result<()> {
     create_dir_all(dir)?;
     let _ = std::fs::remove_file(dir.join(files::DONE));
+    // A folder reused for another experiment must not keep the old run's policy.
+    for stale in [QTABLE_FILE, ACTOR_FILE] {
+        let _ = std::fs::remove_file(dir.join(stale));
+    }
     write_atomic(&dir.join(files::CONFIG), config.to_toml().as_bytes())?;
     let ep_path = dir.join(files::EPISODES);
     write_atomic(&ep_path, &csv_bytes(&result.episodes, &ep_path)?)?;

@@ -191,7 +191,11 @@ fn eval(
     let beside = policy_dir.join(experiment::files::CONFIG);
     let config_path = config.or_else(|| beside.exists().then_some(beside));
     let kind = match &loaded {
-        experiment::Policy::QTable(t) => t.meta_value("experiment").unwrap_or("sarsa").parse()?,
+        experiment::Policy::QTable(t) => t
+            .meta_value("experiment")
+            .unwrap_or("sarsa")
+            .parse()
+            .map_err(|e| Error::format(&policy, format!("meta experiment: {e}")))?,
         experiment::Policy::Actor(_) => ExperimentKind::Ddpg,
     };
     let mut cfg = pegrl::config_file::resolve(Some(kind), config_path.as_deref())?;

@@ -39,6 +39,10 @@
 //! Blank lines and lines starting with `#` are not allowed: the format is strict so that
 //! every error names the line and what was expected there ([`Error::Format`]).
 
+// Numeric kernels index several parallel arrays with one counter; iterator chains would
+// hide the matrix index arithmetic the gradient checks are written against.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use rand::RngExt;
@@ -916,7 +920,8 @@ mod kernel {
         Avx512,
     }
 
-    /// The implementations this CPU can run, fastest first.
+    /// The implementations this CPU can run, fastest first (used by the kernel tests).
+    #[cfg_attr(not(test), allow(dead_code))]
     pub(super) fn available() -> Vec<Isa> {
         let mut isas = Vec::new();
         #[cfg(target_arch = "x86_64")]

@@ -193,7 +193,7 @@ mod tests {
 
     fn push_numbered(memory: &mut ReplayMemory, k: usize) {
         let v = k as f64;
-        memory.push(&[v, -v], &[10.0 * v], v, &[v + 0.5, 0.0], k % 3 == 0);
+        memory.push(&[v, -v], &[10.0 * v], v, &[v + 0.5, 0.0], k.is_multiple_of(3));
     }
 
     #[test]

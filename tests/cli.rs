@@ -598,7 +598,6 @@ fn no_progress_bar_control_characters_when_not_a_terminal() {
 }
 
 #[test]
-#[ignore = "bug: write_run leaves a stale policy of an earlier experiment in a reused --out folder"]
 fn reused_out_folder_holds_no_stale_policy() {
     let root = TempDir::new().unwrap();
     run(root.path(), "sarsa", 2, 3, "x");
@@ -607,7 +606,6 @@ fn reused_out_folder_holds_no_stale_policy() {
 }
 
 #[test]
-#[ignore = "bug: a Q-table of an unknown experiment is refused without naming the file"]
 fn qtable_of_an_unknown_experiment_names_the_file() {
     let root = TempDir::new().unwrap();
     let dir = run(root.path(), "sarsa", 2, 3, "run");
