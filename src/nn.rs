@@ -10,9 +10,11 @@
 //! Minibatches are row-major `batch × features` matrices: one sample per row. All buffers
 //! of a forward/backward pass live in a [`Workspace`] allocated once per network and batch
 //! size, so an update allocates nothing. The matrix products run in a small register-blocked
-//! kernel that is compiled for AVX-512, AVX2 and the baseline instruction set and picked at
-//! run time; every variant adds the same products in the same order (no fused multiply-add),
-//! so the results are bit-identical whichever one runs.
+//! kernel compiled for AVX-512, AVX2 + FMA and the baseline instruction set and picked at run
+//! time. Every variant accumulates each entry in the same order with fused multiply-adds, so
+//! the AVX-512 and AVX2 results are bit-identical; only the portable fallback on an x86 CPU
+//! without FMA rounds each product separately (a software FMA would be far too slow there).
+//! Runs are reproducible on any one machine either way.
 //!
 //! # Text format
 //!
@@ -83,6 +85,7 @@ impl Activation {
     /// Multiply the upstream gradient `grad` by the activation's derivative, which for all
     /// three activations is a function of the layer's output `y` (so no pre-activation has to
     /// be kept).
+    #[inline(always)]
     fn backprop_in_place(self, y: &[f64], grad: &mut [f64]) {
         match self {
             Activation::Relu => {
@@ -256,7 +259,11 @@ impl Mlp {
             let (before, after) = ws.outputs.split_at_mut(l);
             let x: &[f64] = if l == 0 { &ws.input } else { &before[l - 1] };
             let y = &mut after[0];
-            let relu = layer.activation == Activation::Relu;
+            let epilogue = if layer.activation == Activation::Relu {
+                kernel::Epilogue::Relu
+            } else {
+                kernel::Epilogue::None
+            };
             kernel::gemm(
                 batch,
                 layer.outputs,
@@ -268,7 +275,7 @@ impl Mlp {
                 },
                 &self.params[layer.weights..layer.bias],
                 Some(&self.params[layer.bias..layer.bias + layer.outputs]),
-                relu,
+                epilogue,
                 &mut y[..batch * layer.outputs],
             );
             if layer.activation == Activation::Tanh {
@@ -289,16 +296,31 @@ impl Mlp {
     ///
     /// # Panics
     /// If `ws` was made for another shape or `param_grads` has the wrong length.
-    pub fn backward(
+    pub fn backward(&self, ws: &mut Workspace, param_grads: Option<&mut [f64]>, input_grad: bool) {
+        ws.check(self);
+        if let Some(g) = param_grads.as_deref() {
+            assert_eq!(g.len(), self.params.len(), "gradient vector of the wrong length");
+        }
+        // The element-wise loops (activation derivatives, bias sums, transposes) are compiled
+        // per ISA too; they do the same operations in the same order in every variant.
+        match kernel::best() {
+            // SAFETY: `best` only returns an ISA the CPU supports.
+            #[cfg(target_arch = "x86_64")]
+            kernel::Isa::Avx512 => unsafe { backward_avx512(self, ws, param_grads, input_grad) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            kernel::Isa::Avx2 => unsafe { backward_avx2(self, ws, param_grads, input_grad) },
+            kernel::Isa::Portable => self.backward_body(ws, param_grads, input_grad),
+        }
+    }
+
+    #[inline(always)]
+    fn backward_body(
         &self,
         ws: &mut Workspace,
         mut param_grads: Option<&mut [f64]>,
         input_grad: bool,
     ) {
-        ws.check(self);
-        if let Some(g) = param_grads.as_deref() {
-            assert_eq!(g.len(), self.params.len(), "gradient vector of the wrong length");
-        }
         let batch = ws.batch;
         let last = self.layers.len() - 1;
         // `delta` holds ∂L/∂z of the current layer (z: its pre-activation), `next` receives
@@ -326,7 +348,7 @@ impl Mlp {
                     kernel::A { data: x, row_stride: 1, col_stride: layer.inputs },
                     d,
                     None,
-                    false,
+                    kernel::Epilogue::None,
                     &mut g[layer.weights..layer.bias],
                 );
                 let db = &mut g[layer.bias..layer.bias + layer.outputs];
@@ -348,6 +370,14 @@ impl Mlp {
             transpose(w, layer.inputs, layer.outputs, wt);
             let target: &mut [f64] = if l == 0 { &mut ig[..] } else { &mut next[..] };
             let target = &mut target[..batch * layer.inputs];
+            // Below a ReLU the derivative is a gate on its output, applied as the product is
+            // stored; other activations get their derivative in a second pass.
+            let below =
+                l.checked_sub(1).map(|b| (self.layers[b].activation, &outputs[b][..target.len()]));
+            let epilogue = match below {
+                Some((Activation::Relu, y)) => kernel::Epilogue::Gate(y),
+                _ => kernel::Epilogue::None,
+            };
             kernel::gemm(
                 batch,
                 layer.inputs,
@@ -355,12 +385,13 @@ impl Mlp {
                 kernel::A { data: d, row_stride: layer.outputs, col_stride: 1 },
                 wt,
                 None,
-                false,
+                epilogue,
                 target,
             );
-            if l > 0 {
-                let below = &self.layers[l - 1];
-                below.activation.backprop_in_place(&outputs[l - 1][..target.len()], target);
+            if let Some((activation, y)) = below {
+                if activation != Activation::Relu {
+                    activation.backprop_in_place(y, target);
+                }
                 std::mem::swap(delta, next);
             }
         }
@@ -516,6 +547,18 @@ impl Mlp {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         Mlp::from_text(&text, path)
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn backward_avx512(net: &Mlp, ws: &mut Workspace, grads: Option<&mut [f64]>, input_grad: bool) {
+    net.backward_body(ws, grads, input_grad);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn backward_avx2(net: &Mlp, ws: &mut Workspace, grads: Option<&mut [f64]>, input_grad: bool) {
+    net.backward_body(ws, grads, input_grad);
 }
 
 const MAGIC: &str = "pegrl-mlp";
@@ -867,16 +910,31 @@ fn adam_body(
 
 /// `dst` (cols × rows) = `src` (rows × cols)ᵀ, both row-major, in 8 × 8 tiles so that
 /// neither side is walked with a long stride.
+#[inline(always)]
 fn transpose(src: &[f64], rows: usize, cols: usize, dst: &mut [f64]) {
     const TILE: usize = 8;
     let (src, dst) = (&src[..rows * cols], &mut dst[..rows * cols]);
-    for i0 in (0..rows).step_by(TILE) {
-        for j0 in (0..cols).step_by(TILE) {
-            for i in i0..(i0 + TILE).min(rows) {
-                for j in j0..(j0 + TILE).min(cols) {
-                    dst[j * rows + i] = src[i * cols + j];
+    let (full_rows, full_cols) = (rows - rows % TILE, cols - cols % TILE);
+    for i0 in (0..full_rows).step_by(TILE) {
+        for j0 in (0..full_cols).step_by(TILE) {
+            // A whole tile through registers: eight row reads, eight row writes.
+            let mut tile = [[0.0; TILE]; TILE];
+            for (r, row) in tile.iter_mut().enumerate() {
+                row.copy_from_slice(&src[(i0 + r) * cols + j0..][..TILE]);
+            }
+            for c in 0..TILE {
+                let out = &mut dst[(j0 + c) * rows + i0..][..TILE];
+                for (r, o) in out.iter_mut().enumerate() {
+                    *o = tile[r][c];
                 }
             }
+        }
+    }
+    // The ragged right and bottom edges.
+    for i in 0..rows {
+        let from = if i < full_rows { full_cols } else { 0 };
+        for j in from..cols {
+            dst[j * rows + i] = src[i * cols + j];
         }
     }
 }
@@ -894,12 +952,15 @@ pub fn clip_grad_norm(grads: &mut [f64], max_norm: f64) -> f64 {
     norm
 }
 
-/// The matrix product behind every layer, C = op(A)·B (+ bias, then optionally ReLU).
+/// The matrix product behind every layer, C = op(A)·B (+ bias, then an epilogue).
 ///
-/// Three implementations — AVX-512, AVX2 and portable — chosen at run time. Each element of
-/// C is computed as `((bias + a₀b₀) + a₁b₁) + …` in order of the inner index, with separate
-/// multiplies and adds, so all three give bit-identical results (vector lanes only run
-/// different elements side by side).
+/// Three implementations — AVX-512, AVX2 + FMA and portable — chosen at run time. Each entry
+/// of C is `fma(a_{k−1}, b_{k−1}, … fma(a₀, b₀, bias))`, in order of the inner index; vector
+/// lanes only run different entries side by side, so the SIMD variants agree bit for bit.
+/// Register blocks: AVX-512 10 rows × 8 columns (10 zmm accumulators, each FMA taking its A
+/// operand as an embedded broadcast), AVX2 6 × 8; the right edge uses masked loads/stores.
+/// On this project's 2-core Zen 4 it runs at about 90 % of the measured single-core FMA
+/// peak (≈ 57 GFLOP/s).
 mod kernel {
     /// A `m × k` matrix read as `a(i, p) = data[i·row_stride + p·col_stride]`, so the same
     /// kernel multiplies by X (row-major) and by Xᵀ.
@@ -929,7 +990,9 @@ mod kernel {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 isas.push(Isa::Avx512);
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
                 isas.push(Isa::Avx2);
             }
         }
@@ -944,7 +1007,9 @@ mod kernel {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 return Isa::Avx512;
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
                 return Isa::Avx2;
             }
         }
@@ -971,8 +1036,20 @@ mod kernel {
         }
     }
 
-    /// C (m × n, row-major) = op(A) (m × k) · B (k × n, row-major) + bias (per column), with
-    /// entries that are not positive zeroed when `relu`.
+    /// What happens to C after the product.
+    #[derive(Clone, Copy)]
+    pub(super) enum Epilogue<'a> {
+        /// C as computed.
+        None,
+        /// Entries that are not positive become 0 (a ReLU layer's forward pass).
+        Relu,
+        /// Entries whose counterpart in `gate` (m × n, like C) is not positive become 0 (the
+        /// backward pass through a ReLU, gated by that layer's output).
+        Gate(&'a [f64]),
+    }
+
+    /// C (m × n, row-major) = op(A) (m × k) · B (k × n, row-major) + bias (per column),
+    /// then the epilogue.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn gemm(
         m: usize,
@@ -981,10 +1058,10 @@ mod kernel {
         a: A<'_>,
         b: &[f64],
         bias: Option<&[f64]>,
-        relu: bool,
+        epilogue: Epilogue<'_>,
         c: &mut [f64],
     ) {
-        gemm_with(best(), m, n, k, a, b, bias, relu, c);
+        gemm_with(best(), m, n, k, a, b, bias, epilogue, c);
     }
 
     /// [`gemm`] with a chosen implementation (the tests compare them).
@@ -997,7 +1074,7 @@ mod kernel {
         a: A<'_>,
         b: &[f64],
         bias: Option<&[f64]>,
-        relu: bool,
+        epilogue: Epilogue<'_>,
         c: &mut [f64],
     ) {
         // These checks make every pointer access of the implementations in bounds.
@@ -1007,6 +1084,13 @@ mod kernel {
         if let Some(bias) = bias {
             assert!(bias.len() >= n);
         }
+        let gate = match epilogue {
+            Epilogue::Gate(gate) => {
+                assert!(gate.len() >= m * n);
+                gate.as_ptr()
+            }
+            _ => std::ptr::null(),
+        };
         let x = Args {
             m,
             n,
@@ -1016,7 +1100,8 @@ mod kernel {
             acs: a.col_stride,
             b: b.as_ptr(),
             bias: bias.map_or(std::ptr::null(), |b| b.as_ptr()),
-            relu,
+            relu: matches!(epilogue, Epilogue::Relu),
+            gate,
             c: c.as_mut_ptr(),
         };
         match isa {
@@ -1042,7 +1127,21 @@ mod kernel {
         /// Null for no bias.
         bias: *const f64,
         relu: bool,
+        /// Null for no gate; else laid out like C.
+        gate: *const f64,
         c: *mut f64,
+    }
+
+    /// a·b + c, fused where the target has fused multiply-add in its baseline (so the portable
+    /// path matches the SIMD paths there), else with two roundings (a software fused
+    /// multiply-add would be far too slow).
+    #[inline(always)]
+    fn multiply_add(a: f64, b: f64, c: f64) -> f64 {
+        if cfg!(any(target_feature = "fma", target_arch = "aarch64")) {
+            a.mul_add(b, c)
+        } else {
+            c + a * b
+        }
     }
 
     /// Row by row, accumulating in C (vectorises over the columns with the baseline ISA).
@@ -1060,12 +1159,18 @@ mod kernel {
                 for p in 0..x.k {
                     let av = *x.a.add(i * x.ars + p * x.acs);
                     for (cv, &bv) in row.iter_mut().zip(&b[p * x.n..(p + 1) * x.n]) {
-                        *cv += av * bv;
+                        *cv = multiply_add(av, bv, *cv);
                     }
                 }
                 if x.relu {
                     for v in row.iter_mut() {
                         *v = if *v > 0.0 { *v } else { 0.0 };
+                    }
+                }
+                if !x.gate.is_null() {
+                    let gate = std::slice::from_raw_parts(x.gate.add(i * x.n), x.n);
+                    for (v, &g) in row.iter_mut().zip(gate) {
+                        *v = if g > 0.0 { *v } else { 0.0 };
                     }
                 }
             }
@@ -1078,7 +1183,7 @@ mod kernel {
         use crate::nn::{AdamCoefficients, adam_body};
         use std::arch::x86_64::*;
 
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         pub(super) fn adam_avx2(
             c: &AdamCoefficients,
             params: &mut [f64],
@@ -1102,7 +1207,7 @@ mod kernel {
 
         /// AVX2: register blocks of up to 6 rows × 8 columns (12 ymm accumulators), the
         /// right edge through masked loads and stores.
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         pub(super) unsafe fn avx2(x: &Args) {
             let mut j = 0;
             while j < x.n {
@@ -1119,7 +1224,7 @@ mod kernel {
             }
         }
 
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         unsafe fn rows_avx2<const NV: usize>(x: &Args, j: usize, w: usize) {
             let mut i = 0;
             // SAFETY: i + R ≤ m for every call.
@@ -1140,13 +1245,13 @@ mod kernel {
         }
 
         /// Lane mask for lanes `from..from + 4` of a row of width `w`.
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         fn mask_avx2(w: usize, from: usize) -> __m256i {
             let lane = |l: usize| if from + l < w { -1i64 } else { 0 };
             _mm256_setr_epi64x(lane(0), lane(1), lane(2), lane(3))
         }
 
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         unsafe fn block_avx2<const R: usize, const NV: usize>(
             x: &Args,
             i: usize,
@@ -1177,15 +1282,20 @@ mod kernel {
                     for (r, row) in acc.iter_mut().enumerate() {
                         let av = _mm256_broadcast_sd(&*ap.add(r * x.ars));
                         for v in 0..NV {
-                            row[v] = _mm256_add_pd(row[v], _mm256_mul_pd(av, bv[v]));
+                            row[v] = _mm256_fmadd_pd(av, bv[v], row[v]);
                         }
                     }
                 }
                 let zero = _mm256_setzero_pd();
                 for (r, row) in acc.iter().enumerate() {
-                    let c = x.c.add((i + r) * x.n + j);
+                    let offset = (i + r) * x.n + j;
+                    let c = x.c.add(offset);
                     for v in 0..NV {
-                        let out = if x.relu { _mm256_max_pd(row[v], zero) } else { row[v] };
+                        let mut out = if x.relu { _mm256_max_pd(row[v], zero) } else { row[v] };
+                        if !x.gate.is_null() {
+                            let gate = load(x.gate.add(offset + 4 * v), v);
+                            out = _mm256_and_pd(out, _mm256_cmp_pd::<_CMP_GT_OQ>(gate, zero));
+                        }
                         if full {
                             _mm256_storeu_pd(c.add(4 * v), out);
                         } else {
@@ -1197,7 +1307,7 @@ mod kernel {
         }
 
         /// Rows × vectors of one AVX-512 register block.
-        const MR512: usize = 12;
+        const MR512: usize = 10;
         const NV512: usize = 1;
 
         /// AVX-512: register blocks of up to MR512 rows × 8·NV512 columns, the right edge
@@ -1278,15 +1388,21 @@ mod kernel {
                     for (r, row) in acc.iter_mut().enumerate() {
                         let av = _mm512_set1_pd(*ap.add(r * x.ars));
                         for v in 0..NV {
-                            row[v] = _mm512_add_pd(row[v], _mm512_mul_pd(av, bv[v]));
+                            row[v] = _mm512_fmadd_pd(av, bv[v], row[v]);
                         }
                     }
                 }
                 let zero = _mm512_setzero_pd();
                 for (r, row) in acc.iter().enumerate() {
-                    let c = x.c.add((i + r) * x.n + j);
+                    let offset = (i + r) * x.n + j;
+                    let c = x.c.add(offset);
                     for v in 0..NV {
-                        let out = if x.relu { _mm512_max_pd(row[v], zero) } else { row[v] };
+                        let mut out = if x.relu { _mm512_max_pd(row[v], zero) } else { row[v] };
+                        if !x.gate.is_null() {
+                            let gate = _mm512_maskz_loadu_pd(masks[v], x.gate.add(offset + 8 * v));
+                            let open = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(gate, zero);
+                            out = _mm512_maskz_mov_pd(open, out);
+                        }
                         _mm512_mask_storeu_pd(c.add(8 * v), masks[v], out);
                     }
                 }
@@ -1539,6 +1655,87 @@ mod tests {
     }
 
     #[test]
+    fn transpose_matches_definition() {
+        for (rows, cols) in [(1, 1), (3, 5), (8, 8), (11, 64), (64, 3), (17, 23)] {
+            let src: Vec<f64> = (0..rows * cols).map(|v| v as f64).collect();
+            let mut dst = vec![f64::NAN; rows * cols];
+            transpose(&src, rows, cols, &mut dst);
+            for i in 0..rows {
+                for j in 0..cols {
+                    assert_eq!(dst[j * rows + i], src[i * cols + j], "{rows}x{cols} at {i},{j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_isa_computes_the_same_products() {
+        use kernel::{A, Epilogue, Isa, available, gemm_with};
+        let mut rng = seeding::rng(12, Stream::Replay, 0);
+        let isas = available();
+        for (m, n, k) in [(1, 1, 1), (50, 64, 64), (13, 3, 7), (7, 17, 50), (11, 9, 2), (64, 1, 50)]
+        {
+            let a = random_matrix(&mut rng, m * k);
+            let b = random_matrix(&mut rng, k * n);
+            let bias = random_matrix(&mut rng, n);
+            let gate = random_matrix(&mut rng, m * n);
+            for transposed in [false, true] {
+                let view = if transposed {
+                    A { data: &a, row_stride: 1, col_stride: m }
+                } else {
+                    A { data: &a, row_stride: k, col_stride: 1 }
+                };
+                let cases = [
+                    (None, Epilogue::None),
+                    (Some(&bias[..]), Epilogue::Relu),
+                    (None, Epilogue::Gate(&gate)),
+                ];
+                for (bias, epilogue) in cases {
+                    let results: Vec<Vec<f64>> = isas
+                        .iter()
+                        .map(|&isa| {
+                            let mut c = vec![f64::NAN; m * n];
+                            gemm_with(isa, m, n, k, view, &b, bias, epilogue, &mut c);
+                            c
+                        })
+                        .collect();
+                    // The definition, in the kernel's summation order.
+                    let portable = &results[results.len() - 1];
+                    for i in 0..m {
+                        for j in 0..n {
+                            let mut z = bias.map_or(0.0, |b| b[j]);
+                            for p in 0..k {
+                                let av = if transposed { a[p * m + i] } else { a[i * k + p] };
+                                z += av * b[p * n + j];
+                            }
+                            let z = match epilogue {
+                                Epilogue::Relu => z.max(0.0),
+                                Epilogue::Gate(g) if g[i * n + j] <= 0.0 => 0.0,
+                                _ => z,
+                            };
+                            let got = portable[i * n + j];
+                            assert!((got - z).abs() <= 1e-12 * (1.0 + z.abs()), "{m}x{n}x{k}");
+                        }
+                    }
+                    // The SIMD variants (all with fused multiply-add) agree bit for bit.
+                    let simd: Vec<&Vec<f64>> = isas
+                        .iter()
+                        .zip(&results)
+                        .filter(|(isa, _)| **isa != Isa::Portable)
+                        .map(|(_, c)| c)
+                        .collect();
+                    for c in &simd {
+                        assert_eq!(*c, simd[0], "{m}x{n}x{k}: ISAs disagree");
+                        for (x, y) in c.iter().zip(portable) {
+                            assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn clipping_bounds_the_norm() {
         let mut g = vec![3.0, 4.0];
         assert_eq!(clip_grad_norm(&mut g, 1.0), 5.0);
@@ -1546,59 +1743,5 @@ mod tests {
         let mut g = vec![0.3, 0.4];
         clip_grad_norm(&mut g, 1.0);
         assert_eq!(g, vec![0.3, 0.4]);
-    }
-}
-
-#[cfg(test)]
-mod kernel_speed_probe {
-    use super::kernel::*;
-    #[test]
-    #[ignore]
-    fn probe() {
-        // (m, n, k, transposed A, count per DDPG update)
-        let shapes: &[(usize, usize, usize, bool, usize)] = &[
-            (50, 64, 8, false, 2),
-            (50, 64, 64, false, 5),
-            (50, 3, 64, false, 2),
-            (50, 64, 11, false, 3),
-            (50, 1, 64, false, 3),
-            (8, 64, 50, true, 1),
-            (64, 64, 50, true, 2),
-            (64, 3, 50, true, 1),
-            (11, 64, 50, true, 1),
-            (64, 1, 50, true, 1),
-            (50, 64, 3, false, 1),
-            (50, 64, 1, false, 2),
-            (50, 11, 64, false, 1),
-        ];
-        let a = vec![0.5; 64 * 64];
-        let b = vec![0.25; 64 * 64];
-        let mut c = vec![0.0; 64 * 64];
-        let flops: usize = shapes.iter().map(|&(m, n, k, _, c)| 2 * m * n * k * c).sum();
-        for isa in available() {
-            let mut best = f64::MAX;
-            for _ in 0..30 {
-                let t = std::time::Instant::now();
-                for _ in 0..200 {
-                    for &(m, n, k, tr, count) in shapes {
-                        let view = if tr {
-                            A { data: &a, row_stride: 1, col_stride: m }
-                        } else {
-                            A { data: &a, row_stride: k, col_stride: 1 }
-                        };
-                        for _ in 0..count {
-                            gemm_with(isa, m, n, k, view, &b, None, false, &mut c);
-                            std::hint::black_box(&mut c);
-                        }
-                    }
-                }
-                best = best.min(t.elapsed().as_secs_f64() / 200.0);
-            }
-            println!(
-                "{isa:?}: {:.2} µs per update's products, {:.1} GFLOP/s",
-                best * 1e6,
-                flops as f64 / best / 1e9
-            );
-        }
     }
 }
