@@ -74,7 +74,9 @@ pub struct ControlConfig {
     pub rotation: AdmittanceParams,
     /// Desired insertion force along −z, N: the force error on z is F_z − this.
     pub desired_force_n: f64,
-    /// Inner admittance cycles per adjustment step.
+    /// Inner admittance cycles per adjustment step (80 × 0.5 ms = 40 ms: long enough for
+    /// the Table 1 admittance at K = 1 to settle within ~10 %, so one step moves about
+    /// desired force / K).
     pub inner_cycles: usize,
     /// Largest lateral motion of one adjustment step on x and on y, mm.
     pub max_lateral_step_mm: f64,
@@ -99,7 +101,7 @@ impl Default for ControlConfig {
             translation,
             rotation: translation,
             desired_force_n: 5.0,
-            inner_cycles: 100,
+            inner_cycles: 80,
             max_lateral_step_mm: 1.0,
             max_rotation_step_deg: 5.0,
             max_speed_mm_s: 150.0,

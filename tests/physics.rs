@@ -305,10 +305,10 @@ fn random_stiffness_soak(config: PegEnvConfig, seed: u64, inner_cycles: usize) -
 
 #[test]
 fn random_stiffness_never_explodes() {
-    // The issue asks for 10⁵ adjustment steps; at 100 inner cycles each that is 10⁷ contact
+    // The issue asks for 10⁵ adjustment steps; at 80 inner cycles each that is 8·10⁶ contact
     // queries, minutes of a test run. What could blow up is the inner loop (contact, filter,
     // speed and step limits), so this runs 10⁵ inner cycles instead: half as whole episodes
-    // of full 100-cycle steps (the dynamics of a real step), half as 10⁴ short 10-cycle
+    // of full 80-cycle steps (the dynamics of a real step), half as 10⁴ short 10-cycle
     // steps (a stiffness switch and filter reset every 10 cycles, mid-motion), all over
     // wider starts than the task's (up to 15° and 1.5 mm off-axis, some starting in
     // contact with the hole's edge).
