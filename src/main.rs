@@ -87,6 +87,10 @@ enum Command {
         /// Episodes of every run (default: each experiment's own).
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
         episodes: Option<u64>,
+        /// Experiment file laid over every experiment's defaults (it must not set
+        /// run.experiment).
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Table 3 from a reproduction folder, beside the paper's rows.
     Compare {
@@ -108,6 +112,10 @@ enum Command {
         /// Check the folder as it is, without running what is missing or stale.
         #[arg(long)]
         reuse: bool,
+        /// Experiment file laid over every experiment's defaults (e.g. a broken `[sarsa]
+        /// epsilon = 1.0` to see the guard fail); use its own --dir.
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
 }
 
@@ -248,8 +256,15 @@ fn calibrate(seed: u64, config: Option<PathBuf>, out: PathBuf) -> Result<()> {
     Ok(())
 }
 
-fn reproduce(seeds: u64, out: PathBuf, shard: Option<String>, episodes: Option<u64>) -> Result<()> {
+fn reproduce(
+    seeds: u64,
+    out: PathBuf,
+    shard: Option<String>,
+    episodes: Option<u64>,
+    overlay: Option<PathBuf>,
+) -> Result<()> {
     let mut opts = pegrl::reproduce::ReproduceOptions::new(out);
+    opts.overlay = overlay;
     opts.seeds = seeds as usize;
     opts.episodes = episodes.map(|e| e as usize);
     opts.shard = shard.map(|s| s.parse()).transpose()?;
@@ -285,10 +300,17 @@ fn compare(dir: PathBuf) -> Result<()> {
     Ok(())
 }
 
-fn check(expect: PathBuf, dir: PathBuf, seeds: Option<u64>, reuse: bool) -> Result<ExitCode> {
+fn check(
+    expect: PathBuf,
+    dir: PathBuf,
+    seeds: Option<u64>,
+    reuse: bool,
+    overlay: Option<PathBuf>,
+) -> Result<ExitCode> {
     let expectations = pegrl::report::Expectations::load(&expect)?;
     if !reuse {
-        reproduce(seeds.map_or(expectations.seeds as u64, |s| s), dir.clone(), None, None)?;
+        let seeds = seeds.map_or(expectations.seeds as u64, |s| s);
+        reproduce(seeds, dir.clone(), None, None, overlay)?;
     }
     let lines = pegrl::report::check(&dir, &expectations)?;
     let mut failed = 0;
@@ -315,11 +337,13 @@ fn main() -> ExitCode {
         Command::Calibrate { seed, config, out } => {
             calibrate(seed, config, out).map(|_| ExitCode::SUCCESS)
         }
-        Command::Reproduce { seeds, out, shard, episodes } => {
-            reproduce(seeds, out, shard, episodes).map(|_| ExitCode::SUCCESS)
+        Command::Reproduce { seeds, out, shard, episodes, config } => {
+            reproduce(seeds, out, shard, episodes, config).map(|_| ExitCode::SUCCESS)
         }
         Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
-        Command::Check { expect, dir, seeds, reuse } => check(expect, dir, seeds, reuse),
+        Command::Check { expect, dir, seeds, reuse, config } => {
+            check(expect, dir, seeds, reuse, config)
+        }
     };
     match outcome {
         Ok(code) => code,

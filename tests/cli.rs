@@ -623,3 +623,42 @@ fn qtable_of_an_unknown_experiment_names_the_file() {
     assert!(err.contains(s(&policy)), "the file is not named: {err}");
     assert_untouched(&out);
 }
+
+#[test]
+fn check_exits_one_naming_the_metric_and_zero_when_bounds_hold() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rep");
+    let dir_s = dir.to_str().unwrap();
+    let out = ok(
+        pegrl(tmp.path(), &["reproduce", "--seeds", "1", "--episodes", "2", "--out", dir_s]),
+        "reproduce",
+    );
+    assert!(out.contains("Episodes to converge"), "Table 3 printed:\n{out}");
+    assert!(dir.join("table3.md").exists() && dir.join("figures").is_dir());
+    let write = |name: &str, text: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let impossible = write(
+        "impossible.toml",
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 2.0\nwhy = \"cannot hold\"\n",
+    );
+    let easy = write(
+        "easy.toml",
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0.0\nwhy = \"always holds\"\n",
+    );
+    let failed = pegrl(
+        tmp.path(),
+        &["check", "--reuse", "--dir", dir_s, "--expect", impossible.to_str().unwrap()],
+    );
+    assert_eq!(failed.status.code(), Some(1), "stderr: {}", stderr(&failed));
+    let text = stdout(&failed);
+    assert!(text.contains("FAIL sarsa.success_rate") && text.contains("[2, ∞)"), "{text}");
+    let passed = pegrl(
+        tmp.path(),
+        &["check", "--reuse", "--dir", dir_s, "--expect", easy.to_str().unwrap()],
+    );
+    assert_eq!(passed.status.code(), Some(0), "stdout: {}", stdout(&passed));
+    assert!(stdout(&passed).contains("PASS sarsa.success_rate"));
+}
