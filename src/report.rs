@@ -36,16 +36,10 @@ pub const TABLE_RESAMPLES: usize = 2000;
 /// Confidence of every interval of Table 3.
 pub const TABLE_CONFIDENCE: f64 = 0.95;
 
-/// Index, within `Stream::Replay` of run seed 0, of the first bootstrap stream of the
-/// reporting code. There is no stream tag for statistics; `Replay` with an index far beyond
-/// any minibatch count of a run keeps these draws apart from every stream a run uses, and
-/// run seed 0 is never a reproduction seed (those start at 1).
-pub const BOOTSTRAP_STREAM_BASE: u64 = 1_000_000;
-
-/// The generator of bootstrap stream `purpose` (see [`BOOTSTRAP_STREAM_BASE`]). Each table
-/// cell and figure has its own `purpose`, so adding one never shifts the others.
+/// The generator of bootstrap stream `purpose` ([`Stream::Bootstrap`] of run seed 0). Each
+/// table cell and figure has its own `purpose`, so adding one never shifts the others.
 pub fn bootstrap_rng(purpose: u64) -> seeding::Rng {
-    seeding::rng(0, Stream::Replay, BOOTSTRAP_STREAM_BASE + purpose)
+    seeding::rng(0, Stream::Bootstrap, purpose)
 }
 
 /// Position of `kind` in [`ExperimentKind::ALL`], for stream indices.

@@ -27,6 +27,9 @@ pub enum Stream {
     Replay = 5,
     /// Free-space poses of the gravity-compensation calibration.
     Calibration = 6,
+    /// Bootstrap resampling of the reports (Table 3, aggregate figures); used with run
+    /// seed 0 and one index per table cell or figure.
+    Bootstrap = 7,
 }
 
 /// SplitMix64 finaliser: a bijective mix with good avalanche, so nearby inputs give
