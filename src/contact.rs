@@ -115,20 +115,169 @@ impl ContactState {
 ///
 /// parry's own compound query culls parts by bounding box, but a 40 mm peg tilted in a 13 mm
 /// hole has a box that overlaps every stave, so it would run a GJK query per stave per
-/// cycle. A conservative bound does better: the part of the peg below the block's top face
-/// lies inside a capsule around its axis, and a stave can only be touched where that capsule
-/// reaches past the stave's inner face. Only those parts go to parry.
+/// cycle. A conservative bound does better: a stave can only be touched if the part of the
+/// peg below the block's top face reaches its inner face, and [`PegBound`] computes that
+/// reach exactly. Only the parts it cannot prove farther than 1 µm from the peg go to
+/// parry: in two-point contact, the two staves touched. A culled part's manifold is
+/// emptied, so it cannot keep stale points from an earlier cycle.
 pub struct ContactModel {
     config: ContactConfig,
     manifolds: Vec<ContactManifold<(), ()>>,
 }
 
+/// A conservative bound on where the peg can be, for culling hole parts before parry sees
+/// them (all in the hole frame, mm).
+///
+/// Why a culled part cannot produce a contact point: parry reports a point with `dist < 0`
+/// only for a pair its GJK finds intersecting or touching. With zero prediction, GJK returns
+/// `NoIntersection` (and the manifold is emptied) as soon as one support point certifies a
+/// positive separation; its other exits for a separated pair are numerical stalls that
+/// need the Minkowski difference within about √(10·ε_f64)·|support| ≈ 5·10⁻⁸ · 60 mm ≈ 3 nm
+/// of the origin. So a part farther than [`CULL_MARGIN_MM`] (1 µm) from the peg yields no
+/// point (nor does a culled part's manifold, which is emptied), and each rule below
+/// proves that distance from the geometry, by separating planes of the part's box grown
+/// by the margin.
+///
+/// - Floor: its top face is the plane z = −depth, and the lowest point of the cylinder is
+///   min(z of the two face centres) − r·sinθ (θ the tilt, sinθ = |horizontal part of the
+///   axis|, the largest drop of a face's rim below its centre).
+/// - Wall stave k, with outward unit u (horizontal, through the stave's centre): the stave
+///   box lies in u·p ≥ R (R the hole radius: its inner face) and z ≤ 0 (the block's top
+///   face). Let C be the cylinder and H = {z ≤ m}. A point of C within m of the box lies in
+///   H ∩ {u·p ≥ R − m}, so if max over C ∩ H of u·p is below R − m the stave is farther
+///   than m. That maximum is attained at an extreme point of the convex set C ∩ H, and its
+///   extreme points are extreme points of C inside H (points of the two rim circles) or
+///   points of C on the plane z = m. Over a rim circle with centre e, u·p is a sinusoid
+///   with the single maximum e·u + r·√(1 − (a·u)²) (a the unit axis), at the point
+///   e + r·w/|w|, w = u − (a·u)a; if that point is above H the maximum over the part of the
+///   rim inside H is at the ends of that arc, which lie on z = m and are covered by the
+///   next term. C ∩ {z = m} lies in the ellipse that plane cuts from the infinite cylinder:
+///   centre q (the axis point at z = m), {v horizontal: |v|² − (v·a)² ≤ r²}, whose support
+///   along u is q·u + r·√(1 + (a·u)²/a_z²). The bound is the maximum of the terms that
+///   apply: the exact support of C ∩ H except that the ellipse ignores the end faces.
+///
+/// A cheaper bound screens the staves first: each term above is at most c·u + r/a_z for
+/// its centre c (a face centre or the mouth point q), because (a·u)² ≤ 1 − a_z² for a
+/// horizontal unit u, so the rim's √(1 − (a·u)²) ≤ 1 ≤ 1/a_z and the cross-section's
+/// √(1 + (a·u)²/a_z²) ≤ 1/a_z. A face whose rim lies wholly above z = m (its centre more
+/// than r·sinθ above) has no term, so its centre is left out of that bound too.
+///
+/// The sides of a stave's box could cull too (its inner face is a finite rectangle, an
+/// angular test), but the boxes are cut wide so that neighbours overlap: each inner face
+/// runs 1.3 mm past the polygon's corner into the next stave, so a peg that reaches a
+/// stave's inner plane beyond its sides is deep in the neighbour. In two-point contact the
+/// bound above already leaves only the two staves touched, so that test would buy nothing
+/// where it matters. A peg tilted past 60° (a_z < ½) is not culled at all: the ellipse
+/// degenerates there and such poses are not part of an insertion.
+struct PegBound {
+    /// Centres of the tip face and the top face.
+    ends: [Vector; 2],
+    /// Unit axis, tip to top.
+    axis: Vector,
+    /// Peg radius r.
+    radius: f64,
+    /// The axis point at z = margin, if the peg reaches that high.
+    mouth: Option<Vector>,
+    /// The centres whose terms may count in [`Self::stave_reach`]: the face centres whose
+    /// rim dips below z = margin, and the mouth point.
+    coarse_centres: [Option<Vector>; 3],
+    /// r / a_z: at least both the rim's r·√(1 − (a·u)²) and the cross-section's
+    /// r·√(1 + (a·u)²/a_z²), since (a·u)² ≤ 1 − a_z² for a horizontal unit u.
+    coarse_radius: f64,
+    /// Least reach along a stave's direction that may touch it: R − margin.
+    wall_reach: f64,
+    /// Highest z of the peg's lowest point that may touch the floor: −depth + margin.
+    floor_reach: f64,
+    /// Lowest z of the cylinder.
+    min_z: f64,
+    /// Whether the cylinder can be culled at all (axis within 60° of vertical).
+    cullable: bool,
+}
+
+impl PegBound {
+    fn new(scene: &Scene, pose: &PegPose) -> Self {
+        let g = &scene.config;
+        let m = CULL_MARGIN_MM;
+        let radius = g.peg_diameter_mm / 2.0;
+        let tip = pose.tip;
+        let top = pose.sensor_origin(g.peg_length_mm);
+        let axis = pose.axis();
+        let drop = radius * (axis.x * axis.x + axis.y * axis.y).sqrt();
+        let cullable = axis.z >= 0.5;
+        let max_z = tip.z.max(top.z) + drop;
+        let mouth = (cullable && max_z >= m).then(|| tip + axis * ((m - tip.z) / axis.z));
+        let low = |e: Vector| (e.z - drop <= m).then_some(e);
+        PegBound {
+            ends: [tip, top],
+            axis,
+            radius,
+            mouth,
+            coarse_centres: [low(tip), low(top), mouth],
+            coarse_radius: radius / axis.z,
+            wall_reach: g.hole_diameter_mm / 2.0 - m,
+            floor_reach: -g.hole_depth_mm + m,
+            min_z: tip.z.min(top.z) - drop,
+            cullable,
+        }
+    }
+
+    /// Whether the floor may be within the margin of the peg.
+    fn may_touch_floor(&self) -> bool {
+        !self.cullable || self.min_z <= self.floor_reach
+    }
+
+    /// Whether the wall stave whose outward horizontal unit direction is `u` may be within
+    /// the margin of the peg.
+    fn may_touch_stave(&self, u: Vector) -> bool {
+        if !self.cullable {
+            return true;
+        }
+        if self.min_z > CULL_MARGIN_MM {
+            return false;
+        }
+        // A coarser bound first, without square roots: most staves fail it already.
+        let centres = self.coarse_centres.iter().flatten().map(|c| c.dot(u));
+        if centres.fold(f64::NEG_INFINITY, f64::max) + self.coarse_radius < self.wall_reach {
+            return false;
+        }
+        self.stave_reach(u) >= self.wall_reach
+    }
+
+    /// An upper bound on u·p over the points p of the peg with z ≤ the margin, for a
+    /// horizontal unit `u`; −∞ if there are none. The axis must be within 60° of vertical.
+    fn stave_reach(&self, u: Vector) -> f64 {
+        let m = CULL_MARGIN_MM;
+        if self.min_z > m {
+            return f64::NEG_INFINITY;
+        }
+        let a = self.axis;
+        let au = a.dot(u);
+        // |w| with w = u − (a·u)a; ≥ a_z ≥ ½ for a horizontal u.
+        let w_len = (1.0 - au * au).sqrt();
+        let rim = self.radius * w_len;
+        // z of w/|w|: u has no z component.
+        let rim_dz = self.radius * (-au * a.z) / w_len;
+        let mut reach = f64::NEG_INFINITY;
+        for e in self.ends {
+            if e.z + rim_dz <= m {
+                reach = reach.max(e.dot(u) + rim);
+            }
+        }
+        if let Some(q) = self.mouth {
+            let ellipse = self.radius * (1.0 + au * au / (a.z * a.z)).sqrt();
+            reach = reach.max(q.dot(u) + ellipse);
+        }
+        reach
+    }
+}
+
 /// Points closer than this are the same point reported twice, mm.
 const DUPLICATE_MM: f64 = 1e-6;
 
-/// Slack of the conservative culling bound, mm: far above parry's numerical tolerance, far
-/// below any motion of one control cycle that could matter.
-const CULL_MARGIN_MM: f64 = 0.05;
+/// Slack of the conservative culling bound, mm: hundreds of times parry's GJK tolerance at
+/// this scale (see [`PegBound`]), and small enough that a stave 45 µm from the peg, the
+/// neighbours of a stave in contact, is culled.
+const CULL_MARGIN_MM: f64 = 1e-3;
 
 impl ContactModel {
     /// A contact model with no contact history.
@@ -146,26 +295,6 @@ impl ContactModel {
         self.manifolds.clear();
     }
 
-    /// Whether part `part` of the hole can touch the peg whose axis runs from `tip` to
-    /// `top` (hole frame), by the capsule bound.
-    fn may_touch(scene: &Scene, part: usize, tip: Vector, top: Vector) -> bool {
-        let radius = scene.config.peg_diameter_mm / 2.0;
-        if part == scene.floor_part {
-            return tip.z.min(top.z) - radius <= -scene.config.hole_depth_mm + CULL_MARGIN_MM;
-        }
-        // Only the peg below the top face can reach a wall stave.
-        let top_z = CULL_MARGIN_MM + radius;
-        let (lo, hi) = if tip.z <= top.z { (tip, top) } else { (top, tip) };
-        if lo.z > top_z {
-            return false;
-        }
-        let hi = if hi.z > top_z { lo + (hi - lo) * ((top_z - lo.z) / (hi.z - lo.z)) } else { hi };
-        let (pose, _) = &scene.hole.shapes()[part];
-        let inward = pose.rotation * Vector::X;
-        let reach = (lo.dot(inward)).max(hi.dot(inward)) + radius;
-        reach >= scene.config.hole_diameter_mm / 2.0 - CULL_MARGIN_MM
-    }
-
     /// Contact points at `pose`, without forces.
     pub fn points(&mut self, scene: &Scene, pose: &PegPose) -> Vec<ContactPoint> {
         let parts = scene.hole.shapes();
@@ -173,11 +302,16 @@ impl ContactModel {
             self.manifolds = (0..parts.len()).map(|_| ContactManifold::new()).collect();
         }
         let peg_pose = scene.peg_shape_pose(pose);
-        let top = pose.sensor_origin(scene.config.peg_length_mm);
+        let bound = PegBound::new(scene, pose);
         let mut out: Vec<ContactPoint> = Vec::new();
         for (part, (part_pose, shape)) in parts.iter().enumerate() {
             let manifold = &mut self.manifolds[part];
-            if !Self::may_touch(scene, part, pose.tip, top) {
+            let may_touch = if part == scene.floor_part {
+                bound.may_touch_floor()
+            } else {
+                bound.may_touch_stave(part_pose.rotation * Vector::X)
+            };
+            if !may_touch {
                 manifold.clear();
                 continue;
             }
@@ -268,6 +402,244 @@ impl ContactModel {
 mod tests {
     use super::*;
     use crate::geometry::GeometryConfig;
+    use crate::seeding::{self, Stream};
+    use parry3d_f64::math::Rot3;
+    use rand::RngExt;
+
+    /// The contact points `points` would find if every part of the hole went to parry, each
+    /// with a fresh manifold: the reference the culling must reproduce exactly.
+    fn unculled_points(scene: &Scene, pose: &PegPose) -> Vec<ContactPoint> {
+        let peg_pose = scene.peg_shape_pose(pose);
+        let mut out: Vec<ContactPoint> = Vec::new();
+        for (part, (part_pose, shape)) in scene.hole.shapes().iter().enumerate() {
+            let mut manifold = ContactManifold::<(), ()>::new();
+            DefaultQueryDispatcher
+                .contact_manifold_convex_convex(
+                    &peg_pose.inv_mul(part_pose),
+                    &scene.peg,
+                    shape.as_ref(),
+                    None,
+                    None,
+                    0.0,
+                    &mut manifold,
+                )
+                .expect("cylinder against cuboid");
+            let normal = (peg_pose.rotation * manifold.local_n1).normalize_or_zero();
+            if normal == Vector::ZERO {
+                continue;
+            }
+            let first = out.len();
+            for c in manifold.points.iter().filter(|c| c.dist < 0.0) {
+                let point = peg_pose * c.local_p1 + normal * (-c.dist * 0.5);
+                if out.iter().all(|p| (p.point - point).length() >= DUPLICATE_MM) {
+                    out.push(ContactPoint {
+                        point,
+                        normal,
+                        penetration_mm: -c.dist,
+                        part,
+                        weight: 1.0,
+                    });
+                }
+            }
+            let active = (out.len() - first) as f64;
+            for p in &mut out[first..] {
+                p.weight = 1.0 / active;
+            }
+        }
+        out
+    }
+
+    /// Parts of the hole that pass the culling at `pose`.
+    fn passing_parts(scene: &Scene, pose: &PegPose) -> Vec<usize> {
+        let bound = PegBound::new(scene, pose);
+        (0..scene.hole.shapes().len())
+            .filter(|&part| {
+                if part == scene.floor_part {
+                    bound.may_touch_floor()
+                } else {
+                    bound.may_touch_stave(scene.hole.shapes()[part].0.rotation * Vector::X)
+                }
+            })
+            .collect()
+    }
+
+    /// A peg tilted by `tilt` towards the azimuth `azimuth` and spun by `spin` about its own
+    /// axis (parry's cap polygon is not symmetric), with its tip at `tip`.
+    fn tilted(tip: Vector, tilt: f64, azimuth: f64, spin: f64) -> PegPose {
+        let rotation = Rot3::from_rotation_z(azimuth)
+            * Rot3::from_rotation_y(tilt)
+            * Rot3::from_rotation_z(spin - azimuth);
+        PegPose { tip, rotation }
+    }
+
+    /// A random pose near or in the hole: tilt 0–15°, tip offset up to 2 mm (past the
+    /// 1.5 mm radial clearance, so walls are penetrated too), tip depth −1 to 36 mm (past
+    /// the 35 mm floor).
+    fn random_pose(rng: &mut seeding::Rng) -> PegPose {
+        let tilt = rng.random_range(0.0..=15f64.to_radians());
+        let azimuth = rng.random_range(0.0..std::f64::consts::TAU);
+        let spin = rng.random_range(0.0..std::f64::consts::TAU);
+        let offset = rng.random_range(0.0..=2.0);
+        let towards = rng.random_range(0.0..std::f64::consts::TAU);
+        let depth = rng.random_range(-1.0..=36.0);
+        let tip = Vector::new(offset * towards.cos(), offset * towards.sin(), -depth);
+        tilted(tip, tilt, azimuth, spin)
+    }
+
+    #[test]
+    fn culling_keeps_every_contact_point_of_random_poses() {
+        let scene = Scene::new(&GeometryConfig::default());
+        let parts = scene.hole.shapes().len();
+        let (mut touching, mut culled) = (0, 0);
+        for i in 0..4000 {
+            let pose = random_pose(&mut seeding::rng(11, Stream::InitialPose, i));
+            let reference = unculled_points(&scene, &pose);
+            // A fresh model makes the same parry calls for the parts it keeps.
+            let mut model = ContactModel::new(ContactConfig::default());
+            assert_eq!(model.points(&scene, &pose), reference, "pose {i}: {pose:?}");
+            touching += usize::from(!reference.is_empty());
+            culled += parts - passing_parts(&scene, &pose).len();
+        }
+        // Not vacuous: most poses touch something, and most parts are culled.
+        assert!(touching > 2000, "{touching} of 4000 poses in contact");
+        assert!(culled > 4000 * parts * 3 / 4, "{culled} parts culled");
+    }
+
+    #[test]
+    fn culling_keeps_grazing_contacts() {
+        // Where a too-tight bound would fail: a peg moved sideways until it just touches a
+        // wall (or lowered until it just touches the floor), then a hair further.
+        let scene = Scene::new(&GeometryConfig::default());
+        let mut grazing = 0;
+        for i in 0..600 {
+            let mut rng = seeding::rng(12, Stream::InitialPose, i);
+            let base = random_pose(&mut rng);
+            // Centred, so that it starts free unless it is deep and steep.
+            let base = PegPose { tip: Vector::new(0.0, 0.0, base.tip.z), ..base };
+            let towards = rng.random_range(0.0..std::f64::consts::TAU);
+            let dir = if i % 10 == 0 {
+                Vector::new(0.0, 0.0, -1.0)
+            } else {
+                Vector::new(towards.cos(), towards.sin(), 0.0)
+            };
+            let at = |s: f64| PegPose { tip: base.tip + dir * s, ..base };
+            let (mut free, mut touch) = (0.0, 8.0);
+            if !unculled_points(&scene, &at(free)).is_empty()
+                || unculled_points(&scene, &at(touch)).is_empty()
+            {
+                continue;
+            }
+            for _ in 0..60 {
+                let mid = 0.5 * (free + touch);
+                if unculled_points(&scene, &at(mid)).is_empty() {
+                    free = mid;
+                } else {
+                    touch = mid;
+                }
+            }
+            grazing += 1;
+            for past in [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 2e-3] {
+                let pose = at(touch + past);
+                let reference = unculled_points(&scene, &pose);
+                let mut model = ContactModel::new(ContactConfig::default());
+                assert_eq!(model.points(&scene, &pose), reference, "pose {i} + {past} mm");
+            }
+        }
+        assert!(grazing > 200, "only {grazing} grazing poses");
+    }
+
+    #[test]
+    fn stave_reach_bounds_the_peg_below_the_top_face() {
+        // Brute force: sample the peg's surface (side, rims and end faces) and take the
+        // largest u·p of the samples with z ≤ the margin. Poses near the mouth put the
+        // plane through the tip's rim, where the rim and cross-section terms trade places.
+        let scene = Scene::new(&GeometryConfig::default());
+        let (r, length) = (5.0, 40.0);
+        let mut exact = 0;
+        for i in 0..300 {
+            let mut rng = seeding::rng(13, Stream::InitialPose, i);
+            let mut pose = random_pose(&mut rng);
+            if i % 2 == 0 {
+                pose.tip.z = rng.random_range(-1.5..=1.5);
+            }
+            let bound = PegBound::new(&scene, &pose);
+            let a = pose.axis();
+            let e1 = pose.rotation * Vector::X;
+            let e2 = pose.rotation * Vector::Y;
+            let mut samples = Vec::new();
+            for k in 0..720 {
+                // Where each line of the side crosses the plane z = margin, if it does.
+                let phi = std::f64::consts::TAU * k as f64 / 720.0;
+                let foot = pose.tip + (e1 * phi.cos() + e2 * phi.sin()) * r;
+                let s = (CULL_MARGIN_MM - foot.z) / a.z;
+                if (0.0..=length).contains(&s) {
+                    samples.push(foot + a * s - Vector::new(0.0, 0.0, 1e-12));
+                }
+            }
+            for j in 0..=400 {
+                let s = length * j as f64 / 400.0;
+                for k in 0..180 {
+                    let phi = std::f64::consts::TAU * k as f64 / 180.0;
+                    let rim = e1 * phi.cos() + e2 * phi.sin();
+                    samples.push(pose.tip + a * s + rim * r);
+                    if j % 100 == 0 {
+                        for rho in [0.25, 0.5, 0.75] {
+                            samples.push(pose.tip + a * s + rim * (r * rho));
+                        }
+                    }
+                }
+            }
+            for k in 0..24 {
+                let phi = std::f64::consts::TAU * k as f64 / 24.0 + 0.1;
+                let u = Vector::new(phi.cos(), phi.sin(), 0.0);
+                let sampled = samples
+                    .iter()
+                    .filter(|p| p.z <= CULL_MARGIN_MM)
+                    .map(|p| p.dot(u))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                let reach = bound.stave_reach(u);
+                assert!(reach >= sampled - 1e-12, "pose {i}, u {u:?}: {reach} < {sampled}");
+                // Exact, up to the sampling's resolution (under 1 µm), unless the plane
+                // cuts an end face: the cross-section term ignores the end faces.
+                let drop = r * (a.x * a.x + a.y * a.y).sqrt();
+                let top = pose.sensor_origin(length);
+                if (pose.tip.z - CULL_MARGIN_MM).abs() > drop
+                    && (top.z - CULL_MARGIN_MM).abs() > drop
+                    && pose.tip.z < CULL_MARGIN_MM
+                {
+                    assert!(reach - sampled < 1e-3, "pose {i}, u {u:?}: {reach} ≫ {sampled}");
+                    exact += 1;
+                }
+            }
+        }
+        assert!(exact > 300 * 24 / 3, "only {exact} cases checked for tightness");
+    }
+
+    #[test]
+    fn two_point_contact_queries_only_the_two_staves_touched() {
+        // The benchmark's pose: tilted 10° about y, the tip's upper rim point 20 µm into the
+        // −x wall (stave 12) and the +x side past the mouth edge (stave 0).
+        let scene = Scene::new(&GeometryConfig::default());
+        let (r, theta) = (5.0, 10f64.to_radians());
+        let rotation = Rot3::from_rotation_y(theta);
+        let upper = rotation * Vector::new(-r, 0.0, 0.0);
+        let lower = rotation * Vector::new(r, 0.0, 0.0);
+        let pose = |h: f64| PegPose {
+            tip: Vector::new(-6.5 - 0.02 - upper.x, 0.0, -h - lower.z),
+            rotation,
+        };
+        let mut h = 0.0;
+        while !unculled_points(&scene, &pose(h)).iter().any(|p| p.point.x > 0.0) {
+            h += 0.005;
+            assert!(h < 25.0, "no two-point contact");
+        }
+        let pose = pose(h + 0.05);
+        let mut touched: Vec<usize> =
+            unculled_points(&scene, &pose).iter().map(|p| p.part).collect();
+        touched.dedup();
+        assert_eq!(touched, vec![0, 12]);
+        assert_eq!(passing_parts(&scene, &pose), touched);
+    }
 
     #[test]
     fn free_space_has_no_wrench() {
