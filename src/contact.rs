@@ -14,7 +14,7 @@
 
 use crate::geometry::{PegPose, Scene, to_vector3};
 use crate::wrench::Wrench;
-use parry3d_f64::math::Vector;
+use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query::{ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher};
 use serde::{Deserialize, Serialize};
 
@@ -327,33 +327,7 @@ impl ContactModel {
                 manifold,
             );
             debug_assert!(supported.is_ok(), "parry supports cylinder against cuboid");
-            let normal = (peg_pose.rotation * manifold.local_n1).normalize_or_zero();
-            if normal == Vector::ZERO {
-                continue;
-            }
-            let first = out.len();
-            for c in &manifold.points {
-                if c.dist >= 0.0 {
-                    continue;
-                }
-                let on_peg = peg_pose * c.local_p1;
-                // The deepest point of the pair: halfway between the two surfaces.
-                let point = on_peg + normal * (-c.dist * 0.5);
-                if out.iter().any(|p| (p.point - point).length() < DUPLICATE_MM) {
-                    continue;
-                }
-                out.push(ContactPoint {
-                    point,
-                    normal,
-                    penetration_mm: -c.dist,
-                    part,
-                    weight: 1.0,
-                });
-            }
-            let active = out.len() - first;
-            for p in &mut out[first..] {
-                p.weight = 1.0 / active as f64;
-            }
+            push_manifold_points(&mut out, manifold, &peg_pose, part);
         }
         out
     }
@@ -398,6 +372,33 @@ impl ContactModel {
     }
 }
 
+/// Append the penetrating, not yet reported points of `manifold` (between the peg at
+/// `peg_pose` and hole part `part`) to `out`, each carrying an equal share of the pair's
+/// stiffness.
+fn push_manifold_points(
+    out: &mut Vec<ContactPoint>,
+    manifold: &ContactManifold<(), ()>,
+    peg_pose: &Pose,
+    part: usize,
+) {
+    let normal = (peg_pose.rotation * manifold.local_n1).normalize_or_zero();
+    if normal == Vector::ZERO {
+        return;
+    }
+    let first = out.len();
+    for c in manifold.points.iter().filter(|c| c.dist < 0.0) {
+        // The deepest point of the pair: halfway between the two surfaces.
+        let point = *peg_pose * c.local_p1 + normal * (-c.dist * 0.5);
+        if out.iter().all(|p| (p.point - point).length() >= DUPLICATE_MM) {
+            out.push(ContactPoint { point, normal, penetration_mm: -c.dist, part, weight: 1.0 });
+        }
+    }
+    let active = (out.len() - first) as f64;
+    for p in &mut out[first..] {
+        p.weight = 1.0 / active;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -424,27 +425,7 @@ mod tests {
                     &mut manifold,
                 )
                 .expect("cylinder against cuboid");
-            let normal = (peg_pose.rotation * manifold.local_n1).normalize_or_zero();
-            if normal == Vector::ZERO {
-                continue;
-            }
-            let first = out.len();
-            for c in manifold.points.iter().filter(|c| c.dist < 0.0) {
-                let point = peg_pose * c.local_p1 + normal * (-c.dist * 0.5);
-                if out.iter().all(|p| (p.point - point).length() >= DUPLICATE_MM) {
-                    out.push(ContactPoint {
-                        point,
-                        normal,
-                        penetration_mm: -c.dist,
-                        part,
-                        weight: 1.0,
-                    });
-                }
-            }
-            let active = (out.len() - first) as f64;
-            for p in &mut out[first..] {
-                p.weight = 1.0 / active;
-            }
+            push_manifold_points(&mut out, &manifold, &peg_pose, part);
         }
         out
     }
