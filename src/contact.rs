@@ -41,30 +41,27 @@ impl Default for ContactConfig {
 impl ContactConfig {
     /// Check the ranges, naming the field.
     pub fn validate(&self, file: &str) -> crate::error::Result<()> {
-        use crate::error::Error;
-        if !(self.stiffness_n_per_mm.is_finite() && self.stiffness_n_per_mm > 0.0) {
-            return Err(Error::config(
-                file,
-                "contact.stiffness_n_per_mm",
-                format!("must be > 0 N/mm, got {}", self.stiffness_n_per_mm),
-            ));
-        }
-        if !(0.0..=2.0).contains(&self.friction) {
-            return Err(Error::config(
-                file,
-                "contact.friction",
-                format!("must be in [0, 2], got {}", self.friction),
-            ));
-        }
-        if !(self.friction_regularisation_mm_s.is_finite()
-            && self.friction_regularisation_mm_s > 0.0)
-        {
-            return Err(Error::config(
-                file,
-                "contact.friction_regularisation_mm_s",
-                format!("must be > 0 mm/s, got {}", self.friction_regularisation_mm_s),
-            ));
-        }
+        use crate::error::require;
+        let k = self.stiffness_n_per_mm;
+        require(
+            file,
+            "contact.stiffness_n_per_mm",
+            k.is_finite() && k > 0.0,
+            format!("must be > 0 N/mm, got {k}"),
+        )?;
+        require(
+            file,
+            "contact.friction",
+            (0.0..=2.0).contains(&self.friction),
+            format!("must be in [0, 2], got {}", self.friction),
+        )?;
+        let v = self.friction_regularisation_mm_s;
+        require(
+            file,
+            "contact.friction_regularisation_mm_s",
+            v.is_finite() && v > 0.0,
+            format!("must be > 0 mm/s, got {v}"),
+        )?;
         Ok(())
     }
 }

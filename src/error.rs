@@ -79,5 +79,11 @@ impl std::error::Error for Error {
     }
 }
 
+/// `Ok` when `ok` holds, else the configuration error for `field` of `file`: the one check
+/// every `validate` is written with.
+pub fn require(file: &str, field: &str, ok: bool, message: impl Into<String>) -> Result<()> {
+    if ok { Ok(()) } else { Err(Error::config(file, field, message)) }
+}
+
 /// Result with pegrl's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;

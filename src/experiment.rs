@@ -11,7 +11,7 @@ use crate::calibrate::CalibrationConfig;
 use crate::contact::ContactConfig;
 use crate::ddpg::{ACTOR_FILE, Actor, Ddpg, DdpgConfig};
 use crate::env::{Agent, Environment};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require};
 use crate::fuzzy_control::{FuzzyControlConfig, FuzzyStiffness};
 use crate::geometry::GeometryConfig;
 use crate::io::{create_dir_all, write_atomic, write_atomic_with};
@@ -247,61 +247,48 @@ impl ExperimentConfig {
 
     /// Check every section, naming `file`, the field and the allowed range.
     pub fn validate(&self, file: &str) -> Result<()> {
-        if !(1..=1_000_000).contains(&self.run.episodes) {
-            return Err(Error::config(
-                file,
-                "run.episodes",
-                format!("must be in [1, 1000000], got {}", self.run.episodes),
-            ));
-        }
+        let episodes = self.run.episodes;
+        require(
+            file,
+            "run.episodes",
+            (1..=1_000_000).contains(&episodes),
+            format!("must be in [1, 1000000], got {episodes}"),
+        )?;
         self.env_config().validate(file)?;
         let d = &self.discrete;
-        if d.depth_bins_mm.is_empty()
-            || d.depth_bins_mm.windows(2).any(|w| w[0] >= w[1])
-            || d.depth_bins_mm.iter().any(|v| !v.is_finite())
-        {
-            return Err(Error::config(
-                file,
-                "discrete.depth_bins_mm",
-                format!(
-                    "must be a non-empty, strictly increasing list of mm, got {:?}",
-                    d.depth_bins_mm
-                ),
-            ));
-        }
+        let bins = &d.depth_bins_mm;
+        require(
+            file,
+            "discrete.depth_bins_mm",
+            !bins.is_empty()
+                && bins.windows(2).all(|w| w[0] < w[1])
+                && bins.iter().all(|v| v.is_finite()),
+            format!("must be a non-empty, strictly increasing list of mm, got {bins:?}"),
+        )?;
         let [lo, hi] = self.continuous.stiffness_range;
-        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi) {
-            return Err(Error::config(
-                file,
-                "continuous.stiffness_range",
-                format!("must be [low, high] with 0 < low < high, got [{lo}, {hi}]"),
-            ));
-        }
-        if d.stiffness_actions.is_empty()
-            || d.stiffness_actions.iter().any(|k| !(k.is_finite() && *k > 0.0))
-        {
-            return Err(Error::config(
-                file,
-                "discrete.stiffness_actions",
-                format!(
-                    "must be a non-empty list of stiffnesses > 0, got {:?}",
-                    d.stiffness_actions
-                ),
-            ));
-        }
+        require(
+            file,
+            "continuous.stiffness_range",
+            lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi,
+            format!("must be [low, high] with 0 < low < high, got [{lo}, {hi}]"),
+        )?;
+        let stiffness = &d.stiffness_actions;
+        require(
+            file,
+            "discrete.stiffness_actions",
+            !stiffness.is_empty() && stiffness.iter().all(|k| k.is_finite() && *k > 0.0),
+            format!("must be a non-empty list of stiffnesses > 0, got {stiffness:?}"),
+        )?;
         let lateral = self.control.max_lateral_step_mm;
-        if d.position_actions_mm.is_empty()
-            || d.position_actions_mm.iter().any(|x| !(x.is_finite() && x.abs() <= lateral))
-        {
-            return Err(Error::config(
-                file,
-                "discrete.position_actions_mm",
-                format!(
-                    "must be a non-empty list of displacements within ±control.max_lateral_step_mm ({lateral}), got {:?}",
-                    d.position_actions_mm
-                ),
-            ));
-        }
+        let moves = &d.position_actions_mm;
+        require(
+            file,
+            "discrete.position_actions_mm",
+            !moves.is_empty() && moves.iter().all(|x| x.is_finite() && x.abs() <= lateral),
+            format!(
+                "must be a non-empty list of displacements within ±control.max_lateral_step_mm ({lateral}), got {moves:?}"
+            ),
+        )?;
         self.continuous.observation_scale.validate(file)?;
         self.sarsa.validate(file)?;
         self.ddpg.validate(file)?;

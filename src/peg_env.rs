@@ -17,7 +17,7 @@ use crate::admittance::{Admittance5, AdmittanceParams, Axis};
 use crate::calibrate::{CalibrationConfig, run_calibration};
 use crate::contact::{ContactConfig, ContactModel};
 use crate::env::{Environment, Space, Step};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require};
 use crate::geometry::{GeometryConfig, PegPose, Scene, to_rotation3};
 use crate::record::Outcome;
 use crate::reward::{Reward, RewardConfig};
@@ -130,43 +130,39 @@ pub struct PegEnvConfig {
     pub reward: RewardConfig,
 }
 
-fn check(file: &str, field: &str, ok: bool, message: String) -> Result<()> {
-    if ok { Ok(()) } else { Err(Error::config(file, field, message)) }
-}
-
 impl PegEnvConfig {
     /// Check every section, naming the file, the field and the allowed range.
     pub fn validate(&self, file: &str) -> Result<()> {
         let t = &self.task;
         for (i, v) in t.tilt_deg.iter().enumerate() {
-            check(
+            require(
                 file,
                 "task.tilt_deg",
                 v.is_finite() && (0.0..=30.0).contains(v),
                 format!("entry {i} must be in [0, 30] degrees, got {v}"),
             )?;
         }
-        check(
+        require(
             file,
             "task.tilt_deg",
             t.tilt_deg[0] <= t.tilt_deg[1],
             format!("range is reversed: [{}, {}]", t.tilt_deg[0], t.tilt_deg[1]),
         )?;
         for (i, v) in t.offset_mm.iter().enumerate() {
-            check(
+            require(
                 file,
                 "task.offset_mm",
                 v.is_finite() && (0.0..=5.0).contains(v),
                 format!("entry {i} must be in [0, 5] mm, got {v}"),
             )?;
         }
-        check(
+        require(
             file,
             "task.offset_mm",
             t.offset_mm[0] <= t.offset_mm[1],
             format!("range is reversed: [{}, {}]", t.offset_mm[0], t.offset_mm[1]),
         )?;
-        check(
+        require(
             file,
             "task.success_depth_mm",
             t.success_depth_mm > 0.0 && t.success_depth_mm < self.geometry.hole_depth_mm,
@@ -175,19 +171,19 @@ impl PegEnvConfig {
                 self.geometry.hole_depth_mm, t.success_depth_mm
             ),
         )?;
-        check(
+        require(
             file,
             "task.success_force_n",
             t.success_force_n > 0.0 && t.success_force_n < t.failure_force_n,
             format!("must be in (0, task.failure_force_n) N, got {}", t.success_force_n),
         )?;
-        check(
+        require(
             file,
             "task.failure_force_n",
             t.failure_force_n.is_finite() && t.failure_force_n > 0.0,
             format!("must be > 0 N, got {}", t.failure_force_n),
         )?;
-        check(
+        require(
             file,
             "task.max_steps",
             (1..=10_000).contains(&t.max_steps),
@@ -198,13 +194,13 @@ impl PegEnvConfig {
         let c = &self.control;
         c.translation.validate_section(file, "control.translation")?;
         c.rotation.validate_section(file, "control.rotation")?;
-        check(
+        require(
             file,
             "control.desired_force_n",
             c.desired_force_n.is_finite() && (0.0..=50.0).contains(&c.desired_force_n),
             format!("must be in [0, 50] N, got {}", c.desired_force_n),
         )?;
-        check(
+        require(
             file,
             "control.inner_cycles",
             (1..=10_000).contains(&c.inner_cycles),
@@ -216,7 +212,7 @@ impl PegEnvConfig {
             ("control.max_speed_mm_s", c.max_speed_mm_s, 10_000.0),
             ("control.max_angular_speed_deg_s", c.max_angular_speed_deg_s, 10_000.0),
         ] {
-            check(file, field, v > 0.0 && v <= hi, format!("must be in (0, {hi}], got {v}"))?;
+            require(file, field, v > 0.0 && v <= hi, format!("must be in (0, {hi}], got {v}"))?;
         }
         if c.translation.period_s != c.rotation.period_s {
             return Err(Error::config(

@@ -7,7 +7,7 @@
 //! Both pass the environment's [`PegInfo`] through, so every experiment logs the same rows.
 
 use crate::env::{Agent, Environment, Space, Step};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require};
 use crate::fuzzy_control::FuzzyStiffness;
 use crate::peg_env::{PegAction, PegInHole, PegInfo, PegObservation};
 use serde::{Deserialize, Serialize};
@@ -109,15 +109,14 @@ impl Default for ObservationScale {
 impl ObservationScale {
     /// Check every scale is positive.
     pub fn validate(&self, file: &str) -> Result<()> {
+        // The scales live under [continuous] in an experiment file.
         for (field, v) in [
-            ("observation_scale.force_n", self.force_n),
-            ("observation_scale.torque_nm", self.torque_nm),
-            ("observation_scale.tilt_deg", self.tilt_deg),
-            ("observation_scale.depth_mm", self.depth_mm),
+            ("continuous.observation_scale.force_n", self.force_n),
+            ("continuous.observation_scale.torque_nm", self.torque_nm),
+            ("continuous.observation_scale.tilt_deg", self.tilt_deg),
+            ("continuous.observation_scale.depth_mm", self.depth_mm),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::config(file, field, format!("must be > 0, got {v}")));
-            }
+            require(file, field, v.is_finite() && v > 0.0, format!("must be > 0, got {v}"))?;
         }
         Ok(())
     }
