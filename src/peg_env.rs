@@ -376,12 +376,19 @@ impl PegInHole {
         seeding::derive(self.run_seed, Stream::InitialPose, index)
     }
 
+    /// What the controller sees of the contact wrench `contact` (hole frame) at the current
+    /// pose: the F/T reading with payload, bias and noise, gravity-compensated, back in the
+    /// hole frame.
+    fn measure(&mut self, contact: &Wrench) -> Wrench {
+        let rotation = to_rotation3(&self.pose.rotation);
+        let reading = self.sensor.read(contact, &rotation, &mut self.noise);
+        to_hole_frame(&self.compensation.compensate(&reading, &rotation), &rotation)
+    }
+
     /// Read the sensor at the current pose: (observation, true contact, contact regions).
     fn observe(&mut self, max_force_n: f64) -> (PegObservation, Wrench, usize) {
         let state = self.contact.evaluate(&self.scene, &self.pose, &self.pose, 1.0);
-        let rotation = to_rotation3(&self.pose.rotation);
-        let reading = self.sensor.read(&state.wrench, &rotation, &mut self.noise);
-        let wrench = to_hole_frame(&self.compensation.compensate(&reading, &rotation), &rotation);
+        let wrench = self.measure(&state.wrench);
         let (tx, ty) = self.pose.tilt();
         let obs = PegObservation {
             wrench,
@@ -432,10 +439,7 @@ impl PegInHole {
         let mut max_force: f64 = 0.0;
         for _ in 0..c.inner_cycles {
             let state = self.contact.evaluate(&self.scene, &self.pose, &previous, period);
-            let rotation = to_rotation3(&self.pose.rotation);
-            let reading = self.sensor.read(&state.wrench, &rotation, &mut self.noise);
-            let measured =
-                to_hole_frame(&self.compensation.compensate(&reading, &rotation), &rotation);
+            let measured = self.measure(&state.wrench);
             let force = measured.force_norm();
             max_force = max_force.max(force);
             if force > failure {
