@@ -13,7 +13,7 @@
 //! robot's velocity for safety), and each step's motion is limited to 1 mm laterally on x
 //! and y and 5° of rotation about x and y (paper §3.1).
 
-use crate::admittance::{Admittance5, AdmittanceParams, Axis};
+use crate::admittance::{Admittance5, AdmittanceParams};
 use crate::calibrate::{CalibrationConfig, run_calibration};
 use crate::contact::{ContactConfig, ContactModel};
 use crate::env::{Environment, Space, Step};
@@ -408,19 +408,11 @@ impl PegInHole {
         let k_rot_const = c.rotation.stiffness;
         let position_dx = match *action {
             PegAction::Stiffness { k_xy, k_z, k_rot } => {
-                self.admittance.set_stiffness(Axis::X, k_xy);
-                self.admittance.set_stiffness(Axis::Y, k_xy);
-                self.admittance.set_stiffness(Axis::Z, k_z);
-                self.admittance.set_stiffness(Axis::Rx, k_rot);
-                self.admittance.set_stiffness(Axis::Ry, k_rot);
+                self.admittance.set_stiffness_groups(k_xy, k_z, k_rot);
                 None
             }
             PegAction::PositionX { dx_mm } => {
-                self.admittance.set_stiffness(Axis::X, k_const);
-                self.admittance.set_stiffness(Axis::Y, k_const);
-                self.admittance.set_stiffness(Axis::Z, k_const);
-                self.admittance.set_stiffness(Axis::Rx, k_rot_const);
-                self.admittance.set_stiffness(Axis::Ry, k_rot_const);
+                self.admittance.set_stiffness_groups(k_const, k_const, k_rot_const);
                 Some(dx_mm)
             }
         };
