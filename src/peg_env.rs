@@ -47,6 +47,11 @@ pub struct TaskConfig {
     pub failure_force_n: f64,
     /// More adjustment steps than this truncate the episode.
     pub max_steps: usize,
+    /// End the episode as failed (`bottomed`) when a step ends with the peg on the floor of
+    /// the blind hole at or above the success force. The desired insertion force presses
+    /// it there at every later step, so it can never succeed; without this the episode
+    /// idles to the step limit, and those near-identical steps flood a learner's memory.
+    pub stop_when_bottomed: bool,
 }
 
 impl Default for TaskConfig {
@@ -58,6 +63,7 @@ impl Default for TaskConfig {
             success_force_n: 2.0,
             failure_force_n: 40.0,
             max_steps: 100,
+            stop_when_bottomed: true,
         }
     }
 }
@@ -386,8 +392,12 @@ impl PegInHole {
     }
 
     /// Read the sensor at the current pose: (observation, true contact, contact regions).
-    fn observe(&mut self, max_force_n: f64) -> (PegObservation, Wrench, usize) {
+    /// The observation after a step, the raw contact wrench, the number of contact regions
+    /// and whether the peg touches the hole's floor.
+    fn observe(&mut self, max_force_n: f64) -> (PegObservation, Wrench, usize, bool) {
         let state = self.contact.evaluate(&self.scene, &self.pose, &self.pose, 1.0);
+        let floor = self.scene.floor_part;
+        let on_floor = state.points.iter().any(|p| p.part == floor);
         let wrench = self.measure(&state.wrench);
         let (tx, ty) = self.pose.tilt();
         let obs = PegObservation {
@@ -396,7 +406,7 @@ impl PegInHole {
             depth_mm: self.pose.depth_mm(),
             max_force_n: max_force_n.max(wrench.force_norm()),
         };
-        (obs, state.wrench, state.regions(0.5))
+        (obs, state.wrench, state.regions(0.5), on_floor)
     }
 
     /// Run one adjustment step of the inner admittance loop. Returns the largest
@@ -520,12 +530,14 @@ impl Environment for PegInHole {
         let depth_before = self.pose.depth_mm();
         let (max_force, overloaded) = self.run_inner_loop(action);
         self.steps += 1;
-        let (obs, contact, regions) = self.observe(max_force);
+        let (obs, contact, regions, on_floor) = self.observe(max_force);
         let t = &self.config.task;
         let outcome = if overloaded || obs.max_force_n > t.failure_force_n {
             Some(Outcome::ForceLimit)
         } else if obs.depth_mm > t.success_depth_mm && obs.wrench.force_norm() < t.success_force_n {
             Some(Outcome::Success)
+        } else if t.stop_when_bottomed && on_floor {
+            Some(Outcome::Bottomed)
         } else if self.steps >= t.max_steps {
             Some(Outcome::StepLimit)
         } else {
@@ -536,7 +548,10 @@ impl Environment for PegInHole {
         Step {
             observation: obs,
             reward,
-            terminated: matches!(outcome, Some(Outcome::Success | Outcome::ForceLimit)),
+            terminated: matches!(
+                outcome,
+                Some(Outcome::Success | Outcome::ForceLimit | Outcome::Bottomed)
+            ),
             truncated: outcome == Some(Outcome::StepLimit),
             info: PegInfo {
                 step: self.steps,

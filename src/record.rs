@@ -12,6 +12,10 @@ pub enum Outcome {
     Success,
     /// The contact force exceeded the failure threshold.
     ForceLimit,
+    /// The peg ended a step resting on the floor of the blind hole at or above the success
+    /// force. The desired insertion force holds it there, so the force can never fall below
+    /// the success force again: the episode has failed (by overshooting the success depth).
+    Bottomed,
     /// The step budget ran out.
     StepLimit,
 }
@@ -22,6 +26,7 @@ impl Outcome {
         match self {
             Outcome::Success => "success",
             Outcome::ForceLimit => "force_limit",
+            Outcome::Bottomed => "bottomed",
             Outcome::StepLimit => "step_limit",
         }
     }

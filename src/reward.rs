@@ -7,7 +7,7 @@
 //! equal Δh a larger previous h scores higher (the paper's two monotonicity statements),
 //! so a fast, steady insertion collects little negative reward and a stalled or
 //! retreating peg near the mouth collects nearly −1 per step. R_p punishes a failed
-//! episode once, on its last step: a force-limit or a step-limit penalty, both ≤ 0 and
+//! episode once, on its last step: a force-limit, bottomed or step-limit penalty, all ≤ 0 and
 //! large enough to dominate the process reward of a whole normal episode.
 //!
 //! The default rule table is additive: depth set i (mouth … bottom) and depth-change set
@@ -30,6 +30,7 @@
 //! [reward]
 //! force_limit_penalty = -10.0
 //! step_limit_penalty = -10.0
+//! bottomed_penalty = -10.0
 //!
 //! [[reward.process.inputs]]
 //! name = "depth"
@@ -82,9 +83,17 @@ pub struct RewardConfig {
     pub force_limit_penalty: f64,
     /// R_p of an episode that ends because the step budget ran out (≤ 0).
     pub step_limit_penalty: f64,
+    /// R_p of an episode that ends with the peg pressing the hole's floor (≤ 0). Absent
+    /// from a file written before this outcome existed, it takes the force-limit default.
+    #[serde(default = "default_bottomed_penalty")]
+    pub bottomed_penalty: f64,
     /// The process reward R_t: inputs previous depth h (mm) and depth change Δh (mm per
     /// adjustment step), output in [−1, 0].
     pub process: MamdaniSystem,
+}
+
+fn default_bottomed_penalty() -> f64 {
+    -10.0
 }
 
 /// Names of the default input sets, from worst to best.
@@ -157,6 +166,7 @@ impl Default for RewardConfig {
         RewardConfig {
             force_limit_penalty: -10.0,
             step_limit_penalty: -10.0,
+            bottomed_penalty: default_bottomed_penalty(),
             process: MamdaniSystem {
                 default: None,
                 inputs: vec![depth, depth_change],
@@ -173,6 +183,7 @@ impl RewardConfig {
         for (field, value) in [
             ("reward.force_limit_penalty", self.force_limit_penalty),
             ("reward.step_limit_penalty", self.step_limit_penalty),
+            ("reward.bottomed_penalty", self.bottomed_penalty),
         ] {
             if !(value.is_finite() && value <= 0.0) {
                 return Err(Error::config(
@@ -236,6 +247,7 @@ impl Reward {
         match outcome {
             None | Some(Outcome::Success) => 0.0,
             Some(Outcome::ForceLimit) => self.config.force_limit_penalty,
+            Some(Outcome::Bottomed) => self.config.bottomed_penalty,
             Some(Outcome::StepLimit) => self.config.step_limit_penalty,
         }
     }
@@ -329,11 +341,13 @@ mod tests {
         assert!((-10.0..-4.0).contains(&slow), "16 steps: {slow}");
         // A failure must cost more than the slowest successful insertion.
         assert!(config.force_limit_penalty < slow && config.step_limit_penalty < slow);
+        assert!(config.bottomed_penalty < slow);
 
         assert_eq!(reward.penalty(None), 0.0);
         assert_eq!(reward.penalty(Some(Outcome::Success)), 0.0);
         assert_eq!(reward.penalty(Some(Outcome::ForceLimit)), config.force_limit_penalty);
         assert_eq!(reward.penalty(Some(Outcome::StepLimit)), config.step_limit_penalty);
+        assert_eq!(reward.penalty(Some(Outcome::Bottomed)), config.bottomed_penalty);
         let r_t = reward.process_reward(12.0, 3.0);
         assert_eq!(reward.reward(12.0, 15.0, None), r_t);
         assert_eq!(reward.reward(12.0, 15.0, Some(Outcome::Success)), r_t);
@@ -357,6 +371,8 @@ mod tests {
         assert_eq!(field_of(&config), "reward.force_limit_penalty");
         let config = RewardConfig { step_limit_penalty: f64::NAN, ..RewardConfig::default() };
         assert_eq!(field_of(&config), "reward.step_limit_penalty");
+        let config = RewardConfig { bottomed_penalty: 0.5, ..RewardConfig::default() };
+        assert_eq!(field_of(&config), "reward.bottomed_penalty");
         let mut config = RewardConfig::default();
         config.process.output.range = [-1.0, 0.5];
         assert_eq!(field_of(&config), "reward.process.output.range");

@@ -325,7 +325,9 @@ fn random_stiffness_never_explodes() {
 
 #[test]
 fn pressing_on_the_floor_settles_at_the_desired_force() {
-    let config = PegEnvConfig::default();
+    let mut config = PegEnvConfig::default();
+    // Keep stepping on the floor: the physics, not the episode's end, is under test.
+    config.task.stop_when_bottomed = false;
     let desired = config.control.desired_force_n;
     let floor = config.geometry.hole_depth_mm;
     let mut env = PegInHole::new(config, 2).unwrap();
@@ -355,6 +357,32 @@ fn pressing_on_the_floor_settles_at_the_desired_force() {
     let (first, last) = (swing(log[0]), swing(log[log.len() - 1]));
     assert!(last < first, "swing grew from {first} N to {last} N:{trace}");
     assert!(last < 0.1 * desired, "still swinging by {last} N:{trace}");
+}
+
+#[test]
+fn a_peg_pressed_onto_the_floor_ends_the_episode_bottomed() {
+    let mut config = PegEnvConfig::default();
+    let floor = config.geometry.hole_depth_mm;
+    let penalty = config.reward.bottomed_penalty;
+    for stop in [true, false] {
+        config.task.stop_when_bottomed = stop;
+        let mut env = PegInHole::new(config.clone(), 2).unwrap();
+        env.reset(0);
+        // Upright and centred, 0.2 mm above the floor: past the success depth, and one step
+        // of the desired insertion force presses it onto the floor.
+        env.set_pose(PegPose::upright(Vector::new(0.0, 0.0, -(floor - 0.2))));
+        let step = env.step(&PegAction::uniform(1.0));
+        let force = step.observation.wrench.force_norm();
+        assert!(step.info.depth_mm > 30.0 && force > 2.0, "{:?}", step.info);
+        if stop {
+            assert_eq!(step.info.outcome, Some(Outcome::Bottomed), "{:?}", step.info);
+            assert!(step.terminated && !step.truncated);
+            assert!(step.reward <= penalty, "reward {} without the penalty", step.reward);
+        } else {
+            assert_eq!(step.info.outcome, None, "{:?}", step.info);
+            assert!(!step.done());
+        }
+    }
 }
 
 #[test]
