@@ -9,8 +9,11 @@
 //!   action enters at the input, concatenated with the state, scaled to u ∈ [−1, 1] like
 //!   the actor's output, so all critic inputs have the same order of magnitude.
 //! - Hidden sizes are [`DdpgConfig::actor_hidden`] / [`DdpgConfig::critic_hidden`]. Weights
-//!   are He-uniform before ReLU, Xavier-uniform before tanh/identity, biases zero (see
-//!   [`crate::nn`]), from `seeding::rng(seed, Stream::NetworkInit, 0 | 1)`.
+//!   are He-uniform before ReLU, biases zero (see [`crate::nn`]); the last layer of both
+//!   networks is drawn from U(±3·10⁻³) ([`DdpgConfig::output_init_bound`], as Lillicrap et
+//!   al. 2016), so the first policy sits near the middle of the box, its tanh far from
+//!   saturation, and the first Q values are near 0. All from
+//!   `seeding::rng(seed, Stream::NetworkInit, 0 | 1)`.
 //! - **State scaling** is not done here: observations arrive already scaled to about
 //!   [−1, 1] by the environment's wrapper (for peg-in-hole, forces, torques, angles and
 //!   depth each divided by its range), because only the wrapper knows the ranges.
@@ -25,20 +28,46 @@
 //!
 //! One update runs after every stored transition once the memory holds
 //! [`DdpgConfig::learning_starts`] transitions ([`DdpgConfig::updates_per_step`] of them).
-//! It allocates nothing (all buffers live in the learner) and at Table 2's sizes (batch 50,
-//! 8 observations, 3 actions, 64×64) takes about 0.12 ms on one core of the project's
-//! machine (`cargo run --release --example bench_ddpg`); ~80 % of that is the ≈ 4.7 MFLOP
-//! of matrix products, which run near the core's FMA peak.
+//! It allocates nothing (all buffers live in the learner).
+//!
+//! # Precision and speed
+//! The four networks and their Adam states are single precision ([`crate::nn`]); the replay
+//! memory, observations, actions, the action box, TD targets and the loss stay `f64`, and
+//! states and scaled actions are rounded to `f32` where they enter a network. At Table 2's
+//! sizes (batch 50, 8 observations, 3 actions, 64×64) an update (sampling, critic step,
+//! actor step, target update) took a median of 120 µs in `f64` on one core of the project's
+//! Zen 4 machine: ≈ 78 % matrix products near the core's `f64` FMA peak, 10 % Adam (exact
+//! square roots and divisions), 7 % other backward work (mostly weight transposes, now
+//! done in registers), 2 % copies, 2 % tanh. In `f32` it takes ≈ 61 µs (`cargo run
+//! --release --example bench_ddpg`), ≈ 80 % of that the ≈ 4.7 MFLOP of products at
+//! ≈ 100 GFLOP/s and 7 % Adam. Learning is unaffected within
+//! the tests' resolution: the point mass of `tests/ddpg_point_mass.rs` reaches −3.785
+//! (−3.789 in `f64`) against the optimum −3.75.
 //!
 //! # Exploration
 //! While training, `act(obs, true)` adds Gaussian noise of standard deviation
 //! σ_k·(high − low) per component, σ_k = max(σ_min, σ0·decayᵏ) in episode k
 //! ([`crate::noise`]), and clips to the box; defaults σ0 = 0.3, decay 0.95, σ_min = 0.05, so
 //! the noise fades over the first few dozen episodes ("Gaussian noise added in the early
-//! training process") to a small floor. Chosen on the peg task (10 seeds, 50 episodes,
-//! τ = 1): with σ0 0.2, decay 0.9, σ_min 0 two seeds ended stuck in 100-step episodes and
-//! two at ≈ 25 steps (the actor's tanh saturated at K2 = 4 after a run of failures); with
-//! these values 9 of 10 seeds end at 6 steps and one at ≈ 24. `act(obs, false)` is the deterministic μ(s).
+//! training process") to a small floor. `act(obs, false)` is the deterministic μ(s).
+//!
+//! # What limits convergence on the peg task (measured, 40 seeds × 50 episodes)
+//! Converged by episode 30 (DESIGN §5) in 25 of 40 seeds with these defaults, 17 of 40 with
+//! a Xavier-drawn last layer: a wide last layer starts some actors near a bound of the box,
+//! where the tanh saturates (e.g. K3 = 4, a stiff rotation that jams the peg) and its
+//! gradient vanishes. What keeps the other seeds from converging is the learning itself,
+//! not the exploration: with no noise at all 20 of 40 converge by episode 30, and the actor
+//! wanders over K ≈ 1–3 from episode to episode, while every constant stiffness in that
+//! range gives a steady number of steps (the rule holds from episode 1). With this
+//! initialisation, none of these reached more than 27 of 40 (each measured once, on this
+//! build or on its `f64` predecessor): σ0 0.1 or 0.2, decay 0.9, σ_min 0.02, τ 0.2 or 0.05,
+//! learning rates 0.001, 2 updates per step, 32×32 or 128×128 networks, critic weight decay
+//! 10⁻³, twin critics with the smaller target (TD3's clipped double Q), 3- or 10-step
+//! returns, a penalty on the actor's pre-tanh output. Without it, target-policy smoothing,
+//! a Huber loss, reward scaling and finer depth scaling did not help either, and inverting
+//! gradients at the box bounds instead of the tanh did much worse: the task's optimum is the
+//! corner K = 0.1 of the box (constant K = 0.1 succeeds in 6 steps), where inverted
+//! gradients vanish.
 //!
 //! # Deviations from the paper
 //! - **τ = 1** (Table 2) is kept as the default: the target networks are *copied* from the
@@ -51,8 +80,8 @@
 //!   (within 7 %); τ = 1 with the slower noise schedule σ0 0.3, decay 0.99, σ_min 0.05, 7 of
 //!   8; both changes together (the test's config), 10 of 10 seeds within 2 %.
 //! - The paper does not give the architecture, activations, initialisation, optimiser or
-//!   noise process: the choices above (64×64 ReLU, tanh output, He/Xavier, Adam with
-//!   β = (0.9, 0.999), decaying Gaussian noise) are ours. The critic takes the action at
+//!   noise process: the choices above (64×64 ReLU, tanh output, He-uniform with a small
+//!   last layer, Adam with β = (0.9, 0.999), decaying Gaussian noise) are ours. The critic takes the action at
 //!   its input rather than at the second layer, and there is no L2 weight decay.
 //! - The paper's loss formula lost its minus sign and the target actor's parameters; we use
 //!   the standard mean squared TD error with the target actor μ' and target critic Q'.
@@ -71,9 +100,12 @@
 //! pegrl-ddpg-actor 1
 //! action_low 0.1 0.1 0.1
 //! action_high 4 4 4
-//! pegrl-mlp 1
+//! pegrl-mlp 2
 //! …                 (the actor network, nn text format)
 //! ```
+//!
+//! The action bounds are `f64`; the embedded network carries its own format version, so an
+//! actor file written with a version-1 (`f64`) network still loads, rounded.
 //!
 //! [`Actor::load`] reads `actor.txt` alone: the greedy policy, for evaluation.
 
@@ -126,6 +158,11 @@ pub struct DdpgConfig {
     pub updates_per_step: usize,
     /// Clip each network's gradient to this global norm; 0 disables clipping (0).
     pub max_grad_norm: f64,
+    /// The last layer of the actor and of the critic starts with weights drawn from
+    /// U(±this) (Lillicrap et al. 2016: 3·10⁻³), so the first policy sits near the middle of
+    /// the box with its tanh far from saturation, and the first Q values near 0; 0 draws it
+    /// like the other layers (Xavier-uniform) (0.003).
+    pub output_init_bound: f64,
 }
 
 impl Default for DdpgConfig {
@@ -145,6 +182,7 @@ impl Default for DdpgConfig {
             learning_starts: 50,
             updates_per_step: 1,
             max_grad_norm: 0.0,
+            output_init_bound: 0.003,
         }
     }
 }
@@ -212,6 +250,7 @@ impl DdpgConfig {
         count("learning_starts", self.learning_starts, 1, self.memory_size)?;
         count("updates_per_step", self.updates_per_step, 1, 1000)?;
         in_range("max_grad_norm", self.max_grad_norm, 0.0, 1e12, false)?;
+        in_range("output_init_bound", self.output_init_bound, 0.0, 1.0, false)?;
         Ok(())
     }
 
@@ -266,9 +305,10 @@ impl ActionBox {
     }
 
     /// a = mid + half·u, clipped (u from tanh is inside, rounding may not be).
-    fn to_action(&self, u: &[f64], action: &mut [f64]) {
+    fn to_action(&self, u: &[f32], action: &mut [f64]) {
         for j in 0..self.dim() {
-            action[j] = (self.mid[j] + self.half[j] * u[j]).clamp(self.low[j], self.high[j]);
+            let a = self.mid[j] + self.half[j] * f64::from(u[j]);
+            action[j] = a.clamp(self.low[j], self.high[j]);
         }
     }
 
@@ -292,11 +332,18 @@ fn critic_spec(hidden: &[usize]) -> Vec<(usize, Activation)> {
     spec
 }
 
+/// Observations into a network input: the networks run in single precision.
+fn narrow(input: &mut [f32], values: &[f64]) {
+    for (x, &v) in input.iter_mut().zip(values) {
+        *x = v as f32;
+    }
+}
+
 /// Rows `[s_i, u_i]` of a critic input.
 fn fill_critic_input(
-    input: &mut [f64],
+    input: &mut [f32],
     states: &[f64],
-    units: &[f64],
+    units: &[f32],
     obs_dim: usize,
     action_dim: usize,
 ) {
@@ -306,7 +353,7 @@ fn fill_critic_input(
         .zip(states.chunks_exact(obs_dim))
         .zip(units.chunks_exact(action_dim))
     {
-        row[..obs_dim].copy_from_slice(s);
+        narrow(&mut row[..obs_dim], s);
         row[obs_dim..].copy_from_slice(u);
     }
 }
@@ -332,11 +379,11 @@ struct Buffers {
     ws_actor_target: Workspace,
     ws_critic_target: Workspace,
     /// The minibatch actions scaled to u ∈ [−1, 1].
-    units: Vec<f64>,
+    units: Vec<f32>,
     /// TD targets y_i.
     targets: Vec<f64>,
-    actor_grads: Vec<f64>,
-    critic_grads: Vec<f64>,
+    actor_grads: Vec<f32>,
+    critic_grads: Vec<f32>,
 }
 
 impl Buffers {
@@ -360,7 +407,7 @@ impl Buffers {
     fn critic_gradient(&mut self, nets: &Nets<'_>, batch: &Minibatch) -> f64 {
         let (n, od, ad) = (self.rows, nets.obs_dim, nets.bounds.dim());
         let next_states = &batch.next_observations;
-        self.ws_actor_target.input_mut(n).copy_from_slice(next_states);
+        narrow(self.ws_actor_target.input_mut(n), next_states);
         nets.actor_target.forward(&mut self.ws_actor_target);
         fill_critic_input(
             self.ws_critic_target.input_mut(n),
@@ -372,12 +419,13 @@ impl Buffers {
         nets.critic_target.forward(&mut self.ws_critic_target);
         let next_q = self.ws_critic_target.output();
         for i in 0..n {
-            let bootstrap = if batch.terminated[i] { 0.0 } else { nets.gamma * next_q[i] };
+            let next_q = f64::from(next_q[i]);
+            let bootstrap = if batch.terminated[i] { 0.0 } else { nets.gamma * next_q };
             self.targets[i] = batch.rewards[i] + bootstrap;
         }
         let actions = &batch.actions;
         for (k, (u, &a)) in self.units.iter_mut().zip(actions).enumerate() {
-            *u = nets.bounds.to_unit(k % ad, a);
+            *u = nets.bounds.to_unit(k % ad, a) as f32;
         }
 
         let states = &batch.observations;
@@ -387,9 +435,9 @@ impl Buffers {
         let scale = 1.0 / n as f64;
         let mut loss = 0.0;
         for i in 0..n {
-            let td = q[i] - self.targets[i];
+            let td = f64::from(q[i]) - self.targets[i];
             loss += td * td;
-            grad[i] = 2.0 * td * scale;
+            grad[i] = (2.0 * td * scale) as f32;
         }
         nets.critic.backward(&mut self.ws_critic, Some(&mut self.critic_grads), false);
         loss * scale
@@ -400,13 +448,13 @@ impl Buffers {
     fn actor_gradient(&mut self, nets: &Nets<'_>, batch: &Minibatch) -> f64 {
         let (n, od, ad) = (self.rows, nets.obs_dim, nets.bounds.dim());
         let states = &batch.observations;
-        self.ws_actor.input_mut(n).copy_from_slice(states);
+        narrow(self.ws_actor.input_mut(n), states);
         nets.actor.forward(&mut self.ws_actor);
         fill_critic_input(self.ws_critic.input_mut(n), states, self.ws_actor.output(), od, ad);
         nets.critic.forward(&mut self.ws_critic);
         let scale = 1.0 / n as f64;
-        let mean_q = self.ws_critic.output().iter().sum::<f64>() * scale;
-        self.ws_critic.output_grad_mut().fill(-scale);
+        let mean_q = self.ws_critic.output().iter().map(|&q| f64::from(q)).sum::<f64>() * scale;
+        self.ws_critic.output_grad_mut().fill(-scale as f32);
         nets.critic.backward(&mut self.ws_critic, None, true);
         // ∂J/∂u_i is the action part of the critic's input gradient: the critic sees u itself,
         // so there is no chain factor for the box map.
@@ -460,14 +508,17 @@ impl Ddpg {
         }
         let bounds = ActionBox::new(action_low, action_high)?;
         let action_dim = bounds.dim();
-        let actor = Mlp::new(
+        let output_bound = Some(config.output_init_bound).filter(|&b| b > 0.0);
+        let actor = Mlp::with_output_bound(
             obs_dim,
             &actor_spec(&config.actor_hidden, action_dim),
+            output_bound,
             &mut seeding::rng(seed, Stream::NetworkInit, 0),
         );
-        let critic = Mlp::new(
+        let critic = Mlp::with_output_bound(
             obs_dim + action_dim,
             &critic_spec(&config.critic_hidden),
+            output_bound,
             &mut seeding::rng(seed, Stream::NetworkInit, 1),
         );
         let n = config.batch_size;
@@ -716,7 +767,7 @@ const ACTOR_VERSION: u32 = 1;
 /// μ(s) mapped onto the box.
 fn greedy(net: &Mlp, bounds: &ActionBox, ws: &mut Workspace, observation: &[f64]) -> Vec<f64> {
     assert_eq!(observation.len(), net.input_dim(), "observation dimension");
-    ws.input_mut(1).copy_from_slice(observation);
+    narrow(ws.input_mut(1), observation);
     net.forward(ws);
     let mut action = vec![0.0; bounds.dim()];
     bounds.to_action(ws.output(), &mut action);
@@ -965,7 +1016,7 @@ mod tests {
         }
     }
 
-    fn snapshot(agent: &Ddpg) -> Vec<Vec<f64>> {
+    fn snapshot(agent: &Ddpg) -> Vec<Vec<f32>> {
         [
             agent.actor_network(),
             agent.critic_network(),
@@ -981,32 +1032,54 @@ mod tests {
         (a - b).abs() / (a.abs() + b.abs()).max(1e-7)
     }
 
-    /// Q(s_i, u_i) for rows of states and scaled actions, with a fresh workspace.
-    fn q_values(critic: &Mlp, states: &[f64], units: &[f64], od: usize, ad: usize) -> Vec<f64> {
-        let n = states.len() / od;
-        let mut ws = Workspace::new(critic, n);
-        fill_critic_input(ws.input_mut(n), states, units, od, ad);
-        critic.forward(&mut ws);
-        ws.output().to_vec()
+    fn widen(v: &[f32]) -> Vec<f64> {
+        v.iter().map(|&x| f64::from(x)).collect()
     }
 
-    /// The actor's tanh outputs u = μ(s) for rows of states.
-    fn mu(actor: &Mlp, states: &[f64]) -> Vec<f64> {
-        let n = states.len() / actor.input_dim();
-        let mut ws = Workspace::new(actor, n);
-        ws.input_mut(n).copy_from_slice(states);
-        actor.forward(&mut ws);
-        ws.output().to_vec()
+    /// Q(s_i, u_i) for rows of states and scaled actions, evaluated in double precision with
+    /// the critic parameters `params` (see [`Mlp::reference_forward`]).
+    fn q_values(
+        critic: &Mlp,
+        params: &[f64],
+        states: &[f64],
+        units: &[f64],
+        od: usize,
+    ) -> Vec<f64> {
+        let ad = critic.input_dim() - od;
+        let input: Vec<f64> = states
+            .chunks_exact(od)
+            .zip(units.chunks_exact(ad))
+            .flat_map(|(s, u)| s.iter().chain(u).copied())
+            .collect();
+        critic.reference_forward(params, &input)
     }
 
-    /// L(θQ) on the agent's current minibatch, computed from scratch.
-    fn critic_loss(agent: &Ddpg) -> f64 {
+    /// The actor's tanh outputs u = μ(s) for rows of states, in double precision.
+    fn mu(actor: &Mlp, params: &[f64], states: &[f64]) -> Vec<f64> {
+        actor.reference_forward(params, states)
+    }
+
+    /// L(θQ) on the agent's current minibatch, computed from scratch in double precision with
+    /// the critic parameters `critic` (the agent's other networks as they are).
+    fn critic_loss(agent: &Ddpg, critic: &[f64]) -> f64 {
         let (b, od, ad) = (&agent.batch, agent.obs_dim, agent.action_dim());
-        let next_u = mu(&agent.actor_target, &b.next_observations);
-        let next_q = q_values(&agent.critic_target, &b.next_observations, &next_u, od, ad);
-        let units: Vec<f64> =
-            b.actions.iter().enumerate().map(|(k, &a)| agent.bounds.to_unit(k % ad, a)).collect();
-        let q = q_values(&agent.critic, &b.observations, &units, od, ad);
+        let (actor_target, critic_target) = (&agent.actor_target, &agent.critic_target);
+        let next_u = mu(actor_target, &widen(actor_target.params()), &b.next_observations);
+        let next_q = q_values(
+            critic_target,
+            &widen(critic_target.params()),
+            &b.next_observations,
+            &next_u,
+            od,
+        );
+        // The scaled actions as the networks see them, rounded to single precision.
+        let units: Vec<f64> = b
+            .actions
+            .iter()
+            .enumerate()
+            .map(|(k, &a)| f64::from(agent.bounds.to_unit(k % ad, a) as f32))
+            .collect();
+        let q = q_values(&agent.critic, critic, &b.observations, &units, od);
         let gamma = agent.config.gamma;
         (0..b.size)
             .map(|i| {
@@ -1017,58 +1090,65 @@ mod tests {
             / b.size as f64
     }
 
-    /// J = −mean Q(s, μ(s)) for rows of states, computed from scratch.
-    fn actor_objective(agent: &Ddpg, states: &[f64]) -> f64 {
-        let u = mu(&agent.actor, states);
-        let q = q_values(&agent.critic, states, &u, agent.obs_dim, agent.action_dim());
+    /// J = −mean Q(s, μ(s)) for rows of states, computed from scratch in double precision with
+    /// the actor parameters `actor`.
+    fn actor_objective(agent: &Ddpg, actor: &[f64], states: &[f64]) -> f64 {
+        let u = mu(&agent.actor, actor, states);
+        let q = q_values(&agent.critic, &widen(agent.critic.params()), states, &u, agent.obs_dim);
         -q.iter().sum::<f64>() / q.len() as f64
     }
 
+    /// The worst relative error of `analytic` against central differences of `f` at `x`.
+    fn worst_error(x: &[f64], analytic: &[f64], h: f64, f: impl Fn(&[f64]) -> f64) -> f64 {
+        let mut x = x.to_vec();
+        let mut worst: f64 = 0.0;
+        for p in 0..x.len() {
+            let saved = x[p];
+            x[p] = saved + h;
+            let up = f(&x);
+            x[p] = saved - h;
+            let down = f(&x);
+            x[p] = saved;
+            worst = worst.max(rel_err((up - down) / (2.0 * h), analytic[p]));
+        }
+        worst
+    }
+
+    /// The networks run in single precision; the differences are taken on a double-precision
+    /// evaluation of the same parameters, so that the steps h are not lost to rounding.
     #[test]
     fn actor_and_critic_gradients_match_central_differences() {
         let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &small_config(), 11).unwrap();
         train(&mut agent, 6); // fills the memory and moves the weights off their init
         agent.memory.sample(&mut agent.batch);
         let h = 1e-6;
+        // Single against double precision on values of order one.
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-5 * b.abs().max(1.0);
 
         // Critic parameters, loss L(θQ) (the targets use the separate target networks).
+        let critic = widen(agent.critic.params());
         let loss = agent.critic_gradient();
-        assert!((loss - critic_loss(&agent)).abs() < 1e-12 * loss.max(1.0));
-        let analytic = agent.buffers.critic_grads.clone();
-        let mut worst: f64 = 0.0;
-        for p in 0..agent.critic.num_params() {
-            let saved = agent.critic.params()[p];
-            agent.critic.params_mut()[p] = saved + h;
-            let up = critic_loss(&agent);
-            agent.critic.params_mut()[p] = saved - h;
-            let down = critic_loss(&agent);
-            agent.critic.params_mut()[p] = saved;
-            worst = worst.max(rel_err((up - down) / (2.0 * h), analytic[p]));
-        }
+        assert!(close(loss, critic_loss(&agent, &critic)), "{loss}");
+        let analytic = widen(&agent.buffers.critic_grads);
+        let worst = worst_error(&critic, &analytic, h, |p| critic_loss(&agent, p));
+        eprintln!("critic parameter gradient relative error {worst:.2e}");
         assert!(worst < 1e-4, "critic parameter gradient error {worst}");
 
         // Actor parameters, J(θμ) = −mean Q(s, μ(s)) through the critic.
+        let actor = widen(agent.actor.params());
         let mean_q = agent.actor_gradient();
         let states = agent.batch.observations.clone();
-        assert!((mean_q + actor_objective(&agent, &states)).abs() < 1e-12);
-        let analytic = agent.buffers.actor_grads.clone();
-        let mut worst: f64 = 0.0;
-        for p in 0..agent.actor.num_params() {
-            let saved = agent.actor.params()[p];
-            agent.actor.params_mut()[p] = saved + h;
-            let up = actor_objective(&agent, &states);
-            agent.actor.params_mut()[p] = saved - h;
-            let down = actor_objective(&agent, &states);
-            agent.actor.params_mut()[p] = saved;
-            worst = worst.max(rel_err((up - down) / (2.0 * h), analytic[p]));
-        }
+        assert!(close(-mean_q, actor_objective(&agent, &actor, &states)), "{mean_q}");
+        let analytic = widen(&agent.buffers.actor_grads);
+        let worst = worst_error(&actor, &analytic, h, |p| actor_objective(&agent, p, &states));
+        eprintln!("actor parameter gradient relative error {worst:.2e}");
         assert!(worst < 1e-4, "actor parameter gradient error {worst}");
 
         // Input gradients: dJ/ds = ∂J/∂s (the critic's state input) + ∂J/∂u·∂μ/∂s (through the
         // actor), both from backward passes, against differences in s.
         agent.actor_gradient();
         let (od, ad) = (3, 2);
-        let critic_ds: Vec<f64> = agent
+        let critic_ds: Vec<f32> = agent
             .buffers
             .ws_critic
             .input_grad()
@@ -1076,16 +1156,11 @@ mod tests {
             .flat_map(|row| row[..od].to_vec())
             .collect();
         agent.actor.backward(&mut agent.buffers.ws_actor, None, true);
-        let actor_ds = agent.buffers.ws_actor.input_grad().to_vec();
-        let mut worst: f64 = 0.0;
-        for k in 0..states.len() {
-            let mut s = states.clone();
-            s[k] += h;
-            let up = actor_objective(&agent, &s);
-            s[k] -= 2.0 * h;
-            let down = actor_objective(&agent, &s);
-            worst = worst.max(rel_err((up - down) / (2.0 * h), critic_ds[k] + actor_ds[k]));
-        }
+        let actor_ds = agent.buffers.ws_actor.input_grad();
+        let analytic: Vec<f64> =
+            critic_ds.iter().zip(actor_ds).map(|(&c, &a)| f64::from(c) + f64::from(a)).collect();
+        let worst = worst_error(&states, &analytic, h, |s| actor_objective(&agent, &actor, s));
+        eprintln!("state input gradient relative error {worst:.2e}");
         assert!(worst < 1e-4, "state input gradient error {worst}");
     }
 
@@ -1159,9 +1234,10 @@ mod tests {
         fresh.remember(&[0.0; 3], &[0.0, 0.5], -1.5, &[0.2; 3], false);
         fresh.memory.sample(&mut fresh.batch);
         fresh.critic_gradient();
-        let next_u = mu(fresh.target_actor_network(), &[0.2; 3]);
-        let next_q = q_values(fresh.target_critic_network(), &[0.2; 3], &next_u, 3, 2)[0];
-        assert!((fresh.buffers.targets[0] - (-1.5 + 0.95 * next_q)).abs() < 1e-12);
+        let (actor, critic) = (fresh.target_actor_network(), fresh.target_critic_network());
+        let next_u = mu(actor, &widen(actor.params()), &[0.2; 3]);
+        let next_q = q_values(critic, &widen(critic.params()), &[0.2; 3], &next_u, 3)[0];
+        assert!((fresh.buffers.targets[0] - (-1.5 + 0.95 * next_q)).abs() < 1e-6);
     }
 
     #[test]
@@ -1195,7 +1271,7 @@ mod tests {
         assert!(err.contains("line 3") && err.contains("action_high"), "{err}");
         let bad = text.replacen("action_high 5e-1 2e0", "action_high -6e-1 2e0", 1);
         assert!(Actor::from_text(&bad, p).unwrap_err().to_string().contains("line 3"));
-        let bad = text.replacen("pegrl-mlp 1", "pegrl-mlp x", 1);
+        let bad = text.replacen("pegrl-mlp 2", "pegrl-mlp x", 1);
         assert!(Actor::from_text(&bad, p).unwrap_err().to_string().contains("line 4"));
         assert!(Actor::from_text(&text, p).is_ok());
     }
@@ -1226,6 +1302,10 @@ mod tests {
             (DdpgConfig { learning_starts: 0, ..DdpgConfig::default() }, "ddpg.learning_starts"),
             (DdpgConfig { updates_per_step: 0, ..DdpgConfig::default() }, "ddpg.updates_per_step"),
             (DdpgConfig { max_grad_norm: -1.0, ..DdpgConfig::default() }, "ddpg.max_grad_norm"),
+            (
+                DdpgConfig { output_init_bound: 2.0, ..DdpgConfig::default() },
+                "ddpg.output_init_bound",
+            ),
         ];
         for (config, field) in cases {
             match config.validate("c.toml") {

@@ -16,14 +16,29 @@
 //! without FMA rounds each product separately (a software FMA would be far too slow there).
 //! Runs are reproducible on any one machine either way.
 //!
+//! # Precision
+//!
+//! Parameters, activations, gradients and the Adam moments are `f32`, as in the mainstream
+//! deep-learning frameworks; callers convert at the boundary ([`Workspace::input_mut`] takes
+//! `f32`, observations and actions elsewhere stay `f64`), and scalars that are summed over a
+//! batch or a parameter vector (losses, mean Q, gradient norms, Adam's bias corrections) are
+//! formed in `f64`. The reason is speed: one DDPG update at the paper's sizes (batch 50,
+//! 64 × 64, ≈ 4.7 MFLOP) took a median of 120 µs in `f64` on the project's Zen 4 core, of
+//! which ≈ 93 µs were matrix products already near the core's `f64` FMA peak and ≈ 12 µs
+//! Adam's exact square roots and divisions, so no `f64` variant could reach 100 µs; in `f32`
+//! (twice the lanes per vector) it takes ≈ 61 µs (`cargo run --release --example
+//! bench_ddpg`). The gradient checks difference a double-precision evaluation of the same
+//! parameters (`Mlp::reference_forward`, a plain-loop evaluation in test builds) and agree to
+//! about 1e-5.
+//!
 //! # Text format
 //!
 //! [`Mlp::to_text`] writes, and [`Mlp::from_text`] reads, a line-oriented UTF-8 format.
-//! Numbers are written in Rust's shortest round-trip form (`{:e}`), so a network survives
-//! save → load bit for bit. Tokens are separated by single spaces or any whitespace:
+//! Numbers are `f32` written in Rust's shortest round-trip form (`{:e}`), so a network
+//! survives save → load bit for bit. Tokens are separated by single spaces or any whitespace:
 //!
 //! ```text
-//! pegrl-mlp 1                  magic and format version
+//! pegrl-mlp 2                  magic and format version
 //! input 8                      input dimension
 //! layers 3                     number of dense layers
 //! layer 64 relu                one line per layer: outputs and activation
@@ -40,6 +55,13 @@
 //!
 //! Blank lines and lines starting with `#` are not allowed: the format is strict so that
 //! every error names the line and what was expected there ([`Error::Format`]).
+//!
+//! Version 1 is the same layout with `f64` numbers, written before the networks ran in
+//! single precision. It is still read, each number rounded to the nearest `f32` (so such a
+//! network loads as the single-precision network it now runs as, and saves as version 2);
+//! a number beyond the `f32` range is a format error naming the file and line. In version 2
+//! a number is parsed directly to the nearest `f32`, and one that overflows it is refused
+//! the same way.
 
 // Numeric kernels index several parallel arrays with one counter; iterator chains would
 // hide the matrix index arithmetic the gradient checks are written against.
@@ -86,7 +108,7 @@ impl Activation {
     /// three activations is a function of the layer's output `y` (so no pre-activation has to
     /// be kept).
     #[inline(always)]
-    fn backprop_in_place(self, y: &[f64], grad: &mut [f64]) {
+    fn backprop_in_place(self, y: &[f32], grad: &mut [f32]) {
         match self {
             Activation::Relu => {
                 // An unconditional select, not a branch: the sign pattern is random, and
@@ -122,7 +144,7 @@ struct Layer {
 pub struct Mlp {
     input_dim: usize,
     layers: Vec<Layer>,
-    params: Vec<f64>,
+    params: Vec<f32>,
 }
 
 impl Mlp {
@@ -149,6 +171,7 @@ impl Mlp {
 
     /// A network initialised from `rng`: He-uniform weights, U(±√(6/fan_in)), before a ReLU,
     /// Xavier-uniform, U(±√(6/(fan_in + fan_out))), before tanh or identity; biases zero.
+    /// Each weight is drawn in `f64` and rounded to `f32`.
     ///
     /// # Panics
     /// As [`Mlp::zeros`].
@@ -157,15 +180,36 @@ impl Mlp {
         layers: &[(usize, Activation)],
         rng: &mut R,
     ) -> Self {
+        Mlp::with_output_bound(input_dim, layers, None, rng)
+    }
+
+    /// As [`Mlp::new`], but with the last layer's weights drawn from U(±`output_bound`) when
+    /// it is given (DDPG's small final layer, Lillicrap et al. 2016: 3·10⁻³). The generator
+    /// is used exactly as by [`Mlp::new`].
+    ///
+    /// # Panics
+    /// As [`Mlp::zeros`], or if `output_bound` is not positive and finite.
+    pub fn with_output_bound<R: rand::Rng + ?Sized>(
+        input_dim: usize,
+        layers: &[(usize, Activation)],
+        output_bound: Option<f64>,
+        rng: &mut R,
+    ) -> Self {
+        if let Some(b) = output_bound {
+            assert!(b.is_finite() && b > 0.0, "output bound must be positive, got {b}");
+        }
         let mut net = Mlp::zeros(input_dim, layers);
-        for layer in net.layers.clone() {
+        let last = net.layers.len() - 1;
+        for (l, layer) in net.layers.clone().into_iter().enumerate() {
             let (fan_in, fan_out) = (layer.inputs as f64, layer.outputs as f64);
-            let bound = match layer.activation {
-                Activation::Relu => (6.0 / fan_in).sqrt(),
-                Activation::Tanh | Activation::Identity => (6.0 / (fan_in + fan_out)).sqrt(),
+            let bound = match (layer.activation, output_bound) {
+                (_, Some(b)) if l == last => b,
+                (Activation::Relu, _) => (6.0 / fan_in).sqrt(),
+                (Activation::Tanh | Activation::Identity, _) => (6.0 / (fan_in + fan_out)).sqrt(),
             };
+            // Drawn in f64 and rounded, so the generator is used as by an f64 network.
             for w in &mut net.params[layer.weights..layer.bias] {
-                *w = rng.random_range(-bound..bound);
+                *w = rng.random_range(-bound..bound) as f32;
             }
         }
         net
@@ -192,12 +236,12 @@ impl Mlp {
     }
 
     /// All parameters (see the module doc for the layout).
-    pub fn params(&self) -> &[f64] {
+    pub fn params(&self) -> &[f32] {
         &self.params
     }
 
     /// All parameters, for an optimiser step.
-    pub fn params_mut(&mut self) -> &mut [f64] {
+    pub fn params_mut(&mut self) -> &mut [f32] {
         &mut self.params
     }
 
@@ -206,14 +250,43 @@ impl Mlp {
         self.params.len()
     }
 
+    /// The network's function evaluated in double precision with plain loops, for parameters
+    /// `params` laid out like [`Mlp::params`] and a row-major input batch: the reference the
+    /// gradient checks difference, so that their steps are not lost to single-precision
+    /// rounding.
+    #[cfg(test)]
+    pub(crate) fn reference_forward(&self, params: &[f64], input: &[f64]) -> Vec<f64> {
+        assert_eq!(params.len(), self.params.len());
+        let batch = input.len() / self.input_dim;
+        let mut x = input.to_vec();
+        for l in &self.layers {
+            let mut y = vec![0.0; batch * l.outputs];
+            for b in 0..batch {
+                for o in 0..l.outputs {
+                    let mut z = params[l.bias + o];
+                    for i in 0..l.inputs {
+                        z += x[b * l.inputs + i] * params[l.weights + i * l.outputs + o];
+                    }
+                    y[b * l.outputs + o] = match l.activation {
+                        Activation::Relu => z.max(0.0),
+                        Activation::Tanh => z.tanh(),
+                        Activation::Identity => z,
+                    };
+                }
+            }
+            x = y;
+        }
+        x
+    }
+
     /// The weight from input `input` into output `output` of layer `layer` (from 0).
-    pub fn weight(&self, layer: usize, output: usize, input: usize) -> f64 {
+    pub fn weight(&self, layer: usize, output: usize, input: usize) -> f32 {
         let l = &self.layers[layer];
         self.params[l.weights + input * l.outputs + output]
     }
 
     /// The bias of output `output` of layer `layer` (from 0).
-    pub fn bias(&self, layer: usize, output: usize) -> f64 {
+    pub fn bias(&self, layer: usize, output: usize) -> f32 {
         self.params[self.layers[layer].bias + output]
     }
 
@@ -241,8 +314,9 @@ impl Mlp {
             self.params.copy_from_slice(&source.params);
             return;
         }
+        let (keep, take) = ((1.0 - tau) as f32, tau as f32);
         for (t, &s) in self.params.iter_mut().zip(&source.params) {
-            *t = tau * s + (1.0 - tau) * *t;
+            *t = take * s + keep * *t;
         }
     }
 
@@ -257,7 +331,7 @@ impl Mlp {
         let batch = ws.batch;
         for (l, layer) in self.layers.iter().enumerate() {
             let (before, after) = ws.outputs.split_at_mut(l);
-            let x: &[f64] = if l == 0 { &ws.input } else { &before[l - 1] };
+            let x: &[f32] = if l == 0 { &ws.input } else { &before[l - 1] };
             let y = &mut after[0];
             let epilogue = if layer.activation == Activation::Relu {
                 kernel::Epilogue::Relu
@@ -296,7 +370,7 @@ impl Mlp {
     ///
     /// # Panics
     /// If `ws` was made for another shape or `param_grads` has the wrong length.
-    pub fn backward(&self, ws: &mut Workspace, param_grads: Option<&mut [f64]>, input_grad: bool) {
+    pub fn backward(&self, ws: &mut Workspace, param_grads: Option<&mut [f32]>, input_grad: bool) {
         ws.check(self);
         if let Some(g) = param_grads.as_deref() {
             assert_eq!(g.len(), self.params.len(), "gradient vector of the wrong length");
@@ -318,7 +392,7 @@ impl Mlp {
     fn backward_body(
         &self,
         ws: &mut Workspace,
-        mut param_grads: Option<&mut [f64]>,
+        mut param_grads: Option<&mut [f32]>,
         input_grad: bool,
     ) {
         let batch = ws.batch;
@@ -336,7 +410,7 @@ impl Mlp {
         }
         for l in (0..=last).rev() {
             let layer = &self.layers[l];
-            let x: &[f64] = if l == 0 { input } else { &outputs[l - 1] };
+            let x: &[f32] = if l == 0 { input } else { &outputs[l - 1] };
             let x = &x[..batch * layer.inputs];
             let d = &delta[..batch * layer.outputs];
             if let Some(g) = param_grads.as_deref_mut() {
@@ -367,8 +441,8 @@ impl Mlp {
             // of the multiply work).
             let w = &self.params[layer.weights..layer.bias];
             let wt = &mut transposed[..w.len()];
-            transpose(w, layer.inputs, layer.outputs, wt);
-            let target: &mut [f64] = if l == 0 { &mut ig[..] } else { &mut next[..] };
+            kernel::transpose(w, layer.inputs, layer.outputs, wt);
+            let target: &mut [f32] = if l == 0 { &mut ig[..] } else { &mut next[..] };
             let target = &mut target[..batch * layer.inputs];
             // Below a ReLU the derivative is a gate on its output, applied as the product is
             // stored; other activations get their derivative in a second pass.
@@ -468,12 +542,28 @@ impl Mlp {
             );
         }
         let version: u32 = reader.field(line, &tokens, MAGIC, 1)?[0];
-        if version != VERSION {
+        if version != VERSION && version != VERSION_F64 {
             return Err(reader.error(
                 line,
-                format!("format version {version} is not supported (expected {VERSION})"),
+                format!(
+                    "format version {version} is not supported (expected {VERSION}, or \
+                     {VERSION_F64} read rounded)"
+                ),
             ));
         }
+        let row = |reader: &mut TextReader<'_>, count: usize| -> Result<Vec<f32>> {
+            if version == VERSION {
+                return reader.row::<f32>(count);
+            }
+            let wide = reader.row::<f64>(count)?;
+            match wide.iter().find(|v| !(**v as f32).is_finite()) {
+                Some(v) => Err(reader.error(
+                    reader.last,
+                    format!("{v:e} is beyond the single-precision range the network runs in"),
+                )),
+                None => Ok(wide.iter().map(|&v| v as f32).collect()),
+            }
+        };
         let input_dim: usize = reader.keyed("input", 1)?[0];
         let (line, count) = reader.keyed_line::<usize>("layers", 1)?;
         let count = count[0];
@@ -512,7 +602,7 @@ impl Mlp {
                 ));
             }
             for o in 0..l.outputs {
-                let row = reader.row(l.inputs)?;
+                let row = row(reader, l.inputs)?;
                 for (i, v) in row.into_iter().enumerate() {
                     net.params[l.weights + i * l.outputs + o] = v;
                 }
@@ -521,7 +611,7 @@ impl Mlp {
             if header != [n + 1, l.outputs] {
                 return Err(reader.error(line, format!("expected `bias {} {}`", n + 1, l.outputs)));
             }
-            let row = reader.row(l.outputs)?;
+            let row = row(reader, l.outputs)?;
             net.params[l.bias..l.bias + l.outputs].copy_from_slice(&row);
         }
         let (line, tokens) = reader.next_tokens("`end`")?;
@@ -551,18 +641,20 @@ impl Mlp {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn backward_avx512(net: &Mlp, ws: &mut Workspace, grads: Option<&mut [f64]>, input_grad: bool) {
+fn backward_avx512(net: &Mlp, ws: &mut Workspace, grads: Option<&mut [f32]>, input_grad: bool) {
     net.backward_body(ws, grads, input_grad);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn backward_avx2(net: &Mlp, ws: &mut Workspace, grads: Option<&mut [f64]>, input_grad: bool) {
+fn backward_avx2(net: &Mlp, ws: &mut Workspace, grads: Option<&mut [f32]>, input_grad: bool) {
     net.backward_body(ws, grads, input_grad);
 }
 
 const MAGIC: &str = "pegrl-mlp";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
+/// The double-precision format, still read (rounded to single precision).
+const VERSION_F64: u32 = 1;
 /// Sanity bounds on what a file may ask us to allocate.
 const MAX_LAYERS: usize = 64;
 const MAX_WIDTH: usize = 1 << 16;
@@ -670,7 +762,7 @@ impl<'a> TextReader<'a> {
     ///
     /// # Errors
     /// At end of file, on a wrong count or a bad number.
-    pub fn row(&mut self, count: usize) -> Result<Vec<f64>> {
+    pub fn row<T: ParseNumber>(&mut self, count: usize) -> Result<Vec<T>> {
         let (line, tokens) = self.next_tokens(&format!("a row of {count} numbers"))?;
         if tokens.len() != count {
             return Err(
@@ -707,6 +799,15 @@ impl ParseNumber for f64 {
     }
 }
 
+/// Parsed with correct rounding to single precision; a token beyond its range (it parses to
+/// ±∞) is refused like any other non-finite number.
+impl ParseNumber for f32 {
+    const WHAT: &'static str = "a finite single-precision number";
+    fn parse_token(token: &str) -> Option<Self> {
+        token.parse::<f32>().ok().filter(|v| v.is_finite())
+    }
+}
+
 impl ParseNumber for usize {
     const WHAT: &'static str = "a non-negative integer";
     fn parse_token(token: &str) -> Option<Self> {
@@ -729,13 +830,13 @@ pub struct Workspace {
     widths: Vec<usize>,
     capacity: usize,
     batch: usize,
-    input: Vec<f64>,
-    outputs: Vec<Vec<f64>>,
-    output_grad: Vec<f64>,
-    delta: Vec<f64>,
-    next: Vec<f64>,
-    transposed: Vec<f64>,
-    input_grad: Vec<f64>,
+    input: Vec<f32>,
+    outputs: Vec<Vec<f32>>,
+    output_grad: Vec<f32>,
+    delta: Vec<f32>,
+    next: Vec<f32>,
+    transposed: Vec<f32>,
+    input_grad: Vec<f32>,
 }
 
 impl Workspace {
@@ -781,43 +882,47 @@ impl Workspace {
     ///
     /// # Panics
     /// If `batch` is zero or exceeds the capacity.
-    pub fn input_mut(&mut self, batch: usize) -> &mut [f64] {
+    pub fn input_mut(&mut self, batch: usize) -> &mut [f32] {
         assert!(batch > 0 && batch <= self.capacity, "batch {batch} outside 1..={}", self.capacity);
         self.batch = batch;
         &mut self.input[..batch * self.input_dim]
     }
 
     /// The current input matrix.
-    pub fn input(&self) -> &[f64] {
+    pub fn input(&self) -> &[f32] {
         &self.input[..self.batch * self.input_dim]
     }
 
     /// The `batch × output_dim` outputs of the last forward pass.
-    pub fn output(&self) -> &[f64] {
+    pub fn output(&self) -> &[f32] {
         let last = self.outputs.len() - 1;
         &self.outputs[last][..self.batch * self.widths[last]]
     }
 
     /// The `batch × output_dim` matrix ∂L/∂outputs to fill before [`Mlp::backward`].
-    pub fn output_grad_mut(&mut self) -> &mut [f64] {
+    pub fn output_grad_mut(&mut self) -> &mut [f32] {
         let n = self.batch * self.widths[self.widths.len() - 1];
         &mut self.output_grad[..n]
     }
 
     /// The outputs and the output gradient to fill from them, borrowed together.
-    pub fn output_and_grad_mut(&mut self) -> (&[f64], &mut [f64]) {
+    pub fn output_and_grad_mut(&mut self) -> (&[f32], &mut [f32]) {
         let last = self.outputs.len() - 1;
         let n = self.batch * self.widths[last];
         (&self.outputs[last][..n], &mut self.output_grad[..n])
     }
 
     /// The `batch × input_dim` matrix ∂L/∂inputs of the last backward pass that asked for it.
-    pub fn input_grad(&self) -> &[f64] {
+    pub fn input_grad(&self) -> &[f32] {
         &self.input_grad[..self.batch * self.input_dim]
     }
 }
 
 /// Adam (Kingma & Ba 2015) with bias correction, on a flat parameter vector.
+///
+/// The moments and the step run in single precision like the networks; the hyper-parameters
+/// and the bias corrections are kept and computed in double precision and rounded once per
+/// step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Adam {
     /// Step size α.
@@ -829,8 +934,8 @@ pub struct Adam {
     /// Added to √v̂ to avoid division by zero (1e-8).
     pub epsilon: f64,
     steps: u64,
-    m: Vec<f64>,
-    v: Vec<f64>,
+    m: Vec<f32>,
+    v: Vec<f32>,
 }
 
 impl Adam {
@@ -857,7 +962,7 @@ impl Adam {
     ///
     /// # Panics
     /// If the lengths differ from `num_params`.
-    pub fn step(&mut self, params: &mut [f64], grads: &[f64]) {
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
         assert!(
             params.len() == self.m.len() && grads.len() == self.m.len(),
             "Adam length mismatch"
@@ -870,11 +975,13 @@ impl Adam {
         // α·m̂ = (α/(1−β1ᵗ))·m and v̂ = v·(1/(1−β2ᵗ)): one division and one square root per
         // parameter instead of three divisions (equal to the textbook form within an ulp).
         let coefficients = AdamCoefficients {
-            beta1: self.beta1,
-            beta2: self.beta2,
-            step_size: self.learning_rate / correction1,
-            inv_correction2: 1.0 / correction2,
-            epsilon: self.epsilon,
+            beta1: self.beta1 as f32,
+            one_minus_beta1: (1.0 - self.beta1) as f32,
+            beta2: self.beta2 as f32,
+            one_minus_beta2: (1.0 - self.beta2) as f32,
+            step_size: (self.learning_rate / correction1) as f32,
+            inv_correction2: (1.0 / correction2) as f32,
+            epsilon: self.epsilon as f32,
         };
         kernel::adam(&coefficients, params, grads, &mut self.m, &mut self.v);
     }
@@ -882,52 +989,52 @@ impl Adam {
 
 /// The scalars of one Adam step.
 struct AdamCoefficients {
-    beta1: f64,
-    beta2: f64,
-    step_size: f64,
-    inv_correction2: f64,
-    epsilon: f64,
+    beta1: f32,
+    one_minus_beta1: f32,
+    beta2: f32,
+    one_minus_beta2: f32,
+    step_size: f32,
+    inv_correction2: f32,
+    epsilon: f32,
 }
 
 /// One Adam step over the parameters (the loop the kernel module compiles per ISA).
 #[inline(always)]
 fn adam_body(
     c: &AdamCoefficients,
-    params: &mut [f64],
-    grads: &[f64],
-    m: &mut [f64],
-    v: &mut [f64],
+    params: &mut [f32],
+    grads: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
 ) {
     let n = params.len();
     let (grads, m, v) = (&grads[..n], &mut m[..n], &mut v[..n]);
     for i in 0..n {
         let g = grads[i];
-        m[i] = c.beta1 * m[i] + (1.0 - c.beta1) * g;
-        v[i] = c.beta2 * v[i] + (1.0 - c.beta2) * g * g;
+        m[i] = c.beta1 * m[i] + c.one_minus_beta1 * g;
+        v[i] = c.beta2 * v[i] + c.one_minus_beta2 * g * g;
         params[i] -= c.step_size * m[i] / ((v[i] * c.inv_correction2).sqrt() + c.epsilon);
     }
 }
 
-/// `dst` (cols × rows) = `src` (rows × cols)ᵀ, both row-major, in 8 × 8 tiles so that
-/// neither side is walked with a long stride.
+/// Side of the square tiles [`transpose_tiles`] moves.
+const TILE: usize = 8;
+
+/// `dst` (cols × rows) = `src` (rows × cols)ᵀ, both row-major, in TILE × TILE tiles so that
+/// neither side is walked with a long stride; `tile(i0, j0)` moves one whole tile.
 #[inline(always)]
-fn transpose(src: &[f64], rows: usize, cols: usize, dst: &mut [f64]) {
-    const TILE: usize = 8;
+fn transpose_tiles(
+    src: &[f32],
+    rows: usize,
+    cols: usize,
+    dst: &mut [f32],
+    mut tile: impl FnMut(&[f32], &mut [f32], usize, usize),
+) {
     let (src, dst) = (&src[..rows * cols], &mut dst[..rows * cols]);
     let (full_rows, full_cols) = (rows - rows % TILE, cols - cols % TILE);
     for i0 in (0..full_rows).step_by(TILE) {
         for j0 in (0..full_cols).step_by(TILE) {
-            // A whole tile through registers: eight row reads, eight row writes.
-            let mut tile = [[0.0; TILE]; TILE];
-            for (r, row) in tile.iter_mut().enumerate() {
-                row.copy_from_slice(&src[(i0 + r) * cols + j0..][..TILE]);
-            }
-            for c in 0..TILE {
-                let out = &mut dst[(j0 + c) * rows + i0..][..TILE];
-                for (r, o) in out.iter_mut().enumerate() {
-                    *o = tile[r][c];
-                }
-            }
+            tile(src, dst, i0, j0);
         }
     }
     // The ragged right and bottom edges.
@@ -939,12 +1046,29 @@ fn transpose(src: &[f64], rows: usize, cols: usize, dst: &mut [f64]) {
     }
 }
 
+/// [`transpose_tiles`] with each tile through an array: eight row reads, eight row writes.
+fn transpose_portable(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+    transpose_tiles(src, rows, cols, dst, |src, dst, i0, j0| {
+        let mut tile = [[0.0; TILE]; TILE];
+        for (r, row) in tile.iter_mut().enumerate() {
+            row.copy_from_slice(&src[(i0 + r) * cols + j0..][..TILE]);
+        }
+        for c in 0..TILE {
+            let out = &mut dst[(j0 + c) * rows + i0..][..TILE];
+            for (r, o) in out.iter_mut().enumerate() {
+                *o = tile[r][c];
+            }
+        }
+    });
+}
+
 /// Scale `grads` down so that its Euclidean norm is at most `max_norm`; returns the norm
 /// before clipping.
-pub fn clip_grad_norm(grads: &mut [f64], max_norm: f64) -> f64 {
-    let norm = grads.iter().map(|g| g * g).sum::<f64>().sqrt();
+pub fn clip_grad_norm(grads: &mut [f32], max_norm: f64) -> f64 {
+    // Summed in double precision: thousands of single-precision squares would lose digits.
+    let norm = grads.iter().map(|&g| f64::from(g) * f64::from(g)).sum::<f64>().sqrt();
     if norm > max_norm {
-        let scale = max_norm / norm;
+        let scale = (max_norm / norm) as f32;
         for g in grads.iter_mut() {
             *g *= scale;
         }
@@ -957,16 +1081,17 @@ pub fn clip_grad_norm(grads: &mut [f64], max_norm: f64) -> f64 {
 /// Three implementations — AVX-512, AVX2 + FMA and portable — chosen at run time. Each entry
 /// of C is `fma(a_{k−1}, b_{k−1}, … fma(a₀, b₀, bias))`, in order of the inner index; vector
 /// lanes only run different entries side by side, so the SIMD variants agree bit for bit.
-/// Register blocks: AVX-512 10 rows × 8 columns (10 zmm accumulators, each FMA taking its A
-/// operand as an embedded broadcast), AVX2 6 × 8; the right edge uses masked loads/stores.
-/// On this project's 2-core Zen 4 it runs at about 90 % of the measured single-core FMA
-/// peak (≈ 57 GFLOP/s).
+/// Register blocks: AVX-512 10 rows × 16 columns (10 zmm accumulators, each FMA taking its A
+/// operand as an embedded broadcast), AVX2 6 × 16; the right edge uses masked loads/stores.
+/// On this project's 2-core Zen 4 the DDPG update's products run at ≈ 100 GFLOP/s, close to
+/// twice the measured single-core `f64` FMA peak (≈ 57 GFLOP/s). Other block shapes (6 × 32,
+/// 12 × 32, 5 × 64) measured within 2 % of this one on the update benchmark.
 mod kernel {
     /// A `m × k` matrix read as `a(i, p) = data[i·row_stride + p·col_stride]`, so the same
     /// kernel multiplies by X (row-major) and by Xᵀ.
     #[derive(Clone, Copy)]
     pub(super) struct A<'a> {
-        pub data: &'a [f64],
+        pub data: &'a [f32],
         pub row_stride: usize,
         pub col_stride: usize,
     }
@@ -1020,10 +1145,10 @@ mod kernel {
     /// every ISA, so the result does not depend on which runs).
     pub(super) fn adam(
         c: &super::AdamCoefficients,
-        params: &mut [f64],
-        grads: &[f64],
-        m: &mut [f64],
-        v: &mut [f64],
+        params: &mut [f32],
+        grads: &[f32],
+        m: &mut [f32],
+        v: &mut [f32],
     ) {
         match best() {
             Isa::Portable => super::adam_body(c, params, grads, m, v),
@@ -1036,6 +1161,24 @@ mod kernel {
         }
     }
 
+    /// `dst` (cols × rows) = `src` (rows × cols)ᵀ. Only moves numbers, so every ISA gives
+    /// the same result; the x86 variants shuffle whole tiles in registers, which the
+    /// compiler does not find by itself (element by element it took a tenth of an update).
+    pub(super) fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+        transpose_with(best(), src, rows, cols, dst);
+    }
+
+    /// [`transpose`] with a chosen implementation (the tests compare them).
+    pub(super) fn transpose_with(isa: Isa, src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+        match isa {
+            Isa::Portable => super::transpose_portable(src, rows, cols, dst),
+            // SAFETY: `best` and `available` only offer what the CPU supports, and every
+            // AVX2 or AVX-512 CPU has AVX.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 | Isa::Avx512 => unsafe { x86::transpose_avx(src, rows, cols, dst) },
+        }
+    }
+
     /// What happens to C after the product.
     #[derive(Clone, Copy)]
     pub(super) enum Epilogue<'a> {
@@ -1045,7 +1188,7 @@ mod kernel {
         Relu,
         /// Entries whose counterpart in `gate` (m × n, like C) is not positive become 0 (the
         /// backward pass through a ReLU, gated by that layer's output).
-        Gate(&'a [f64]),
+        Gate(&'a [f32]),
     }
 
     /// C (m × n, row-major) = op(A) (m × k) · B (k × n, row-major) + bias (per column),
@@ -1056,10 +1199,10 @@ mod kernel {
         n: usize,
         k: usize,
         a: A<'_>,
-        b: &[f64],
-        bias: Option<&[f64]>,
+        b: &[f32],
+        bias: Option<&[f32]>,
         epilogue: Epilogue<'_>,
-        c: &mut [f64],
+        c: &mut [f32],
     ) {
         gemm_with(best(), m, n, k, a, b, bias, epilogue, c);
     }
@@ -1072,10 +1215,10 @@ mod kernel {
         n: usize,
         k: usize,
         a: A<'_>,
-        b: &[f64],
-        bias: Option<&[f64]>,
+        b: &[f32],
+        bias: Option<&[f32]>,
         epilogue: Epilogue<'_>,
-        c: &mut [f64],
+        c: &mut [f32],
     ) {
         // These checks make every pointer access of the implementations in bounds.
         assert!(m > 0 && n > 0 && k > 0);
@@ -1120,23 +1263,23 @@ mod kernel {
         m: usize,
         n: usize,
         k: usize,
-        a: *const f64,
+        a: *const f32,
         ars: usize,
         acs: usize,
-        b: *const f64,
+        b: *const f32,
         /// Null for no bias.
-        bias: *const f64,
+        bias: *const f32,
         relu: bool,
         /// Null for no gate; else laid out like C.
-        gate: *const f64,
-        c: *mut f64,
+        gate: *const f32,
+        c: *mut f32,
     }
 
     /// a·b + c, fused where the target has fused multiply-add in its baseline (so the portable
     /// path matches the SIMD paths there), else with two roundings (a software fused
     /// multiply-add would be far too slow).
     #[inline(always)]
-    fn multiply_add(a: f64, b: f64, c: f64) -> f64 {
+    fn multiply_add(a: f32, b: f32, c: f32) -> f32 {
         if cfg!(any(target_feature = "fma", target_arch = "aarch64")) {
             a.mul_add(b, c)
         } else {
@@ -1186,10 +1329,10 @@ mod kernel {
         #[target_feature(enable = "avx2,fma")]
         pub(super) fn adam_avx2(
             c: &AdamCoefficients,
-            params: &mut [f64],
-            grads: &[f64],
-            m: &mut [f64],
-            v: &mut [f64],
+            params: &mut [f32],
+            grads: &[f32],
+            m: &mut [f32],
+            v: &mut [f32],
         ) {
             adam_body(c, params, grads, m, v);
         }
@@ -1197,30 +1340,75 @@ mod kernel {
         #[target_feature(enable = "avx512f")]
         pub(super) fn adam_avx512(
             c: &AdamCoefficients,
-            params: &mut [f64],
-            grads: &[f64],
-            m: &mut [f64],
-            v: &mut [f64],
+            params: &mut [f32],
+            grads: &[f32],
+            m: &mut [f32],
+            v: &mut [f32],
         ) {
             adam_body(c, params, grads, m, v);
         }
 
-        /// AVX2: register blocks of up to 6 rows × 8 columns (12 ymm accumulators), the
+        /// [`super::transpose`] with each 8 × 8 tile in eight ymm registers: the classic
+        /// unpack / shuffle / lane-permute network.
+        #[target_feature(enable = "avx")]
+        pub(super) fn transpose_avx(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+            crate::nn::transpose_tiles(src, rows, cols, dst, |src, dst, i0, j0| {
+                let r: [__m256; 8] = std::array::from_fn(|r| {
+                    let row = &src[(i0 + r) * cols + j0..][..8];
+                    // SAFETY: `row` holds the eight numbers read.
+                    unsafe { _mm256_loadu_ps(row.as_ptr()) }
+                });
+                let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+                let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+                let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+                let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+                let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+                let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+                let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+                let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+                // Columns c and c + 4 of rows 0–3 (u0–u3) and of rows 4–7 (u4–u7).
+                let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+                let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+                let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+                let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+                let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+                let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+                let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+                let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+                let columns = [
+                    _mm256_permute2f128_ps::<0x20>(u0, u4),
+                    _mm256_permute2f128_ps::<0x20>(u1, u5),
+                    _mm256_permute2f128_ps::<0x20>(u2, u6),
+                    _mm256_permute2f128_ps::<0x20>(u3, u7),
+                    _mm256_permute2f128_ps::<0x31>(u0, u4),
+                    _mm256_permute2f128_ps::<0x31>(u1, u5),
+                    _mm256_permute2f128_ps::<0x31>(u2, u6),
+                    _mm256_permute2f128_ps::<0x31>(u3, u7),
+                ];
+                for (c, column) in columns.into_iter().enumerate() {
+                    let out = &mut dst[(j0 + c) * rows + i0..][..8];
+                    // SAFETY: `out` holds the eight numbers written.
+                    unsafe { _mm256_storeu_ps(out.as_mut_ptr(), column) };
+                }
+            });
+        }
+
+        /// AVX2: register blocks of up to 6 rows × 16 columns (12 ymm accumulators), the
         /// right edge through masked loads and stores.
         #[target_feature(enable = "avx2,fma")]
         pub(super) unsafe fn avx2(x: &Args) {
             let mut j = 0;
             while j < x.n {
-                let w = (x.n - j).min(8);
+                let w = (x.n - j).min(16);
                 // SAFETY: the block covers rows i..i+R ≤ m and columns j..j+w ≤ n.
                 unsafe {
-                    if w > 4 {
+                    if w > 8 {
                         rows_avx2::<2>(x, j, w);
                     } else {
                         rows_avx2::<1>(x, j, w);
                     }
                 }
-                j += 8;
+                j += 16;
             }
         }
 
@@ -1244,11 +1432,20 @@ mod kernel {
             }
         }
 
-        /// Lane mask for lanes `from..from + 4` of a row of width `w`.
+        /// Lane mask for lanes `from..from + 8` of a row of width `w`.
         #[target_feature(enable = "avx2,fma")]
         fn mask_avx2(w: usize, from: usize) -> __m256i {
-            let lane = |l: usize| if from + l < w { -1i64 } else { 0 };
-            _mm256_setr_epi64x(lane(0), lane(1), lane(2), lane(3))
+            let lane = |l: usize| if from + l < w { -1i32 } else { 0 };
+            _mm256_setr_epi32(
+                lane(0),
+                lane(1),
+                lane(2),
+                lane(3),
+                lane(4),
+                lane(5),
+                lane(6),
+                lane(7),
+            )
         }
 
         #[target_feature(enable = "avx2,fma")]
@@ -1258,17 +1455,17 @@ mod kernel {
             j: usize,
             w: usize,
         ) {
-            let full = w == 4 * NV;
-            let masks: [__m256i; NV] = std::array::from_fn(|v| mask_avx2(w, 4 * v));
+            let full = w == 8 * NV;
+            let masks: [__m256i; NV] = std::array::from_fn(|v| mask_avx2(w, 8 * v));
             // SAFETY: masked lanes are never touched; unmasked ones lie inside B, bias, C.
             unsafe {
-                let load = |ptr: *const f64, v: usize| {
-                    if full { _mm256_loadu_pd(ptr) } else { _mm256_maskload_pd(ptr, masks[v]) }
+                let load = |ptr: *const f32, v: usize| {
+                    if full { _mm256_loadu_ps(ptr) } else { _mm256_maskload_ps(ptr, masks[v]) }
                 };
-                let mut acc = [[_mm256_setzero_pd(); NV]; R];
+                let mut acc = [[_mm256_setzero_ps(); NV]; R];
                 if !x.bias.is_null() {
-                    let bias: [__m256d; NV] =
-                        std::array::from_fn(|v| load(x.bias.add(j + 4 * v), v));
+                    let bias: [__m256; NV] =
+                        std::array::from_fn(|v| load(x.bias.add(j + 8 * v), v));
                     for row in acc.iter_mut() {
                         *row = bias;
                     }
@@ -1277,29 +1474,29 @@ mod kernel {
                 let b = x.b.add(j);
                 for p in 0..x.k {
                     let bp = b.add(p * x.n);
-                    let bv: [__m256d; NV] = std::array::from_fn(|v| load(bp.add(4 * v), v));
+                    let bv: [__m256; NV] = std::array::from_fn(|v| load(bp.add(8 * v), v));
                     let ap = a.add(p * x.acs);
                     for (r, row) in acc.iter_mut().enumerate() {
-                        let av = _mm256_broadcast_sd(&*ap.add(r * x.ars));
+                        let av = _mm256_broadcast_ss(&*ap.add(r * x.ars));
                         for v in 0..NV {
-                            row[v] = _mm256_fmadd_pd(av, bv[v], row[v]);
+                            row[v] = _mm256_fmadd_ps(av, bv[v], row[v]);
                         }
                     }
                 }
-                let zero = _mm256_setzero_pd();
+                let zero = _mm256_setzero_ps();
                 for (r, row) in acc.iter().enumerate() {
                     let offset = (i + r) * x.n + j;
                     let c = x.c.add(offset);
                     for v in 0..NV {
-                        let mut out = if x.relu { _mm256_max_pd(row[v], zero) } else { row[v] };
+                        let mut out = if x.relu { _mm256_max_ps(row[v], zero) } else { row[v] };
                         if !x.gate.is_null() {
-                            let gate = load(x.gate.add(offset + 4 * v), v);
-                            out = _mm256_and_pd(out, _mm256_cmp_pd::<_CMP_GT_OQ>(gate, zero));
+                            let gate = load(x.gate.add(offset + 8 * v), v);
+                            out = _mm256_and_ps(out, _mm256_cmp_ps::<_CMP_GT_OQ>(gate, zero));
                         }
                         if full {
-                            _mm256_storeu_pd(c.add(4 * v), out);
+                            _mm256_storeu_ps(c.add(8 * v), out);
                         } else {
-                            _mm256_maskstore_pd(c.add(4 * v), masks[v], out);
+                            _mm256_maskstore_ps(c.add(8 * v), masks[v], out);
                         }
                     }
                 }
@@ -1310,23 +1507,23 @@ mod kernel {
         const MR512: usize = 10;
         const NV512: usize = 1;
 
-        /// AVX-512: register blocks of up to MR512 rows × 8·NV512 columns, the right edge
+        /// AVX-512: register blocks of up to MR512 rows × 16·NV512 columns, the right edge
         /// through masked loads and stores.
         #[target_feature(enable = "avx512f")]
         pub(super) unsafe fn avx512(x: &Args) {
             let mut j = 0;
             while j < x.n {
-                let w = (x.n - j).min(8 * NV512);
+                let w = (x.n - j).min(16 * NV512);
                 // SAFETY: the block covers rows i..i+R ≤ m and columns j..j+w ≤ n.
                 unsafe {
-                    match w.div_ceil(8) {
+                    match w.div_ceil(16) {
                         1 => rows_avx512::<1>(x, j, w),
                         2 => rows_avx512::<2>(x, j, w),
                         3 => rows_avx512::<3>(x, j, w),
                         _ => rows_avx512::<4>(x, j, w),
                     }
                 }
-                j += 8 * NV512;
+                j += 16 * NV512;
             }
         }
 
@@ -1363,16 +1560,16 @@ mod kernel {
             j: usize,
             w: usize,
         ) {
-            let masks: [__mmask8; NV] = std::array::from_fn(|v| {
-                let lanes = w.saturating_sub(8 * v).min(8);
-                ((1u32 << lanes) - 1) as __mmask8
+            let masks: [__mmask16; NV] = std::array::from_fn(|v| {
+                let lanes = w.saturating_sub(16 * v).min(16);
+                ((1u32 << lanes) - 1) as __mmask16
             });
             // SAFETY: masked lanes are never touched; unmasked ones lie inside B, bias, C.
             unsafe {
-                let mut acc = [[_mm512_setzero_pd(); NV]; R];
+                let mut acc = [[_mm512_setzero_ps(); NV]; R];
                 if !x.bias.is_null() {
-                    let bias: [__m512d; NV] = std::array::from_fn(|v| {
-                        _mm512_maskz_loadu_pd(masks[v], x.bias.add(j + 8 * v))
+                    let bias: [__m512; NV] = std::array::from_fn(|v| {
+                        _mm512_maskz_loadu_ps(masks[v], x.bias.add(j + 16 * v))
                     });
                     for row in acc.iter_mut() {
                         *row = bias;
@@ -1382,28 +1579,28 @@ mod kernel {
                 let b = x.b.add(j);
                 for p in 0..x.k {
                     let bp = b.add(p * x.n);
-                    let bv: [__m512d; NV] =
-                        std::array::from_fn(|v| _mm512_maskz_loadu_pd(masks[v], bp.add(8 * v)));
+                    let bv: [__m512; NV] =
+                        std::array::from_fn(|v| _mm512_maskz_loadu_ps(masks[v], bp.add(16 * v)));
                     let ap = a.add(p * x.acs);
                     for (r, row) in acc.iter_mut().enumerate() {
-                        let av = _mm512_set1_pd(*ap.add(r * x.ars));
+                        let av = _mm512_set1_ps(*ap.add(r * x.ars));
                         for v in 0..NV {
-                            row[v] = _mm512_fmadd_pd(av, bv[v], row[v]);
+                            row[v] = _mm512_fmadd_ps(av, bv[v], row[v]);
                         }
                     }
                 }
-                let zero = _mm512_setzero_pd();
+                let zero = _mm512_setzero_ps();
                 for (r, row) in acc.iter().enumerate() {
                     let offset = (i + r) * x.n + j;
                     let c = x.c.add(offset);
                     for v in 0..NV {
-                        let mut out = if x.relu { _mm512_max_pd(row[v], zero) } else { row[v] };
+                        let mut out = if x.relu { _mm512_max_ps(row[v], zero) } else { row[v] };
                         if !x.gate.is_null() {
-                            let gate = _mm512_maskz_loadu_pd(masks[v], x.gate.add(offset + 8 * v));
-                            let open = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(gate, zero);
-                            out = _mm512_maskz_mov_pd(open, out);
+                            let gate = _mm512_maskz_loadu_ps(masks[v], x.gate.add(offset + 16 * v));
+                            let open = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(gate, zero);
+                            out = _mm512_maskz_mov_ps(open, out);
                         }
-                        _mm512_mask_storeu_pd(c.add(8 * v), masks[v], out);
+                        _mm512_mask_storeu_ps(c.add(16 * v), masks[v], out);
                     }
                 }
             }
@@ -1426,20 +1623,27 @@ mod tests {
         );
         // Non-zero biases, so that their gradients are exercised too.
         for p in net.params_mut() {
-            *p += 0.1 * rng.sample::<f64, _>(StandardNormal);
+            *p += (0.1 * rng.sample::<f64, _>(StandardNormal)) as f32;
         }
         net
     }
 
-    fn random_matrix(rng: &mut seeding::Rng, n: usize) -> Vec<f64> {
-        (0..n).map(|_| rng.sample::<f64, _>(StandardNormal)).collect()
+    fn random_matrix(rng: &mut seeding::Rng, n: usize) -> Vec<f32> {
+        (0..n).map(|_| rng.sample::<f64, _>(StandardNormal) as f32).collect()
     }
 
-    /// L = Σ G ⊙ net(X): its gradient is backward() with output gradient G.
-    fn loss(net: &Mlp, ws: &mut Workspace, x: &[f64], g: &[f64]) -> f64 {
+    fn widen(v: &[f32]) -> Vec<f64> {
+        v.iter().map(|&x| f64::from(x)).collect()
+    }
+
+    /// L = Σ G ⊙ net(X) in double precision: its gradient is backward() with output gradient G.
+    fn reference_loss(net: &Mlp, params: &[f64], x: &[f64], g: &[f64]) -> f64 {
+        net.reference_forward(params, x).iter().zip(g).map(|(y, g)| y * g).sum()
+    }
+
+    fn forward(net: &Mlp, ws: &mut Workspace, x: &[f32]) {
         ws.input_mut(x.len() / net.input_dim()).copy_from_slice(x);
         net.forward(ws);
-        ws.output().iter().zip(g).map(|(y, g)| y * g).sum()
     }
 
     fn rel_err(a: f64, b: f64) -> f64 {
@@ -1448,39 +1652,44 @@ mod tests {
 
     #[test]
     fn gradients_match_central_differences() {
-        let mut net = random_net(1);
+        let net = random_net(1);
         let mut rng = seeding::rng(2, Stream::Replay, 0);
         let batch = 9;
         let x = random_matrix(&mut rng, batch * net.input_dim());
         let g = random_matrix(&mut rng, batch * net.output_dim());
         let mut ws = Workspace::new(&net, batch);
-        loss(&net, &mut ws, &x, &g);
+        forward(&net, &mut ws, &x);
         ws.output_grad_mut().copy_from_slice(&g);
         let mut grads = vec![0.0; net.num_params()];
         net.backward(&mut ws, Some(&mut grads), true);
         let input_grad = ws.input_grad().to_vec();
 
+        // The single-precision gradients against differences of the double-precision
+        // evaluation of the same parameters and inputs.
+        let (x, g, mut params) = (widen(&x), widen(&g), widen(net.params()));
         let h = 1e-6;
         let mut worst: f64 = 0.0;
         for p in 0..net.num_params() {
-            let saved = net.params()[p];
-            net.params_mut()[p] = saved + h;
-            let up = loss(&net, &mut ws, &x, &g);
-            net.params_mut()[p] = saved - h;
-            let down = loss(&net, &mut ws, &x, &g);
-            net.params_mut()[p] = saved;
-            worst = worst.max(rel_err((up - down) / (2.0 * h), grads[p]));
+            let saved = params[p];
+            params[p] = saved + h;
+            let up = reference_loss(&net, &params, &x, &g);
+            params[p] = saved - h;
+            let down = reference_loss(&net, &params, &x, &g);
+            params[p] = saved;
+            worst = worst.max(rel_err((up - down) / (2.0 * h), f64::from(grads[p])));
         }
+        eprintln!("parameter gradient relative error {worst:.2e}");
         assert!(worst < 1e-4, "parameter gradient relative error {worst}");
         let mut worst: f64 = 0.0;
         for i in 0..x.len() {
             let mut xp = x.clone();
             xp[i] += h;
-            let up = loss(&net, &mut ws, &xp, &g);
+            let up = reference_loss(&net, &params, &xp, &g);
             xp[i] -= 2.0 * h;
-            let down = loss(&net, &mut ws, &xp, &g);
-            worst = worst.max(rel_err((up - down) / (2.0 * h), input_grad[i]));
+            let down = reference_loss(&net, &params, &xp, &g);
+            worst = worst.max(rel_err((up - down) / (2.0 * h), f64::from(input_grad[i])));
         }
+        eprintln!("input gradient relative error {worst:.2e}");
         assert!(worst < 1e-4, "input gradient relative error {worst}");
     }
 
@@ -1492,7 +1701,7 @@ mod tests {
         let g = random_matrix(&mut rng, 4 * net.output_dim());
         let mut ws = Workspace::new(&net, 10);
         let run = |ws: &mut Workspace, params: bool, input: bool| {
-            loss(&net, ws, &x, &g);
+            forward(&net, ws, &x);
             ws.output_grad_mut().copy_from_slice(&g);
             let mut grads = vec![0.0; net.num_params()];
             net.backward(ws, params.then_some(&mut grads[..]), input);
@@ -1507,7 +1716,31 @@ mod tests {
     }
 
     #[test]
-    fn forward_matches_naive_product() {
+    fn output_bound_redraws_only_the_last_layer() {
+        let spec = [(16, Activation::Relu), (16, Activation::Relu), (3, Activation::Tanh)];
+        let plain = Mlp::new(5, &spec, &mut seeding::rng(9, Stream::NetworkInit, 0));
+        let small = Mlp::with_output_bound(
+            5,
+            &spec,
+            Some(3e-3),
+            &mut seeding::rng(9, Stream::NetworkInit, 0),
+        );
+        let last = &plain.layers[2];
+        assert_eq!(plain.params()[..last.weights], small.params()[..last.weights]);
+        let (xavier, b) = ((6.0f64 / 19.0).sqrt(), 3e-3);
+        for (&p, &s) in plain.params()[last.weights..last.bias]
+            .iter()
+            .zip(&small.params()[last.weights..last.bias])
+        {
+            assert!(f64::from(s).abs() <= b && f64::from(p).abs() <= xavier);
+            // The same draw, on the smaller interval.
+            assert!((f64::from(s) - f64::from(p) * b / xavier).abs() < 1e-7, "{s} vs {p}");
+        }
+        assert!(small.params()[last.bias..].iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn forward_matches_double_precision_reference() {
         // Widths that exercise every panel and row-block remainder of the kernel.
         let mut rng = seeding::rng(5, Stream::NetworkInit, 0);
         let net = Mlp::new(
@@ -1518,30 +1751,12 @@ mod tests {
         for batch in [1, 2, 5, 7, 13] {
             let x = random_matrix(&mut rng, batch * 13);
             let mut ws = Workspace::new(&net, 13);
-            ws.input_mut(batch).copy_from_slice(&x);
-            net.forward(&mut ws);
-            let mut expected = x.clone();
-            let mut width = 13;
-            for (l, (outputs, act)) in net.layer_spec().into_iter().enumerate() {
-                let mut y = vec![0.0; batch * outputs];
-                for b in 0..batch {
-                    for o in 0..outputs {
-                        let mut z = net.bias(l, o);
-                        for i in 0..width {
-                            z += expected[b * width + i] * net.weight(l, o, i);
-                        }
-                        y[b * outputs + o] = match act {
-                            Activation::Relu => z.max(0.0),
-                            Activation::Tanh => z.tanh(),
-                            Activation::Identity => z,
-                        };
-                    }
-                }
-                expected = y;
-                width = outputs;
-            }
-            for (a, e) in ws.output().iter().zip(&expected) {
-                assert!((a - e).abs() < 1e-12, "batch {batch}: {a} vs {e}");
+            forward(&net, &mut ws, &x);
+            let expected = net.reference_forward(&widen(net.params()), &widen(&x));
+            for (&a, e) in ws.output().iter().zip(&expected) {
+                // A few single-precision roundings per layer, on values of order one.
+                let a = f64::from(a);
+                assert!((a - e).abs() < 1e-5 * (1.0 + e.abs()), "batch {batch}: {a} vs {e}");
             }
         }
     }
@@ -1549,24 +1764,28 @@ mod tests {
     #[test]
     fn adam_matches_closed_form_on_a_quadratic() {
         // f(x) = ½(x − c)ᵀ(x − c), ∇f = x − c.
-        let c = [1.5, -2.0, 0.25, 10.0];
-        let mut x = vec![0.0, 0.0, 3.0, -1.0];
+        let c = [1.5f32, -2.0, 0.25, 10.0];
+        let mut x = vec![0.0f32, 0.0, 3.0, -1.0];
         let mut adam = Adam::new(4, 0.1);
-        let (mut m, mut v, mut xr) = ([0.0; 4], [0.0; 4], x.clone());
+        let (mut m, mut v) = ([0.0f64; 4], [0.0f64; 4]);
         let mut grads = vec![0.0; 4];
         for t in 1..=600 {
+            let before = x.clone();
             for i in 0..4 {
                 grads[i] = x[i] - c[i];
             }
             adam.step(&mut x, &grads);
+            // The textbook step in double precision from the same point and gradient: the
+            // single-precision step may differ by a few roundings of numbers of order one.
             for i in 0..4 {
-                let g = xr[i] - c[i];
+                let g = f64::from(grads[i]);
                 m[i] = 0.9 * m[i] + 0.1 * g;
                 v[i] = 0.999 * v[i] + 0.001 * g * g;
                 let m_hat = m[i] / (1.0 - 0.9f64.powi(t));
                 let v_hat = v[i] / (1.0 - 0.999f64.powi(t));
-                xr[i] -= 0.1 * m_hat / (v_hat.sqrt() + 1e-8);
-                assert!((x[i] - xr[i]).abs() <= 1e-12 * xr[i].abs().max(1.0), "step {t}");
+                let expected = f64::from(before[i]) - 0.1 * m_hat / (v_hat.sqrt() + 1e-8);
+                let tolerance = 1e-6 * expected.abs().max(1.0);
+                assert!((f64::from(x[i]) - expected).abs() <= tolerance, "step {t}");
             }
             if t == 1 {
                 // The bias-corrected first step moves every coordinate by −α·sign(g).
@@ -1586,7 +1805,7 @@ mod tests {
         let before = b.params().to_vec();
         b.soft_update(&a, 0.25);
         for ((&n, &o), &s) in b.params().iter().zip(&before).zip(a.params()) {
-            assert!((n - (0.25 * s + 0.75 * o)).abs() < 1e-15);
+            assert_eq!(n, 0.25 * s + 0.75 * o);
         }
         b.soft_update(&a, 1.0);
         assert_eq!(b, a);
@@ -1598,10 +1817,12 @@ mod tests {
     #[test]
     fn text_round_trip_is_exact() {
         let mut net = random_net(9);
-        net.params_mut()[0] = 1e-300;
+        net.params_mut()[0] = 1e-40; // subnormal
         net.params_mut()[1] = -0.0;
         net.params_mut()[2] = 0.1 + 0.2;
+        net.params_mut()[3] = f32::MAX;
         let text = net.to_text().unwrap();
+        assert!(text.starts_with("pegrl-mlp 2\n"));
         let back = Mlp::from_text(&text, Path::new("net.txt")).unwrap();
         assert_eq!(back.layer_spec(), net.layer_spec());
         assert!(back.params().iter().zip(net.params()).all(|(a, b)| a.to_bits() == b.to_bits()));
@@ -1609,6 +1830,46 @@ mod tests {
         let path = dir.path().join("net.txt");
         net.save(&path).unwrap();
         assert_eq!(Mlp::load(&path).unwrap(), net);
+    }
+
+    /// `net` in format version 1: double-precision numbers (here the parameters plus a
+    /// perturbation below single precision, so that reading has to round).
+    fn version_1_text(net: &Mlp) -> String {
+        let mut out = String::from("pegrl-mlp 1\n");
+        let text = net.to_text().unwrap();
+        for line in text.lines().skip(1) {
+            let numeric = line.split(' ').all(|t| t.parse::<f64>().is_ok());
+            if numeric {
+                let row: Vec<String> = line
+                    .split(' ')
+                    .map(|t| format!("{:e}", t.parse::<f64>().unwrap() * (1.0 + 1e-12)))
+                    .collect();
+                out.push_str(&row.join(" "));
+            } else {
+                out.push_str(line);
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    #[test]
+    fn version_1_files_are_read_rounded() {
+        let net = random_net(11);
+        let old = version_1_text(&net);
+        assert_ne!(old.replacen("pegrl-mlp 1", "pegrl-mlp 2", 1), net.to_text().unwrap());
+        assert_eq!(Mlp::from_text(&old, Path::new("old.txt")).unwrap(), net);
+        // A double-precision number beyond the single-precision range names file and line.
+        let lines: Vec<&str> = old.lines().collect();
+        let mut bad = lines.clone();
+        bad[8] = "1 2 1e300 4 5";
+        match Mlp::from_text(&bad.join("\n"), Path::new("old.txt")) {
+            Err(e @ Error::Format { .. }) => {
+                let m = e.to_string();
+                assert!(m.contains("old.txt") && m.contains("line 9: 1e300"), "{m}");
+            }
+            other => panic!("expected a format error, got {other:?}"),
+        }
     }
 
     #[test]
@@ -1630,10 +1891,12 @@ mod tests {
         let mut bad = lines.clone();
         bad[8] = "1 2 x 4 5";
         let m = err(bad.join("\n"));
-        assert!(m.starts_with("line 9: `x` is not a finite number"), "{m}");
-        // A non-finite number.
+        assert!(m.starts_with("line 9: `x` is not a finite single-precision number"), "{m}");
+        // A non-finite number, and one beyond the single-precision range.
         bad[8] = "1 2 inf 4 5";
         assert!(err(bad.join("\n")).starts_with("line 9:"));
+        bad[8] = "1 2 1e39 4 5";
+        assert!(err(bad.join("\n")).starts_with("line 9: `1e39`"));
         // An unknown activation.
         let mut bad = lines.clone();
         bad[3] = "layer 7 sigmoid";
@@ -1647,22 +1910,25 @@ mod tests {
         assert!(m.contains("after `end`"), "{m}");
         // Wrong magic and version.
         assert!(err("hello".into()).starts_with("line 1:"));
-        assert!(err(text.replacen("pegrl-mlp 1", "pegrl-mlp 2", 1)).contains("version 2"));
+        assert!(err(text.replacen("pegrl-mlp 2", "pegrl-mlp 3", 1)).contains("version 3"));
         // Saving a diverged network is refused.
         let mut nan = net.clone();
-        nan.params_mut()[3] = f64::NAN;
+        nan.params_mut()[3] = f32::NAN;
         assert!(nan.to_text().is_err());
     }
 
     #[test]
     fn transpose_matches_definition() {
-        for (rows, cols) in [(1, 1), (3, 5), (8, 8), (11, 64), (64, 3), (17, 23)] {
-            let src: Vec<f64> = (0..rows * cols).map(|v| v as f64).collect();
-            let mut dst = vec![f64::NAN; rows * cols];
-            transpose(&src, rows, cols, &mut dst);
-            for i in 0..rows {
-                for j in 0..cols {
-                    assert_eq!(dst[j * rows + i], src[i * cols + j], "{rows}x{cols} at {i},{j}");
+        for (rows, cols) in [(1, 1), (3, 5), (8, 8), (11, 64), (64, 3), (17, 23), (64, 64)] {
+            let src: Vec<f32> = (0..rows * cols).map(|v| v as f32).collect();
+            for isa in kernel::available() {
+                let mut dst = vec![f32::NAN; rows * cols];
+                kernel::transpose_with(isa, &src, rows, cols, &mut dst);
+                for i in 0..rows {
+                    for j in 0..cols {
+                        let (got, want) = (dst[j * rows + i], src[i * cols + j]);
+                        assert_eq!(got, want, "{isa:?} {rows}x{cols} at {i},{j}");
+                    }
                 }
             }
         }
@@ -1673,8 +1939,8 @@ mod tests {
         use kernel::{A, Epilogue, Isa, available, gemm_with};
         let mut rng = seeding::rng(12, Stream::Replay, 0);
         let isas = available();
-        for (m, n, k) in [(1, 1, 1), (50, 64, 64), (13, 3, 7), (7, 17, 50), (11, 9, 2), (64, 1, 50)]
-        {
+        let shapes = [(1, 1, 1), (50, 64, 64), (13, 3, 7), (7, 17, 50), (11, 9, 2), (64, 1, 50)];
+        for (m, n, k) in shapes.into_iter().chain([(50, 40, 11), (23, 33, 5)]) {
             let a = random_matrix(&mut rng, m * k);
             let b = random_matrix(&mut rng, k * n);
             let bias = random_matrix(&mut rng, n);
@@ -1691,43 +1957,51 @@ mod tests {
                     (None, Epilogue::Gate(&gate)),
                 ];
                 for (bias, epilogue) in cases {
-                    let results: Vec<Vec<f64>> = isas
+                    let results: Vec<Vec<f32>> = isas
                         .iter()
                         .map(|&isa| {
-                            let mut c = vec![f64::NAN; m * n];
+                            let mut c = vec![f32::NAN; m * n];
                             gemm_with(isa, m, n, k, view, &b, bias, epilogue, &mut c);
                             c
                         })
                         .collect();
-                    // The definition, in the kernel's summation order.
+                    // The definition, in double precision.
                     let portable = &results[results.len() - 1];
                     for i in 0..m {
                         for j in 0..n {
-                            let mut z = bias.map_or(0.0, |b| b[j]);
+                            let mut z = bias.map_or(0.0, |b| f64::from(b[j]));
+                            let mut size = z.abs();
                             for p in 0..k {
                                 let av = if transposed { a[p * m + i] } else { a[i * k + p] };
-                                z += av * b[p * n + j];
+                                let term = f64::from(av) * f64::from(b[p * n + j]);
+                                z += term;
+                                size += term.abs();
                             }
                             let z = match epilogue {
                                 Epilogue::Relu => z.max(0.0),
                                 Epilogue::Gate(g) if g[i * n + j] <= 0.0 => 0.0,
                                 _ => z,
                             };
-                            let got = portable[i * n + j];
-                            assert!((got - z).abs() <= 1e-12 * (1.0 + z.abs()), "{m}x{n}x{k}");
+                            // k single-precision roundings of partial sums at most `size`.
+                            let got = f64::from(portable[i * n + j]);
+                            let bound = (k as f64 + 1.0) * 6e-8 * size + 1e-30;
+                            assert!((got - z).abs() <= bound, "{m}x{n}x{k}: {got} vs {z}");
                         }
                     }
                     // The SIMD variants (all with fused multiply-add) agree bit for bit.
-                    let simd: Vec<&Vec<f64>> = isas
+                    let simd: Vec<&Vec<f32>> = isas
                         .iter()
                         .zip(&results)
                         .filter(|(isa, _)| **isa != Isa::Portable)
                         .map(|(_, c)| c)
                         .collect();
                     for c in &simd {
-                        assert_eq!(*c, simd[0], "{m}x{n}x{k}: ISAs disagree");
+                        assert!(
+                            c.iter().zip(simd[0]).all(|(x, y)| x.to_bits() == y.to_bits()),
+                            "{m}x{n}x{k}: ISAs disagree"
+                        );
                         for (x, y) in c.iter().zip(portable) {
-                            assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()));
+                            assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()));
                         }
                     }
                 }
@@ -1739,7 +2013,7 @@ mod tests {
     fn clipping_bounds_the_norm() {
         let mut g = vec![3.0, 4.0];
         assert_eq!(clip_grad_norm(&mut g, 1.0), 5.0);
-        assert!((g[0] - 0.6).abs() < 1e-15 && (g[1] - 0.8).abs() < 1e-15);
+        assert!((g[0] - 0.6).abs() < 1e-7 && (g[1] - 0.8).abs() < 1e-7);
         let mut g = vec![0.3, 0.4];
         clip_grad_norm(&mut g, 1.0);
         assert_eq!(g, vec![0.3, 0.4]);
