@@ -7,6 +7,31 @@ use pegrl::experiment::{self, ExperimentKind};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `println!` to stdout, except that a closed pipe (`pegrl compare | head -3`) ends the
+/// process quietly with status 141 — what a shell reports for a tool stopped by SIGPIPE —
+/// instead of the panic inside `println!`. Every result file is written before anything is
+/// printed, so nothing is left half-done, and `check` cannot report a success it never
+/// finished printing.
+macro_rules! say {
+    ($($arg:tt)*) => { emit(format_args!("{}\n", format_args!($($arg)*))) };
+}
+
+/// `print!` with the same handling of a closed pipe as [`say!`].
+macro_rules! say_raw {
+    ($($arg:tt)*) => { emit(format_args!($($arg)*)) };
+}
+
+fn emit(text: std::fmt::Arguments<'_>) {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(text).and_then(|()| out.flush()) {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("error: writing to standard output: {e}");
+        }
+        std::process::exit(141);
+    }
+}
+
 #[derive(Parser)]
 #[command(
     name = "pegrl",
@@ -171,7 +196,7 @@ fn run_experiment(
     let ok = result.episodes.iter().filter(|e| e.success).count();
     let mut steps: Vec<usize> = result.episodes.iter().map(|e| e.steps).collect();
     steps.sort_unstable();
-    println!(
+    say!(
         "{kind}: {n} episodes, success {ok}/{n} ({:.0} %), median adjustment steps {}, results in {}",
         100.0 * ok as f64 / n as f64,
         steps[n / 2],
@@ -231,7 +256,7 @@ fn eval(
     experiment::write_run(&out, &cfg, &result)?;
     let n = result.episodes.len();
     let ok = result.episodes.iter().filter(|e| e.success).count();
-    println!(
+    say!(
         "eval: success {ok}/{n} ({:.1} %), results in {}",
         100.0 * ok as f64 / n as f64,
         out.display()
@@ -251,8 +276,8 @@ fn calibrate(seed: u64, config: Option<PathBuf>, out: PathBuf) -> Result<()> {
         "Fig. 11: gravity compensation",
         &out.join("fig11-gravity-compensation"),
     )?;
-    println!("{}", report.summary());
-    println!("results in {}", out.display());
+    say!("{}", report.summary());
+    say!("results in {}", out.display());
     Ok(())
 }
 
@@ -273,7 +298,7 @@ fn reproduce(
     let bar = progress_bar(total, "reproduce");
     let summary = pegrl::reproduce::reproduce(&opts, &|done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
-    println!(
+    say!(
         "reproduce: {} runs ({} run now, {} already finished) in {:.1} s, results in {}",
         summary.jobs,
         summary.ran,
@@ -282,10 +307,10 @@ fn reproduce(
         opts.out.display()
     );
     if summary.aggregate.is_some() {
-        println!();
-        print!("{}", pegrl::report::table3(&opts.out)?.markdown());
+        say!("");
+        say_raw!("{}", pegrl::report::table3(&opts.out)?.markdown());
     } else {
-        println!(
+        say!(
             "shard done: run `pegrl compare {}` once every shard has finished",
             opts.out.display()
         );
@@ -296,7 +321,7 @@ fn reproduce(
 fn compare(dir: PathBuf) -> Result<()> {
     let table = pegrl::report::table3(&dir)?;
     table.write(&dir)?;
-    print!("{}", table.markdown());
+    say_raw!("{}", table.markdown());
     Ok(())
 }
 
@@ -318,9 +343,9 @@ fn check(
         if !line.pass {
             failed += 1;
         }
-        println!("{line}");
+        say!("{line}");
     }
-    println!("check: {} of {} bounds hold", lines.len() - failed, lines.len());
+    say!("check: {} of {} bounds hold", lines.len() - failed, lines.len());
     Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 

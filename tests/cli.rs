@@ -662,3 +662,23 @@ fn check_exits_one_naming_the_metric_and_zero_when_bounds_hold() {
     assert_eq!(passed.status.code(), Some(0), "stdout: {}", stdout(&passed));
     assert!(stdout(&passed).contains("PASS sarsa.success_rate"));
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly_after_the_results_are_written() {
+    // `pegrl run … | head -0`: the reader is gone before the summary line is printed.
+    let tmp = TempDir::new().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pegrl"))
+        .args(["run", "constant", "--episodes", "3", "--out", "piped"])
+        .current_dir(tmp.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the pegrl binary starts");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "the binary panicked on a closed pipe:\n{err}");
+    assert_eq!(out.status.code(), Some(141), "stderr:\n{err}");
+    let done = tmp.path().join("piped").join("DONE");
+    assert!(done.exists(), "the run folder was finished before the summary line");
+}
