@@ -113,7 +113,7 @@ impl ContactState {
 /// parry's own compound query culls parts by bounding box, but a 40 mm peg tilted in a 13 mm
 /// hole has a box that overlaps every stave, so it would run a GJK query per stave per
 /// cycle. A conservative bound does better: a stave can only be touched if the part of the
-/// peg below the block's top face reaches its inner face, and [`PegBound`] computes that
+/// peg below the block's top face reaches its inner face, and `PegBound` computes that
 /// reach exactly. Only the parts it cannot prove farther than 1 µm from the peg go to
 /// parry: in two-point contact, the two staves touched. A culled part's manifold is
 /// emptied, so it cannot keep stale points from an earlier cycle.

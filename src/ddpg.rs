@@ -38,7 +38,7 @@
 //! actor step, target update) took a median of 120 µs in `f64` on one core of the project's
 //! Zen 4 machine: ≈ 78 % matrix products near the core's `f64` FMA peak, 10 % Adam (exact
 //! square roots and divisions), 7 % other backward work (mostly weight transposes, now
-//! done in registers), 2 % copies, 2 % tanh. In `f32` it takes ≈ 61 µs (`cargo run
+//! done in registers), 2 % copies, 2 % tanh. In `f32` it takes ≈ 61–66 µs (`cargo run
 //! --release --example bench_ddpg`), ≈ 80 % of that the ≈ 4.7 MFLOP of products at
 //! ≈ 100 GFLOP/s and 7 % Adam. Learning is unaffected within
 //! the tests' resolution: the point mass of `tests/ddpg_point_mass.rs` reaches −3.785
@@ -60,10 +60,11 @@
 //! wanders over K ≈ 1–3 from episode to episode, while every constant stiffness in that
 //! range gives a steady number of steps (the rule holds from episode 1). With this
 //! initialisation, none of these reached more than 27 of 40 (each measured once, on this
-//! build or on its `f64` predecessor): σ0 0.1 or 0.2, decay 0.9, σ_min 0.02, τ 0.2 or 0.05,
-//! learning rates 0.001, 2 updates per step, 32×32 or 128×128 networks, critic weight decay
-//! 10⁻³, twin critics with the smaller target (TD3's clipped double Q), 3- or 10-step
-//! returns, a penalty on the actor's pre-tanh output. Without it, target-policy smoothing,
+//! build or on its `f64` predecessor): σ0 0.1 or 0.2, decay 0.9 or 0.98, σ_min 0.02 or 0.1,
+//! temporally correlated (Ornstein–Uhlenbeck, θ = 0.15) noise, τ 0.2 or 0.05, learning
+//! rates 0.001, Adam β1 0.95 or β2 0.99, 2 updates per step or 1 every 2 steps, 32×32 or
+//! 128×128 networks, critic weight decay 10⁻³, twin critics with the smaller target (TD3's
+//! clipped double Q), 3- or 10-step returns, a penalty on the actor's pre-tanh output. Without it, target-policy smoothing,
 //! a Huber loss, reward scaling and finer depth scaling did not help either, and inverting
 //! gradients at the box bounds instead of the tanh did much worse: the task's optimum is the
 //! corner K = 0.1 of the box (constant K = 0.1 succeeds in 6 steps), where inverted

@@ -123,7 +123,7 @@ pub struct RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DiscreteConfig {
-    /// Depth state edges S, mm: state i holds depths in (S[i−1], S[i]].
+    /// Depth state edges S, mm: state i holds depths in (S\[i−1\], S\[i\]\].
     pub depth_bins_mm: Vec<f64>,
     /// Stiffness action set A of the sarsa experiment (applied to every axis).
     pub stiffness_actions: Vec<f64>,

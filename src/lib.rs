@@ -7,6 +7,8 @@
 //! Units inside the library are N, mm, s and rad; degrees appear only at the edges
 //! (configuration files, command line, figures).
 
+#![warn(missing_docs)]
+
 pub mod admittance;
 pub mod calibrate;
 pub mod config_file;

@@ -320,7 +320,7 @@ impl OurRow {
 pub struct PaperRow {
     /// The method, as the paper names it.
     pub method: &'static str,
-    /// Our experiment it corresponds to, if any (the references [13], [15] have none).
+    /// Our experiment it corresponds to, if any (the references \[13\], \[15\] have none).
     pub experiment: Option<ExperimentKind>,
     /// Clearance, mm.
     pub clearance_mm: f64,
@@ -629,7 +629,7 @@ impl Table3 {
     }
 
     /// The table as CSV, columns [`TABLE3_CSV_HEADER`]: our rows (`source` = `ours`) then the
-    /// paper's (`paper`, or `reference` for [13] and [15]). Numbers in Rust's shortest
+    /// paper's (`paper`, or `reference` for \[13\] and \[15\]). Numbers in Rust's shortest
     /// round-trip form, `inf` for an infinite episode count, empty where there is none; for
     /// the paper's rows the `_lo`/`_hi` columns hold a reported range, not an interval.
     pub fn to_csv(&self) -> String {
