@@ -20,7 +20,7 @@
 //! period, and that lag acts as a negative damping k_env·T: the contact loop is stable
 //! only while k_env·T < B, whatever K is (see [`loop_gain`], [`contact_spectral_radius`]).
 
-use crate::error::{Error, Result};
+use crate::error::{Result, require_above, require_within};
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
@@ -68,29 +68,11 @@ impl AdmittanceParams {
     /// several parameter sets (e.g. translation and rotation) in one file.
     pub fn validate_section(&self, file: &str, section: &str) -> Result<()> {
         let field = |name: &str| format!("{section}.{name}");
-        let open_closed = |name: &str, v: f64, (lo, hi): (f64, f64)| {
-            if v.is_finite() && v > lo && v <= hi {
-                Ok(())
-            } else {
-                Err(Error::config(file, field(name), format!("must be in ({lo}, {hi}], got {v}")))
-            }
-        };
-        open_closed("mass", self.mass, MASS_RANGE)?;
-        if !(self.damping.is_finite()
-            && self.damping >= DAMPING_RANGE.0
-            && self.damping <= DAMPING_RANGE.1)
-        {
-            return Err(Error::config(
-                file,
-                field("damping"),
-                format!(
-                    "must be in [{}, {}], got {}",
-                    DAMPING_RANGE.0, DAMPING_RANGE.1, self.damping
-                ),
-            ));
-        }
-        open_closed("stiffness", self.stiffness, STIFFNESS_RANGE)?;
-        open_closed("period_s", self.period_s, PERIOD_RANGE)?;
+        let (m, b, k, t) = (MASS_RANGE, DAMPING_RANGE, STIFFNESS_RANGE, PERIOD_RANGE);
+        require_above(file, &field("mass"), self.mass, m.0, m.1)?;
+        require_within(file, &field("damping"), self.damping, b.0, b.1)?;
+        require_above(file, &field("stiffness"), self.stiffness, k.0, k.1)?;
+        require_above(file, &field("period_s"), self.period_s, t.0, t.1)?;
         Ok(())
     }
 

@@ -41,28 +41,11 @@ impl Default for ContactConfig {
 impl ContactConfig {
     /// Check the ranges, naming the field.
     pub fn validate(&self, file: &str) -> crate::error::Result<()> {
-        use crate::error::require;
-        let k = self.stiffness_n_per_mm;
-        require(
-            file,
-            "contact.stiffness_n_per_mm",
-            k.is_finite() && k > 0.0,
-            format!("must be > 0 N/mm, got {k}"),
-        )?;
-        require(
-            file,
-            "contact.friction",
-            (0.0..=2.0).contains(&self.friction),
-            format!("must be in [0, 2], got {}", self.friction),
-        )?;
+        use crate::error::{require_positive, require_within};
+        require_positive(file, "contact.stiffness_n_per_mm", self.stiffness_n_per_mm)?;
+        require_within(file, "contact.friction", self.friction, 0.0, 2.0)?;
         let v = self.friction_regularisation_mm_s;
-        require(
-            file,
-            "contact.friction_regularisation_mm_s",
-            v.is_finite() && v > 0.0,
-            format!("must be > 0 mm/s, got {v}"),
-        )?;
-        Ok(())
+        require_positive(file, "contact.friction_regularisation_mm_s", v)
     }
 }
 

@@ -115,7 +115,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::env::{Agent, Environment, Space, Step};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require, require_above, require_count, require_within};
 use crate::io::{create_dir_all, write_atomic};
 use crate::nn::{Activation, Adam, Mlp, TextReader, Workspace, clip_grad_norm};
 use crate::noise::{GaussianNoise, NoiseSchedule};
@@ -198,60 +198,34 @@ impl DdpgConfig {
     /// # Errors
     /// [`Error::Config`] for the first field out of range.
     pub fn validate(&self, file: &str) -> Result<()> {
-        let in_range = |field: &str, v: f64, lo: f64, hi: f64, lo_open: bool| -> Result<()> {
-            let ok = v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && v <= hi;
-            if ok {
-                Ok(())
-            } else {
-                let open = if lo_open { "(" } else { "[" };
-                Err(Error::config(
-                    file,
-                    format!("ddpg.{field}"),
-                    format!("must be in {open}{lo}, {hi}], got {v}"),
-                ))
-            }
-        };
-        let count = |field: &str, v: usize, lo: usize, hi: usize| -> Result<()> {
-            if (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(Error::config(
-                    file,
-                    format!("ddpg.{field}"),
-                    format!("must be in [{lo}, {hi}], got {v}"),
-                ))
-            }
-        };
-        in_range("actor_lr", self.actor_lr, 0.0, 1.0, true)?;
-        in_range("critic_lr", self.critic_lr, 0.0, 1.0, true)?;
-        in_range("target_update_rate", self.target_update_rate, 0.0, 1.0, true)?;
-        count("memory_size", self.memory_size, 1, 10_000_000)?;
-        count("batch_size", self.batch_size, 1, self.memory_size.min(100_000))?;
-        in_range("gamma", self.gamma, 0.0, 1.0, false)?;
+        require_above(file, "ddpg.actor_lr", self.actor_lr, 0.0, 1.0)?;
+        require_above(file, "ddpg.critic_lr", self.critic_lr, 0.0, 1.0)?;
+        require_above(file, "ddpg.target_update_rate", self.target_update_rate, 0.0, 1.0)?;
+        require_count(file, "ddpg.memory_size", self.memory_size, 1, 10_000_000)?;
+        let max_batch = self.memory_size.min(100_000);
+        require_count(file, "ddpg.batch_size", self.batch_size, 1, max_batch)?;
+        require_within(file, "ddpg.gamma", self.gamma, 0.0, 1.0)?;
         for (field, hidden) in
-            [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)]
+            [("ddpg.actor_hidden", &self.actor_hidden), ("ddpg.critic_hidden", &self.critic_hidden)]
         {
-            if hidden.len() > MAX_HIDDEN_LAYERS {
-                return Err(Error::config(
-                    file,
-                    format!("ddpg.{field}"),
-                    format!(
-                        "must list 0 to {MAX_HIDDEN_LAYERS} layer widths, got {}",
-                        hidden.len()
-                    ),
-                ));
-            }
+            require(
+                file,
+                field,
+                hidden.len() <= MAX_HIDDEN_LAYERS,
+                format!("must list 0 to {MAX_HIDDEN_LAYERS} layer widths, got {}", hidden.len()),
+            )?;
             for &w in hidden {
-                count(field, w, 1, MAX_HIDDEN_WIDTH)?;
+                require_count(file, field, w, 1, MAX_HIDDEN_WIDTH)?;
             }
         }
-        in_range("noise_sigma0", self.noise_sigma0, 0.0, 10.0, false)?;
-        in_range("noise_decay", self.noise_decay, 0.0, 1.0, false)?;
-        in_range("noise_sigma_min", self.noise_sigma_min, 0.0, self.noise_sigma0, false)?;
-        count("learning_starts", self.learning_starts, 1, self.memory_size)?;
-        count("updates_per_step", self.updates_per_step, 1, 1000)?;
-        in_range("max_grad_norm", self.max_grad_norm, 0.0, 1e12, false)?;
-        in_range("output_init_bound", self.output_init_bound, 0.0, 1.0, false)?;
+        require_within(file, "ddpg.noise_sigma0", self.noise_sigma0, 0.0, 10.0)?;
+        require_within(file, "ddpg.noise_decay", self.noise_decay, 0.0, 1.0)?;
+        let sigma0 = self.noise_sigma0;
+        require_within(file, "ddpg.noise_sigma_min", self.noise_sigma_min, 0.0, sigma0)?;
+        require_count(file, "ddpg.learning_starts", self.learning_starts, 1, self.memory_size)?;
+        require_count(file, "ddpg.updates_per_step", self.updates_per_step, 1, 1000)?;
+        require_within(file, "ddpg.max_grad_norm", self.max_grad_norm, 0.0, 1e12)?;
+        require_within(file, "ddpg.output_init_bound", self.output_init_bound, 0.0, 1.0)?;
         Ok(())
     }
 

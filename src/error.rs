@@ -85,5 +85,64 @@ pub fn require(file: &str, field: &str, ok: bool, message: impl Into<String>) ->
     if ok { Ok(()) } else { Err(Error::config(file, field, message)) }
 }
 
+/// `Ok` when `v` is a finite number in the closed range `[lo, hi]`, else the configuration
+/// error for `field` of `file`: "must be in [lo, hi], got v".
+pub fn require_within(file: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    let ok = v.is_finite() && lo <= v && v <= hi;
+    require(file, field, ok, format!("must be in [{lo}, {hi}], got {v}"))
+}
+
+/// `Ok` when `v` is a finite number in `(lo, hi]`, `lo` itself refused, else the
+/// configuration error for `field` of `file`: "must be in (lo, hi], got v".
+pub fn require_above(file: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    let ok = v.is_finite() && lo < v && v <= hi;
+    require(file, field, ok, format!("must be in ({lo}, {hi}], got {v}"))
+}
+
+/// `Ok` when `v` is a finite number greater than 0, else the configuration error for
+/// `field` of `file`: "must be in (0, ∞), got v".
+pub fn require_positive(file: &str, field: &str, v: f64) -> Result<()> {
+    require(file, field, v.is_finite() && v > 0.0, format!("must be in (0, ∞), got {v}"))
+}
+
+/// `Ok` when the integer `n` is in the closed range `[lo, hi]`, else the configuration
+/// error for `field` of `file`: "must be in [lo, hi], got n".
+pub fn require_count(file: &str, field: &str, n: usize, lo: usize, hi: usize) -> Result<()> {
+    require(file, field, (lo..=hi).contains(&n), format!("must be in [{lo}, {hi}], got {n}"))
+}
+
 /// Result with pegrl's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The message of the configuration error `r`, which must be one for `f.toml`/`x.y`.
+    fn message(r: Result<()>) -> String {
+        match r {
+            Err(Error::Config { file, field, message }) => {
+                assert_eq!((file.as_str(), field.as_str()), ("f.toml", "x.y"));
+                message
+            }
+            other => panic!("expected a config error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn range_checks_keep_their_bounds_and_name_range_and_value() {
+        let (f, x) = ("f.toml", "x.y");
+        assert!(require_within(f, x, 0.0, 0.0, 1.0).is_ok());
+        assert!(require_within(f, x, 1.0, 0.0, 1.0).is_ok());
+        assert_eq!(message(require_within(f, x, 1.5, 0.0, 1.0)), "must be in [0, 1], got 1.5");
+        assert!(require_within(f, x, f64::NAN, 0.0, 1.0).is_err());
+        assert!(require_above(f, x, 1.0, 0.0, 1.0).is_ok());
+        assert_eq!(message(require_above(f, x, 0.0, 0.0, 1.0)), "must be in (0, 1], got 0");
+        assert!(require_above(f, x, f64::NAN, 0.0, 1.0).is_err());
+        assert!(require_positive(f, x, 1e-300).is_ok());
+        assert_eq!(message(require_positive(f, x, 0.0)), "must be in (0, ∞), got 0");
+        assert!(require_positive(f, x, f64::INFINITY).is_err());
+        assert!(require_count(f, x, 1, 1, 3).is_ok() && require_count(f, x, 3, 1, 3).is_ok());
+        assert_eq!(message(require_count(f, x, 0, 1, 3)), "must be in [1, 3], got 0");
+    }
+}

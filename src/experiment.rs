@@ -11,7 +11,7 @@ use crate::calibrate::CalibrationConfig;
 use crate::contact::ContactConfig;
 use crate::ddpg::{ACTOR_FILE, Actor, Ddpg, DdpgConfig};
 use crate::env::{Agent, Environment};
-use crate::error::{Error, Result, require};
+use crate::error::{Error, Result, require, require_count};
 use crate::fuzzy_control::{FuzzyControlConfig, FuzzyStiffness};
 use crate::geometry::GeometryConfig;
 use crate::io::{create_dir_all, write_atomic, write_atomic_with};
@@ -247,13 +247,7 @@ impl ExperimentConfig {
 
     /// Check every section, naming `file`, the field and the allowed range.
     pub fn validate(&self, file: &str) -> Result<()> {
-        let episodes = self.run.episodes;
-        require(
-            file,
-            "run.episodes",
-            (1..=1_000_000).contains(&episodes),
-            format!("must be in [1, 1000000], got {episodes}"),
-        )?;
+        require_count(file, "run.episodes", self.run.episodes, 1, 1_000_000)?;
         self.env_config().validate(file)?;
         let d = &self.discrete;
         let bins = &d.depth_bins_mm;

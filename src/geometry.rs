@@ -13,7 +13,7 @@
 //! glam types (parry's math) stay inside the simulator; [`to_rotation3`] and
 //! [`to_vector3`] are the one place they turn into nalgebra for the rest of the crate.
 
-use crate::error::{Error, Result};
+use crate::error::{Result, require, require_count, require_positive};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
 use parry3d_f64::shape::{Compound, Cuboid, Cylinder, SharedShape};
@@ -55,35 +55,21 @@ impl Default for GeometryConfig {
 impl GeometryConfig {
     /// Check every dimension, naming the field and the allowed range.
     pub fn validate(&self, file: &str) -> Result<()> {
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::config(file, field, format!("must be a positive number of mm, got {v}")))
-            }
-        };
-        positive("geometry.peg_diameter_mm", self.peg_diameter_mm)?;
-        positive("geometry.peg_length_mm", self.peg_length_mm)?;
-        positive("geometry.hole_diameter_mm", self.hole_diameter_mm)?;
-        positive("geometry.hole_depth_mm", self.hole_depth_mm)?;
-        positive("geometry.wall_thickness_mm", self.wall_thickness_mm)?;
-        if self.hole_diameter_mm <= self.peg_diameter_mm {
-            return Err(Error::config(
-                file,
-                "geometry.hole_diameter_mm",
-                format!(
-                    "must be larger than geometry.peg_diameter_mm ({}), got {}",
-                    self.peg_diameter_mm, self.hole_diameter_mm
-                ),
-            ));
-        }
-        if !(8..=256).contains(&self.wall_staves) {
-            return Err(Error::config(
-                file,
-                "geometry.wall_staves",
-                format!("must be in [8, 256], got {}", self.wall_staves),
-            ));
-        }
+        require_positive(file, "geometry.peg_diameter_mm", self.peg_diameter_mm)?;
+        require_positive(file, "geometry.peg_length_mm", self.peg_length_mm)?;
+        require_positive(file, "geometry.hole_diameter_mm", self.hole_diameter_mm)?;
+        require_positive(file, "geometry.hole_depth_mm", self.hole_depth_mm)?;
+        require_positive(file, "geometry.wall_thickness_mm", self.wall_thickness_mm)?;
+        require(
+            file,
+            "geometry.hole_diameter_mm",
+            self.hole_diameter_mm > self.peg_diameter_mm,
+            format!(
+                "must be larger than geometry.peg_diameter_mm ({}), got {}",
+                self.peg_diameter_mm, self.hole_diameter_mm
+            ),
+        )?;
+        require_count(file, "geometry.wall_staves", self.wall_staves, 8, 256)?;
         Ok(())
     }
 

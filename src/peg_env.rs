@@ -17,7 +17,9 @@ use crate::admittance::{Admittance5, AdmittanceParams};
 use crate::calibrate::{CalibrationConfig, run_calibration};
 use crate::contact::{ContactConfig, ContactModel};
 use crate::env::{Environment, Space, Step};
-use crate::error::{Error, Result, require};
+use crate::error::{
+    Error, Result, require, require_above, require_count, require_positive, require_within,
+};
 use crate::geometry::{GeometryConfig, PegPose, Scene, to_rotation3};
 use crate::record::Outcome;
 use crate::reward::{Reward, RewardConfig};
@@ -183,42 +185,22 @@ impl PegEnvConfig {
             t.success_force_n > 0.0 && t.success_force_n < t.failure_force_n,
             format!("must be in (0, task.failure_force_n) N, got {}", t.success_force_n),
         )?;
-        require(
-            file,
-            "task.failure_force_n",
-            t.failure_force_n.is_finite() && t.failure_force_n > 0.0,
-            format!("must be > 0 N, got {}", t.failure_force_n),
-        )?;
-        require(
-            file,
-            "task.max_steps",
-            (1..=10_000).contains(&t.max_steps),
-            format!("must be in [1, 10000], got {}", t.max_steps),
-        )?;
+        require_positive(file, "task.failure_force_n", t.failure_force_n)?;
+        require_count(file, "task.max_steps", t.max_steps, 1, 10_000)?;
         self.geometry.validate(file)?;
         self.contact.validate(file)?;
         let c = &self.control;
         c.translation.validate_section(file, "control.translation")?;
         c.rotation.validate_section(file, "control.rotation")?;
-        require(
-            file,
-            "control.desired_force_n",
-            c.desired_force_n.is_finite() && (0.0..=50.0).contains(&c.desired_force_n),
-            format!("must be in [0, 50] N, got {}", c.desired_force_n),
-        )?;
-        require(
-            file,
-            "control.inner_cycles",
-            (1..=10_000).contains(&c.inner_cycles),
-            format!("must be in [1, 10000], got {}", c.inner_cycles),
-        )?;
+        require_within(file, "control.desired_force_n", c.desired_force_n, 0.0, 50.0)?;
+        require_count(file, "control.inner_cycles", c.inner_cycles, 1, 10_000)?;
         for (field, v, hi) in [
             ("control.max_lateral_step_mm", c.max_lateral_step_mm, 10.0),
             ("control.max_rotation_step_deg", c.max_rotation_step_deg, 45.0),
             ("control.max_speed_mm_s", c.max_speed_mm_s, 10_000.0),
             ("control.max_angular_speed_deg_s", c.max_angular_speed_deg_s, 10_000.0),
         ] {
-            require(file, field, v > 0.0 && v <= hi, format!("must be in (0, {hi}], got {v}"))?;
+            require_above(file, field, v, 0.0, hi)?;
         }
         if c.translation.period_s != c.rotation.period_s {
             return Err(Error::config(

@@ -11,7 +11,7 @@
 //! compensation identifies mass, centre of mass and bias from free-space readings at
 //! several orientations and subtracts them, so that what is left is the contact.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_above, require_within};
 use crate::wrench::Wrench;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 use rand::Rng;
@@ -55,15 +55,6 @@ impl Default for SensorConfig {
     }
 }
 
-/// Check that `v` is finite and within [lo, hi].
-fn check_range(file: &str, field: String, v: f64, lo: f64, hi: f64) -> Result<()> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(Error::config(file, field, format!("must be in [{lo}, {hi}], got {v}")))
-    }
-}
-
 impl SensorConfig {
     /// Check every field, naming them as `sensor.<field>`.
     pub fn validate(&self, file: &str) -> Result<()> {
@@ -73,24 +64,16 @@ impl SensorConfig {
     /// Check every field, naming them as `<section>.<field>`.
     pub fn validate_section(&self, file: &str, section: &str) -> Result<()> {
         let f = |name: &str| format!("{section}.{name}");
-        check_range(file, f("payload_mass_kg"), self.payload_mass_kg, 0.0, 20.0)?;
+        require_within(file, &f("payload_mass_kg"), self.payload_mass_kg, 0.0, 20.0)?;
         for i in 0..3 {
             let name = |n: &str| f(&format!("{n}[{i}]"));
-            check_range(file, name("payload_com_mm"), self.payload_com_mm[i], -500.0, 500.0)?;
-            check_range(file, name("bias_force_n"), self.bias_force_n[i], -1000.0, 1000.0)?;
-            check_range(file, name("bias_torque_nm"), self.bias_torque_nm[i], -100.0, 100.0)?;
+            require_within(file, &name("payload_com_mm"), self.payload_com_mm[i], -500.0, 500.0)?;
+            require_within(file, &name("bias_force_n"), self.bias_force_n[i], -1000.0, 1000.0)?;
+            require_within(file, &name("bias_torque_nm"), self.bias_torque_nm[i], -100.0, 100.0)?;
         }
-        check_range(file, f("noise_force_n"), self.noise_force_n, 0.0, 10.0)?;
-        check_range(file, f("noise_torque_nm"), self.noise_torque_nm, 0.0, 1.0)?;
-        if !(self.gravity_m_s2.is_finite() && self.gravity_m_s2 > 0.0 && self.gravity_m_s2 <= 100.0)
-        {
-            return Err(Error::config(
-                file,
-                f("gravity_m_s2"),
-                format!("must be in (0, 100], got {}", self.gravity_m_s2),
-            ));
-        }
-        Ok(())
+        require_within(file, &f("noise_force_n"), self.noise_force_n, 0.0, 10.0)?;
+        require_within(file, &f("noise_torque_nm"), self.noise_torque_nm, 0.0, 1.0)?;
+        require_above(file, &f("gravity_m_s2"), self.gravity_m_s2, 0.0, 100.0)
     }
 }
 

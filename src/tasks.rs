@@ -7,7 +7,7 @@
 //! Both pass the environment's [`PegInfo`] through, so every experiment logs the same rows.
 
 use crate::env::{Agent, Environment, Space, Step};
-use crate::error::{Error, Result, require};
+use crate::error::{Error, Result, require_positive};
 use crate::fuzzy_control::FuzzyStiffness;
 use crate::peg_env::{PegAction, PegInHole, PegInfo, PegObservation};
 use serde::{Deserialize, Serialize};
@@ -116,7 +116,7 @@ impl ObservationScale {
             ("continuous.observation_scale.tilt_deg", self.tilt_deg),
             ("continuous.observation_scale.depth_mm", self.depth_mm),
         ] {
-            require(file, field, v.is_finite() && v > 0.0, format!("must be > 0, got {v}"))?;
+            require_positive(file, field, v)?;
         }
         Ok(())
     }
