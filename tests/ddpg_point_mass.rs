@@ -158,19 +158,27 @@ fn greedy_return_is_within_ten_percent_of_optimal() {
          (untrained {untrained:.3})"
     );
 
-    // The saved actor alone plays the same greedy episodes.
+    // The saved actor (the moving average of the trained one) alone, as `eval` runs it:
+    // the same network as the learner's deployed policy, and also near the optimum.
     let dir = tempfile::tempdir().unwrap();
     agent.save(dir.path()).unwrap();
     let mut actor = Actor::load(&dir.path().join(ACTOR_FILE)).unwrap();
-    let mut env = PointMass { x: 0.0, t: 0, fixed_start: Some(3.5) };
-    let mut obs = env.reset(0);
-    loop {
-        let action = Agent::<PointMass>::act(&mut actor, &obs, false);
-        assert_eq!(action, agent.policy(&obs, false));
-        let step = env.step(&action);
-        obs = step.observation;
-        if step.truncated {
-            break;
+    assert_eq!(actor, agent.actor());
+    let mut saved = 0.0;
+    for &x0 in &EVAL_STARTS {
+        let mut env = PointMass { x: 0.0, t: 0, fixed_start: Some(x0) };
+        let mut obs = env.reset(0);
+        loop {
+            let action = Agent::<PointMass>::act(&mut actor, &obs, false);
+            let step = env.step(&action);
+            saved += step.reward;
+            if step.done() {
+                break;
+            }
+            obs = step.observation;
         }
     }
+    let saved = saved / EVAL_STARTS.len() as f64;
+    eprintln!("saved (averaged) actor: return {saved:.3}");
+    assert!(saved >= 1.1 * optimal, "saved actor {saved:.3}, optimum {optimal:.3}");
 }
