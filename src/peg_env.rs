@@ -141,6 +141,8 @@ pub struct PegEnvConfig {
 impl PegEnvConfig {
     /// Check every section, naming the file, the field and the allowed range.
     pub fn validate(&self, file: &str) -> Result<()> {
+        // The geometry first: the task's success depth is checked against the hole's depth.
+        self.geometry.validate(file)?;
         let t = &self.task;
         for (i, v) in t.tilt_deg.iter().enumerate() {
             require(
@@ -187,7 +189,6 @@ impl PegEnvConfig {
         )?;
         require_positive(file, "task.failure_force_n", t.failure_force_n)?;
         require_count(file, "task.max_steps", t.max_steps, 1, 10_000)?;
-        self.geometry.validate(file)?;
         self.contact.validate(file)?;
         let c = &self.control;
         c.translation.validate_section(file, "control.translation")?;

@@ -478,6 +478,11 @@ fn config_with_an_out_of_range_value_is_refused() {
 }
 
 #[test]
+fn a_bad_hole_depth_is_named_not_the_success_depth_checked_against_it() {
+    refused_config("[geometry]\nhole_depth_mm = -3.0\n", &["geometry.hole_depth_mm", "-3"]);
+}
+
+#[test]
 fn config_with_a_reversed_tilt_range_is_refused() {
     refused_config("[task]\ntilt_deg = [10.0, 5.0]\n", &["task.tilt_deg"]);
 }
