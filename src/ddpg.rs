@@ -41,8 +41,9 @@
 //! done in registers), 2 % copies, 2 % tanh. In `f32` it takes ≈ 61–66 µs (`cargo run
 //! --release --example bench_ddpg`), ≈ 80 % of that the ≈ 4.7 MFLOP of products at
 //! ≈ 100 GFLOP/s and 7 % Adam. Learning is unaffected within
-//! the tests' resolution: the point mass of `tests/ddpg_point_mass.rs` reaches −3.785
-//! (−3.789 in `f64`) against the optimum −3.75.
+//! the tests' resolution: with a Xavier last layer the point mass of
+//! `tests/ddpg_point_mass.rs` reached −3.785 in `f32` and −3.789 in `f64` against the
+//! optimum −3.75 (with the small last layer now −3.792, and its saved average −3.776).
 //!
 //! # Exploration
 //! While training, `act(obs, true)` adds Gaussian noise of standard deviation
@@ -96,9 +97,11 @@
 //!   the actor's weights (rate [`DdpgConfig::saved_actor_average`] = 0.01 per update, about
 //!   the last 100 updates), not the last actor; training acts with the current actor, so
 //!   the online episodes are DDPG's as described. With τ = 1 there is no smoothed target
-//!   actor to deploy, and the last iterate wanders from update to update: over seeds 1–40
-//!   the last actors succeeded in 3791 of 4000 `eval` episodes, the averages in 3917
-//!   (rate 0.005: 3928; 0.02: 3879). Set the rate to 1 to save the last actor.
+//!   actor to deploy, and the last iterate wanders from update to update: over runs 1–40
+//!   (100 `eval` episodes each, eval seed 1000 + run seed) the last actors succeeded in 3791
+//!   of 4000 episodes, the averages in 3907. Rates 0.005 and 0.02 gave 3928 and 3879 in a
+//!   first version whose average started at the untrained actor. Set the rate to 1 to
+//!   save the last actor.
 //!
 //! # Files
 //! [`Ddpg::save`] writes `actor.txt` (the averaged actor, see above) and `critic.txt` (the
@@ -170,11 +173,12 @@ pub struct DdpgConfig {
     /// The last layer of the actor and of the critic starts with weights drawn from
     /// U(±this) (Lillicrap et al. 2016: 3·10⁻³), so the first policy sits near the middle of
     /// the box with its tanh far from saturation, and the first Q values near 0; 0 draws it
-    /// like the other layers (Xavier-uniform) (0.003).
+    /// Xavier-uniform, as [`Mlp::new`] does before a tanh or identity (0.003).
     pub output_init_bound: f64,
-    /// Rate r of the exponential moving average of the actor's weights, θ̄ ← r·θμ + (1 − r)·θ̄
-    /// after every update. The average is the policy saved as `actor.txt` and run by `eval`;
-    /// training acts with the current actor. 1 saves the last actor as it is (0.01).
+    /// Rate r of the exponential moving average of the actor's weights: θ̄ is θμ after the
+    /// first update and θ̄ ← r·θμ + (1 − r)·θ̄ after every later one. The average is the
+    /// policy saved as `actor.txt` and run by `eval`; training acts with the current actor.
+    /// 1 saves the last actor as it is (0.01).
     pub saved_actor_average: f64,
 }
 
@@ -668,7 +672,13 @@ impl Ddpg {
         let tau = self.config.target_update_rate;
         self.actor_target.soft_update(&self.actor, tau);
         self.critic_target.soft_update(&self.critic, tau);
-        self.actor_average.soft_update(&self.actor, self.config.saved_actor_average);
+        if self.updates == 0 {
+            // The average starts at the first trained actor, not at the random one, so a
+            // short run does not save mostly the untrained policy.
+            self.actor_average.copy_from(&self.actor);
+        } else {
+            self.actor_average.soft_update(&self.actor, self.config.saved_actor_average);
+        }
         self.updates += 1;
         UpdateStats { critic_loss, mean_q }
     }
@@ -713,6 +723,8 @@ impl Ddpg {
 
     /// A learner whose actor and critic (and their targets) are read from a folder written by
     /// [`Ddpg::save`]; memory, Adam moments and noise start fresh (warm start, not resume).
+    /// The actor is the saved (averaged) one and the critic the last one, so the first
+    /// updates re-fit the critic to it.
     ///
     /// # Errors
     /// If a file does not parse, or the networks do not fit each other or `config`'s hidden
@@ -1269,10 +1281,13 @@ mod tests {
         let config = DdpgConfig { saved_actor_average: rate, ..small_config() };
         let mut agent = Ddpg::new(3, &[-0.5, -1.0], &[0.5, 2.0], &config, 8).unwrap();
         let widen = |net: &Mlp| net.params().iter().map(|&p| f64::from(p)).collect::<Vec<_>>();
-        let mut expected = widen(agent.actor_network());
         for _ in 0..config.batch_size {
             agent.remember(&[0.1, 0.2, 0.3], &[0.0, 1.0], -1.0, &[0.2, 0.3, 0.4], false);
         }
+        // The average starts at the first trained actor, never at the random one.
+        agent.update();
+        assert_eq!(agent.average_actor_network(), agent.actor_network());
+        let mut expected = widen(agent.actor_network());
         for _ in 0..20 {
             agent.update();
             for (e, p) in expected.iter_mut().zip(widen(agent.actor_network())) {

@@ -50,9 +50,10 @@ pub struct TaskConfig {
     /// More adjustment steps than this truncate the episode.
     pub max_steps: usize,
     /// End the episode as failed (`bottomed`) when a step ends with the peg on the floor of
-    /// the blind hole at or above the success force. The desired insertion force presses
-    /// it there at every later step, so it can never succeed; without this the episode
-    /// idles to the step limit, and those near-identical steps flood a learner's memory.
+    /// the blind hole and not a success, while the desired insertion force is at least the
+    /// success force. That force presses the peg there at every later step, so it can never
+    /// succeed; without this the episode idles to the step limit, and those near-identical
+    /// steps flood a learner's memory.
     pub stop_when_bottomed: bool,
 }
 
@@ -181,13 +182,13 @@ impl PegEnvConfig {
                 self.geometry.hole_depth_mm, t.success_depth_mm
             ),
         )?;
+        require_positive(file, "task.failure_force_n", t.failure_force_n)?;
         require(
             file,
             "task.success_force_n",
             t.success_force_n > 0.0 && t.success_force_n < t.failure_force_n,
             format!("must be in (0, task.failure_force_n) N, got {}", t.success_force_n),
         )?;
-        require_positive(file, "task.failure_force_n", t.failure_force_n)?;
         require_count(file, "task.max_steps", t.max_steps, 1, 10_000)?;
         self.contact.validate(file)?;
         let c = &self.control;
@@ -519,7 +520,12 @@ impl Environment for PegInHole {
             Some(Outcome::ForceLimit)
         } else if obs.depth_mm > t.success_depth_mm && obs.wrench.force_norm() < t.success_force_n {
             Some(Outcome::Success)
-        } else if t.stop_when_bottomed && on_floor {
+        } else if t.stop_when_bottomed
+            && on_floor
+            && self.config.control.desired_force_n >= t.success_force_n
+        {
+            // Only a desired force at or above the success force holds the peg on the floor
+            // above it; a gentler one lets the floor state succeed.
             Some(Outcome::Bottomed)
         } else if self.steps >= t.max_steps {
             Some(Outcome::StepLimit)

@@ -12,9 +12,9 @@ pub enum Outcome {
     Success,
     /// The contact force exceeded the failure threshold.
     ForceLimit,
-    /// The peg ended a step resting on the floor of the blind hole at or above the success
-    /// force. The desired insertion force holds it there, so the force can never fall below
-    /// the success force again: the episode has failed (by overshooting the success depth).
+    /// The peg ended a step resting on the floor of the blind hole, not a success, with a
+    /// desired insertion force at least the success force. That force holds it there, so the
+    /// force can never fall below the success force again: the episode has failed.
     Bottomed,
     /// The step budget ran out.
     StepLimit,

@@ -362,6 +362,20 @@ mod tests {
     }
 
     #[test]
+    fn a_reward_table_written_before_the_bottomed_outcome_still_loads() {
+        let text = toml::to_string(&RewardConfig::default()).unwrap();
+        let old: String = text
+            .lines()
+            .filter(|l| !l.starts_with("bottomed_penalty"))
+            .map(|l| l.to_owned() + "\n")
+            .collect();
+        assert_ne!(old, text);
+        let parsed: RewardConfig = toml::from_str(&old).unwrap();
+        assert_eq!(parsed.bottomed_penalty, -10.0);
+        assert_eq!(parsed, RewardConfig::default());
+    }
+
+    #[test]
     fn validation_names_the_field() {
         let field_of = |config: &RewardConfig| match config.validate("exp.toml") {
             Err(Error::Config { field, .. }) => field,

@@ -364,6 +364,20 @@ fn a_peg_pressed_onto_the_floor_ends_the_episode_bottomed() {
     let mut config = PegEnvConfig::default();
     let floor = config.geometry.hole_depth_mm;
     let penalty = config.reward.bottomed_penalty;
+    // A one-cycle step that starts 0.3 mm into the floor ends pressing it at ≈ 6 N. With the
+    // default desired force the peg is stuck there; with one below the success force it is
+    // not (the filter will back it off), so the episode goes on.
+    for (desired, expected) in [(5.0, Some(Outcome::Bottomed)), (1.5, None)] {
+        let mut brief = config.clone();
+        brief.control.inner_cycles = 1;
+        brief.control.desired_force_n = desired;
+        let mut env = PegInHole::new(brief, 2).unwrap();
+        env.reset(0);
+        env.set_pose(PegPose::upright(Vector::new(0.0, 0.0, -(floor + 0.3))));
+        let step = env.step(&PegAction::uniform(1.0));
+        assert!(step.observation.wrench.force_norm() > 2.0, "{:?}", step.info);
+        assert_eq!(step.info.outcome, expected, "desired {desired} N: {:?}", step.info);
+    }
     for stop in [true, false] {
         config.task.stop_when_bottomed = stop;
         let mut env = PegInHole::new(config.clone(), 2).unwrap();
