@@ -85,3 +85,21 @@ pub struct StepRecord {
     /// Reward of the step.
     pub reward: f64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outcomes_are_written_to_csv_under_their_names() {
+        let all = [Outcome::Success, Outcome::ForceLimit, Outcome::Bottomed, Outcome::StepLimit];
+        for outcome in all {
+            let mut writer = csv::WriterBuilder::new().has_headers(false).from_writer(vec![]);
+            writer.serialize([outcome]).unwrap();
+            let written = String::from_utf8(writer.into_inner().unwrap()).unwrap();
+            assert_eq!(written.trim_end(), outcome.as_str());
+        }
+        let names: Vec<_> = all.iter().map(|o| o.as_str()).collect();
+        assert_eq!(names, ["success", "force_limit", "bottomed", "step_limit"]);
+    }
+}
