@@ -65,7 +65,9 @@
 //! temporally correlated (Ornstein–Uhlenbeck, θ = 0.15) noise, τ 0.2 or 0.05, learning
 //! rates 0.001, Adam β1 0.95 or β2 0.99, 2 updates per step or 1 every 2 steps, 32×32 or
 //! 128×128 networks, critic weight decay 10⁻³, twin critics with the smaller target (TD3's
-//! clipped double Q), 3- or 10-step returns, a penalty on the actor's pre-tanh output. Without it, target-policy smoothing,
+//! clipped double Q), 3- or 10-step returns, a penalty on the actor's pre-tanh output, the
+//! action entering the critic at its second layer (as Lillicrap et al.; 25 of 40), acting
+//! with the averaged actor. Without it, target-policy smoothing,
 //! a Huber loss, reward scaling and finer depth scaling did not help either, and inverting
 //! gradients at the box bounds instead of the tanh did much worse: the task's optimum is the
 //! corner K = 0.1 of the box (constant K = 0.1 succeeds in 6 steps), where inverted
