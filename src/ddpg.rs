@@ -353,17 +353,6 @@ fn fill_critic_input(
     }
 }
 
-/// The networks and constants an update reads.
-struct Nets<'a> {
-    actor: &'a Mlp,
-    critic: &'a Mlp,
-    actor_target: &'a Mlp,
-    critic_target: &'a Mlp,
-    bounds: &'a ActionBox,
-    gamma: f64,
-    obs_dim: usize,
-}
-
 /// Everything an update writes, allocated once: the workspaces of the four networks, the
 /// scaled actions, the TD targets and both gradients.
 #[derive(Debug, Clone)]
@@ -399,11 +388,19 @@ impl Buffers {
 
     /// Steps 1–2: y_i = r_i + γ·(1 − terminated_i)·Q'(s'_i, μ'(s'_i)), then
     /// ∇θQ L(θQ), L = 1/N Σ (Q(s_i, a_i) − y_i)², into `critic_grads`; returns L(θQ).
-    fn critic_gradient(&mut self, nets: &Nets<'_>, batch: &Minibatch) -> f64 {
-        let (n, od, ad) = (self.rows, nets.obs_dim, nets.bounds.dim());
+    fn critic_gradient(
+        &mut self,
+        critic: &Mlp,
+        actor_target: &Mlp,
+        critic_target: &Mlp,
+        bounds: &ActionBox,
+        gamma: f64,
+        batch: &Minibatch,
+    ) -> f64 {
+        let (n, od, ad) = (self.rows, actor_target.input_dim(), bounds.dim());
         let next_states = &batch.next_observations;
         narrow(self.ws_actor_target.input_mut(n), next_states);
-        nets.actor_target.forward(&mut self.ws_actor_target);
+        actor_target.forward(&mut self.ws_actor_target);
         fill_critic_input(
             self.ws_critic_target.input_mut(n),
             next_states,
@@ -411,21 +408,21 @@ impl Buffers {
             od,
             ad,
         );
-        nets.critic_target.forward(&mut self.ws_critic_target);
+        critic_target.forward(&mut self.ws_critic_target);
         let next_q = self.ws_critic_target.output();
         for i in 0..n {
             let next_q = f64::from(next_q[i]);
-            let bootstrap = if batch.terminated[i] { 0.0 } else { nets.gamma * next_q };
+            let bootstrap = if batch.terminated[i] { 0.0 } else { gamma * next_q };
             self.targets[i] = batch.rewards[i] + bootstrap;
         }
         let actions = &batch.actions;
         for (k, (u, &a)) in self.units.iter_mut().zip(actions).enumerate() {
-            *u = nets.bounds.to_unit(k % ad, a) as f32;
+            *u = bounds.to_unit(k % ad, a) as f32;
         }
 
         let states = &batch.observations;
         fill_critic_input(self.ws_critic.input_mut(n), states, &self.units, od, ad);
-        nets.critic.forward(&mut self.ws_critic);
+        critic.forward(&mut self.ws_critic);
         let (q, grad) = self.ws_critic.output_and_grad_mut();
         let scale = 1.0 / n as f64;
         let mut loss = 0.0;
@@ -434,23 +431,29 @@ impl Buffers {
             loss += td * td;
             grad[i] = (2.0 * td * scale) as f32;
         }
-        nets.critic.backward(&mut self.ws_critic, Some(&mut self.critic_grads), false);
+        critic.backward(&mut self.ws_critic, Some(&mut self.critic_grads), false);
         loss * scale
     }
 
     /// Step 3: the gradient of J = −1/N Σ Q(s_i, μ(s_i)) with respect to θμ into
     /// `actor_grads` (descending J ascends the policy gradient); returns the mean Q.
-    fn actor_gradient(&mut self, nets: &Nets<'_>, batch: &Minibatch) -> f64 {
-        let (n, od, ad) = (self.rows, nets.obs_dim, nets.bounds.dim());
+    fn actor_gradient(
+        &mut self,
+        actor: &Mlp,
+        critic: &Mlp,
+        bounds: &ActionBox,
+        batch: &Minibatch,
+    ) -> f64 {
+        let (n, od, ad) = (self.rows, actor.input_dim(), bounds.dim());
         let states = &batch.observations;
         narrow(self.ws_actor.input_mut(n), states);
-        nets.actor.forward(&mut self.ws_actor);
+        actor.forward(&mut self.ws_actor);
         fill_critic_input(self.ws_critic.input_mut(n), states, self.ws_actor.output(), od, ad);
-        nets.critic.forward(&mut self.ws_critic);
+        critic.forward(&mut self.ws_critic);
         let scale = 1.0 / n as f64;
         let mean_q = self.ws_critic.output().iter().map(|&q| f64::from(q)).sum::<f64>() * scale;
         self.ws_critic.output_grad_mut().fill(-scale as f32);
-        nets.critic.backward(&mut self.ws_critic, None, true);
+        critic.backward(&mut self.ws_critic, None, true);
         // ∂J/∂u_i is the action part of the critic's input gradient: the critic sees u itself,
         // so there is no chain factor for the box map.
         let input_grad = self.ws_critic.input_grad();
@@ -458,7 +461,7 @@ impl Buffers {
         for (g, row) in out_grad.chunks_exact_mut(ad).zip(input_grad.chunks_exact(od + ad)) {
             g.copy_from_slice(&row[od..]);
         }
-        nets.actor.backward(&mut self.ws_actor, Some(&mut self.actor_grads), false);
+        actor.backward(&mut self.ws_actor, Some(&mut self.actor_grads), false);
         mean_q
     }
 }
@@ -687,30 +690,19 @@ impl Ddpg {
 
     /// Targets and ∇θQ L(θQ) on the current minibatch into the buffers; returns L(θQ).
     fn critic_gradient(&mut self) -> f64 {
-        let nets = Nets {
-            actor: &self.actor,
-            critic: &self.critic,
-            actor_target: &self.actor_target,
-            critic_target: &self.critic_target,
-            bounds: &self.bounds,
-            gamma: self.config.gamma,
-            obs_dim: self.obs_dim,
-        };
-        self.buffers.critic_gradient(&nets, &self.batch)
+        self.buffers.critic_gradient(
+            &self.critic,
+            &self.actor_target,
+            &self.critic_target,
+            &self.bounds,
+            self.config.gamma,
+            &self.batch,
+        )
     }
 
     /// ∇θμ J on the current minibatch into the buffers; returns the mean Q(s, μ(s)).
     fn actor_gradient(&mut self) -> f64 {
-        let nets = Nets {
-            actor: &self.actor,
-            critic: &self.critic,
-            actor_target: &self.actor_target,
-            critic_target: &self.critic_target,
-            bounds: &self.bounds,
-            gamma: self.config.gamma,
-            obs_dim: self.obs_dim,
-        };
-        self.buffers.actor_gradient(&nets, &self.batch)
+        self.buffers.actor_gradient(&self.actor, &self.critic, &self.bounds, &self.batch)
     }
 
     /// Write `actor.txt` (with the action box) and `critic.txt` into `dir`, creating it.
