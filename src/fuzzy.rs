@@ -703,6 +703,13 @@ fn clipped_centroid(sets: &[(MembershipFunction, f64)], lo: f64, hi: f64) -> Opt
     (area > 0.0 && moment.is_finite()).then(|| lo + moment / area)
 }
 
+/// `n + 1` evenly spaced points from `lo` to `hi`: where the tests of fuzzy systems (the
+/// reward, the fuzzy controller) probe their monotonicity and ranges.
+#[cfg(test)]
+pub(crate) fn grid(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+    (0..=n).map(move |k| lo + (hi - lo) * k as f64 / n as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -262,10 +262,7 @@ impl Reward {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn grid(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
-        (0..=n).map(move |k| lo + (hi - lo) * k as f64 / n as f64)
-    }
+    use crate::fuzzy::grid;
 
     #[test]
     fn default_config_validates_and_round_trips_through_toml() {
