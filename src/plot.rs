@@ -129,17 +129,28 @@ pub fn episode_figure_with_success_depth(
         panel.markers.push(Markers::new("failed episode", RED, Shape::Cross, failed));
         panel
     };
+    write_episode_panels(title, out_stem, success_depth_mm, panel)
+}
+
+/// The paper's three per-episode panels (Figs 7, 8, 9, 12) — (a) cumulative reward, (b)
+/// adjustment steps, (c) insertion depth with the success depth — each drawn by `panel`
+/// from its caption, axis label and quantity, in that order.
+fn write_episode_panels(
+    title: &str,
+    out_stem: &Path,
+    success_depth_mm: f64,
+    mut panel: impl FnMut(&str, &str, fn(&EpisodeRecord) -> f64) -> Panel,
+) -> Result<()> {
+    let reward = panel("(a) Cumulative reward in each episode", "Cumulative reward", |r| r.reward);
+    let steps =
+        panel("(b) Adjustment steps in each episode", "Adjustment steps", |r| r.steps as f64);
     let mut depth =
         panel("(c) Insertion depth in each episode", "Insertion depth (mm)", |r| r.depth_mm);
     depth.set_success_depth(success_depth_mm);
     let figure = Figure {
         title: title.to_string(),
         size: EPISODE_FIGURE_SIZE,
-        panels: vec![
-            panel("(a) Cumulative reward in each episode", "Cumulative reward", |r| r.reward),
-            panel("(b) Adjustment steps in each episode", "Adjustment steps", |r| r.steps as f64),
-            depth,
-        ],
+        panels: vec![reward, steps, depth],
     };
     figure.write(out_stem)
 }
@@ -168,7 +179,7 @@ pub fn aggregate_figure_with_success_depth<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Result<()> {
     let seeds = runs.len();
-    let mut panel = |caption: &str, y_label: &str, value: fn(&EpisodeRecord) -> f64| {
+    let panel = |caption: &str, y_label: &str, value: fn(&EpisodeRecord) -> f64| {
         let series: Vec<Vec<f64>> =
             runs.iter().map(|run| run.iter().map(value).collect()).collect();
         let band = bootstrap_mean_band(&series, BAND_RESAMPLES, BAND_CONFIDENCE, rng);
@@ -180,18 +191,7 @@ pub fn aggregate_figure_with_success_depth<R: Rng + ?Sized>(
         panel.lines.push(Line::with_dots(&format!("mean of {seeds} seeds"), BLUE_700, mean));
         panel
     };
-    let reward = panel("(a) Cumulative reward in each episode", "Cumulative reward", |r| r.reward);
-    let steps =
-        panel("(b) Adjustment steps in each episode", "Adjustment steps", |r| r.steps as f64);
-    let mut depth =
-        panel("(c) Insertion depth in each episode", "Insertion depth (mm)", |r| r.depth_mm);
-    depth.set_success_depth(success_depth_mm);
-    let figure = Figure {
-        title: title.to_string(),
-        size: EPISODE_FIGURE_SIZE,
-        panels: vec![reward, steps, depth],
-    };
-    figure.write(out_stem)
+    write_episode_panels(title, out_stem, success_depth_mm, panel)
 }
 
 /// One episode step by step: (a) the compensated contact force Fx, Fy, Fz and its
