@@ -145,34 +145,25 @@ impl PegEnvConfig {
         // The geometry first: the task's success depth is checked against the hole's depth.
         self.geometry.validate(file)?;
         let t = &self.task;
-        for (i, v) in t.tilt_deg.iter().enumerate() {
+        for (field, range, max, unit) in [
+            ("task.tilt_deg", t.tilt_deg, 30.0, "degrees"),
+            ("task.offset_mm", t.offset_mm, 5.0, "mm"),
+        ] {
+            for (i, v) in range.iter().enumerate() {
+                require(
+                    file,
+                    field,
+                    v.is_finite() && (0.0..=max).contains(v),
+                    format!("entry {i} must be in [0, {max}] {unit}, got {v}"),
+                )?;
+            }
             require(
                 file,
-                "task.tilt_deg",
-                v.is_finite() && (0.0..=30.0).contains(v),
-                format!("entry {i} must be in [0, 30] degrees, got {v}"),
+                field,
+                range[0] <= range[1],
+                format!("range is reversed: [{}, {}]", range[0], range[1]),
             )?;
         }
-        require(
-            file,
-            "task.tilt_deg",
-            t.tilt_deg[0] <= t.tilt_deg[1],
-            format!("range is reversed: [{}, {}]", t.tilt_deg[0], t.tilt_deg[1]),
-        )?;
-        for (i, v) in t.offset_mm.iter().enumerate() {
-            require(
-                file,
-                "task.offset_mm",
-                v.is_finite() && (0.0..=5.0).contains(v),
-                format!("entry {i} must be in [0, 5] mm, got {v}"),
-            )?;
-        }
-        require(
-            file,
-            "task.offset_mm",
-            t.offset_mm[0] <= t.offset_mm[1],
-            format!("range is reversed: [{}, {}]", t.offset_mm[0], t.offset_mm[1]),
-        )?;
         require(
             file,
             "task.success_depth_mm",
