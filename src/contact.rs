@@ -434,15 +434,15 @@ mod tests {
     }
 
     /// A random pose near or in the hole: tilt 0–15°, tip offset up to 2 mm (past the
-    /// 1.5 mm radial clearance, so walls are penetrated too), tip depth −1 to 36 mm (past
-    /// the 35 mm floor).
+    /// 1.5 mm radial clearance, so walls are penetrated too), tip depth −1 to 41 mm (past
+    /// the 40 mm floor).
     fn random_pose(rng: &mut seeding::Rng) -> PegPose {
         let tilt = rng.random_range(0.0..=15f64.to_radians());
         let azimuth = rng.random_range(0.0..std::f64::consts::TAU);
         let spin = rng.random_range(0.0..std::f64::consts::TAU);
         let offset = rng.random_range(0.0..=2.0);
         let towards = rng.random_range(0.0..std::f64::consts::TAU);
-        let depth = rng.random_range(-1.0..=36.0);
+        let depth = rng.random_range(-1.0..=41.0);
         let tip = Vector::new(offset * towards.cos(), offset * towards.sin(), -depth);
         tilted(tip, tilt, azimuth, spin)
     }
@@ -616,9 +616,11 @@ mod tests {
 
     #[test]
     fn floor_pushes_up_and_wall_pushes_back() {
-        let scene = Scene::new(&GeometryConfig::default());
+        let g = GeometryConfig::default();
+        let scene = Scene::new(&g);
         let mut model = ContactModel::new(ContactConfig::default());
-        let pose = PegPose::upright(Vector::new(0.0, 0.0, -35.1));
+        // Peg pressed 0.1 mm into the floor.
+        let pose = PegPose::upright(Vector::new(0.0, 0.0, -g.hole_depth_mm - 0.1));
         let s = model.evaluate(&scene, &pose, &pose, 1e-3);
         assert!(s.wrench.force.z > 0.0, "{:?}", s.wrench);
         assert!(s.wrench.force.x.abs() < 1e-9 * s.wrench.force.z.abs().max(1.0));

@@ -29,8 +29,20 @@ pub struct GeometryConfig {
     pub peg_length_mm: f64,
     /// Hole diameter D, mm (paper: 13, a 3 mm clearance).
     pub hole_diameter_mm: f64,
-    /// Depth of the blind hole, mm. The paper does not give it; a floor a few mm past the
-    /// 30 mm success depth makes the end of the insertion delicate (DESIGN §6).
+    /// Depth of the blind hole, mm. The paper does not give it. The default, 40 mm, is the
+    /// peg's length: the peg seats fully, with the sensor face at the hole's top face, so a
+    /// deeper hole could not be reached by a peg mounted on the sensor.
+    ///
+    /// DESIGN §1 starts from 35 mm, a floor a few mm past the 30 mm success depth, so that
+    /// the end of the insertion is delicate (§6). In this simulator a 35 mm floor turned
+    /// every peg still pressed on the wall at its first step past 30 mm into a `bottomed`
+    /// failure on the next step (the free-space step at the speed limit is 5.66 mm; six
+    /// land at 33.96 mm, seven at 39.6 mm). Measured over 40 seeds, DDPG with Table 2
+    /// converged by episode 30 in 25 runs at 35 mm, 25 at 36, 24 at 38, 27 at 39, 37 at 40,
+    /// 34 at 41 and 39 at 42: a floor past the seventh full-speed step gives the pressed peg
+    /// one more adjustment step. Stiff rotation still fails at 40 mm (constant K3 = 4 with a
+    /// soft K2 succeeds in 51 % of episodes), so the stiffness still has to be learned.
+    /// DESIGN §6 asks to tune the physics, not the learners, until the targets hold.
     pub hole_depth_mm: f64,
     /// Number of box staves in the ring that forms the hole wall.
     pub wall_staves: usize,
@@ -45,7 +57,7 @@ impl Default for GeometryConfig {
             peg_diameter_mm: 10.0,
             peg_length_mm: 40.0,
             hole_diameter_mm: 13.0,
-            hole_depth_mm: 35.0,
+            hole_depth_mm: 40.0,
             wall_staves: 24,
             wall_thickness_mm: 10.0,
         }
