@@ -554,6 +554,27 @@ pub mod files {
     pub const FIGURE_STEM: &str = "figure";
     /// Written last: its presence marks a complete run folder.
     pub const DONE: &str = "DONE";
+    /// The evaluation of a run's saved policy, itself a run folder inside the run folder
+    /// (`pegrl eval`'s default output; `pegrl reproduce` writes it for every learned policy).
+    pub const EVAL_DIR: &str = "eval";
+}
+
+/// Episodes of a saved policy's evaluation: `pegrl eval`'s default, and what `pegrl
+/// reproduce` runs for the policy of every learning run (the DDPG issue's "100 episodes").
+pub const EVAL_EPISODES: usize = 100;
+
+/// [`evaluate`] `policy` under `config` and write the result to the run folder `out`
+/// without a policy file: the evaluated policy is the loaded one, unchanged.
+pub fn write_evaluation(
+    out: &Path,
+    config: &ExperimentConfig,
+    policy: &Policy,
+    progress: Progress<'_>,
+) -> Result<RunResult> {
+    prepare_out_dir(out)?;
+    let result = RunResult { policy: None, ..evaluate(config, policy, progress)? };
+    write_run(out, config, &result)?;
+    Ok(result)
 }
 
 /// Check that `dir` can be used for results (created if missing) before any work is done.

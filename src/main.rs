@@ -68,7 +68,7 @@ enum Command {
         #[arg(long)]
         policy: PathBuf,
         /// Number of episodes.
-        #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+        #[arg(long, default_value_t = experiment::EVAL_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
         episodes: u64,
         /// Seed of the evaluation's random streams.
         #[arg(long)]
@@ -243,17 +243,13 @@ fn eval(
         cfg.task.offset_mm = parse_range("offset-mm", &o)?;
     }
     cfg.validate("<command line>")?;
-    let out = out.unwrap_or_else(|| policy_dir.join("eval"));
-    experiment::prepare_out_dir(&out)?;
+    let out = out.unwrap_or_else(|| policy_dir.join(experiment::files::EVAL_DIR));
     let bar = progress_bar(cfg.run.episodes as u64, "eval");
-    let result = experiment::evaluate(&cfg, &loaded, &mut |done, ok| {
+    let result = experiment::write_evaluation(&out, &cfg, &loaded, &mut |done, ok| {
         bar.set_position(done as u64);
         bar.set_message(format!("success {ok}/{done}"));
     })?;
     bar.finish_and_clear();
-    // The evaluated policy is the loaded one, unchanged: do not save it again.
-    let result = experiment::RunResult { policy: None, ..result };
-    experiment::write_run(&out, &cfg, &result)?;
     let n = result.episodes.len();
     let ok = result.episodes.iter().filter(|e| e.success).count();
     say!(

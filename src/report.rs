@@ -64,6 +64,9 @@ pub struct RunFolder {
     pub config: ExperimentConfig,
     /// Its episodes, in order.
     pub episodes: Vec<EpisodeRecord>,
+    /// The episodes of its saved policy's evaluation (`eval/`, written by `pegrl
+    /// reproduce` for every learning run), if that folder is complete.
+    pub evaluation: Option<Vec<EpisodeRecord>>,
 }
 
 /// Every finished run folder (`DONE` present) under `dir`, per experiment, by seed. Folders
@@ -106,7 +109,13 @@ pub fn read_runs(dir: &Path) -> Result<BTreeMap<ExperimentKind, Vec<RunFolder>>>
                 ));
             }
             let episodes = experiment::read_episodes(&path.join(files::EPISODES))?;
-            runs.push(RunFolder { seed, path, config, episodes });
+            let eval_dir = path.join(files::EVAL_DIR);
+            let evaluation = if eval_dir.join(files::DONE).is_file() {
+                Some(experiment::read_episodes(&eval_dir.join(files::EPISODES))?)
+            } else {
+                None
+            };
+            runs.push(RunFolder { seed, path, config, episodes, evaluation });
         }
         runs.sort_by_key(|r| r.seed);
         if let Some(first) = runs.first() {
@@ -155,6 +164,9 @@ pub struct RunSummary {
     pub success_rate: f64,
     /// Mean cumulative reward over the last `window` episodes.
     pub reward_after: f64,
+    /// Fraction of the episodes of the saved policy's evaluation that succeeded; `None`
+    /// without an evaluation (no policy, or a folder written before evaluations were).
+    pub policy_success: Option<f64>,
 }
 
 impl RunSummary {
@@ -189,17 +201,30 @@ impl RunSummary {
             success_from_converged: converged_episode.map(|k| successes(&episodes[k - 1..])),
             success_rate: successes(episodes),
             reward_after: mean(&tail.iter().map(|r| r.reward).collect::<Vec<_>>()),
+            policy_success: None,
         }
+    }
+
+    /// The same summary with the success rate of the saved policy's evaluation.
+    pub fn with_evaluation(self, evaluation: &[EpisodeRecord]) -> Self {
+        let ok = evaluation.iter().filter(|r| r.success).count();
+        let rate =
+            if evaluation.is_empty() { f64::NAN } else { ok as f64 / evaluation.len() as f64 };
+        RunSummary { policy_success: Some(rate), ..self }
     }
 
     /// Summarise a run folder under the default rule (DESIGN §5).
     pub fn of_folder(run: &RunFolder) -> Self {
-        RunSummary::of(
+        let summary = RunSummary::of(
             run.seed,
             &run.episodes,
             run.config.geometry.clearance_mm(),
             &ConvergenceRule::default(),
-        )
+        );
+        match &run.evaluation {
+            Some(evaluation) => summary.with_evaluation(evaluation),
+            None => summary,
+        }
     }
 
     /// Whether the rule was met only at the trivial last window (counted as not converged).
@@ -711,13 +736,14 @@ impl Table3 {
 // ---------------------------------------------------------------------------------------
 
 /// The per-experiment metrics a bound can name, as `<experiment>.<metric>`.
-pub const METRICS: [&str; 6] = [
+pub const METRICS: [&str; 7] = [
     "success_rate",
     "steps_after_convergence",
     "converged_fraction",
     "success_from_converged",
     "median_steps",
     "reward_after_convergence",
+    "policy_success",
 ];
 
 /// One bound of `experiments/expectations.toml`.
@@ -1005,6 +1031,18 @@ fn term_value(
             }
             mean(&after)
         }
+        "policy_success" => {
+            let rates: Vec<f64> = rs.iter().filter_map(|r| r.policy_success).collect();
+            if rates.len() < rs.len() {
+                return Err(format!(
+                    "{} of {} {} runs have no evaluation of their saved policy (eval/)",
+                    rs.len() - rates.len(),
+                    rs.len(),
+                    t.kind
+                ));
+            }
+            mean(&rates)
+        }
         other => return Err(format!("unknown metric `{other}`")),
     };
     Ok(v)
@@ -1018,7 +1056,10 @@ fn term_value(
 ///   converged episode on (missing when none converged);
 /// - `median_steps`: median over seeds of each run's median adjustment steps;
 /// - `reward_after_convergence`: mean over seeds of the mean cumulative reward of the last
-///   5 episodes.
+///   5 episodes;
+/// - `policy_success`: mean over seeds of the success rate of the saved policy run greedily
+///   by `pegrl reproduce` ([`experiment::EVAL_EPISODES`] episodes, the run's seed; what
+///   `pegrl eval --policy <run>` gives), missing when a run has no such evaluation.
 ///
 /// `Err` holds why the value is missing.
 pub fn metric_value(
@@ -1178,7 +1219,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/expectations.toml");
         let e = Expectations::load(&path).unwrap();
         assert_eq!(e.seeds, 10);
-        assert_eq!(e.bounds.len(), 12);
+        assert_eq!(e.bounds.len(), 13);
     }
 
     #[test]

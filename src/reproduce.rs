@@ -257,6 +257,18 @@ fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
     create_dir_all(&dir)?;
     remove_stale_temporaries(&dir);
     let result = experiment::run(cfg, &mut |_, _| {})?;
+    // The saved policy's evaluation is written before the run's `DONE`, so a finished run
+    // always has it: it is what `pegrl eval --policy <run>` gives by default.
+    if let Some(policy) = &result.policy {
+        let mut eval_cfg = cfg.clone();
+        eval_cfg.run.episodes = experiment::EVAL_EPISODES;
+        experiment::write_evaluation(
+            &dir.join(files::EVAL_DIR),
+            &eval_cfg,
+            policy,
+            &mut |_, _| {},
+        )?;
+    }
     experiment::write_run(&dir, cfg, &result)
 }
 

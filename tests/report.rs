@@ -45,6 +45,26 @@ fn write_fixture_run(
     std::fs::write(run.join(files::DONE), b"").unwrap();
 }
 
+/// Write the evaluation of a fixture run's saved policy by hand: `successes` of 4 episodes.
+fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, successes: usize) {
+    let records: Vec<EpisodeRecord> = (0..4)
+        .map(|i| EpisodeRecord {
+            episode: i + 1,
+            reward: -2.0,
+            steps: 8,
+            depth_mm: 31.0,
+            success: i < successes,
+            max_force_n: 5.0,
+            outcome: if i < successes { Outcome::Success } else { Outcome::Bottomed },
+        })
+        .collect();
+    let eval = report::run_dir(dir, kind, seed).join(files::EVAL_DIR);
+    std::fs::create_dir_all(&eval).unwrap();
+    let ep = eval.join(files::EPISODES);
+    std::fs::write(&ep, experiment::csv_bytes(&records, &ep).unwrap()).unwrap();
+    std::fs::write(eval.join(files::DONE), b"").unwrap();
+}
+
 /// Two experiments × two seeds of 10 episodes whose convergence is known by hand:
 /// - sarsa (clearance 2.5 mm), seed 1: three failures at 30 steps, then 8 steps: windows
 ///   from episode 4 on sum to 40 = the last window's sum, so k = 4; seed 2: one failure at
@@ -52,6 +72,9 @@ fn write_fixture_run(
 /// - fuzzy (3 mm), seed 1: 16 steps always, k = 1; seed 2: 10, 20, 10, … all succeed:
 ///   windows alternate 70 and 80 against the last's 80, so only the trivial last window
 ///   (k = 6 = n − 4) qualifies and the run counts as not converged.
+///
+/// The SARSA runs' saved policies were evaluated: seed 1 succeeded in 4 of 4 episodes, seed
+/// 2 in 3 of 4 (policy success 0.875); the fuzzy runs have no policy to evaluate.
 ///
 /// Plus an interrupted run (no `DONE`), which must be ignored.
 fn fixture() -> tempfile::TempDir {
@@ -65,6 +88,8 @@ fn fixture() -> tempfile::TempDir {
     s2.extend([9; 9]);
     let ok2: Vec<bool> = (0..10).map(|i| i >= 1).collect();
     write_fixture_run(d, ExperimentKind::Sarsa, 2, 12.5, &s2, &ok2);
+    write_fixture_evaluation(d, ExperimentKind::Sarsa, 1, 4);
+    write_fixture_evaluation(d, ExperimentKind::Sarsa, 2, 3);
     write_fixture_run(d, ExperimentKind::Fuzzy, 1, 13.0, &[16; 10], &[true; 10]);
     let alternating: Vec<usize> = (0..10).map(|i| if i % 2 == 0 { 10 } else { 20 }).collect();
     write_fixture_run(d, ExperimentKind::Fuzzy, 2, 13.0, &alternating, &[true; 10]);
@@ -94,6 +119,41 @@ fn collect_summarises_each_finished_run() {
     assert_eq!(fuzzy[1].rule_episode, Some(6));
     assert_eq!(fuzzy[1].converged_episode, None, "the trivial last window is not convergence");
     assert_eq!(fuzzy[1].median_steps, 15.0);
+    assert_eq!((sarsa[0].policy_success, sarsa[1].policy_success), (Some(1.0), Some(0.75)));
+    assert_eq!(fuzzy[0].policy_success, None);
+}
+
+#[test]
+fn policy_success_is_the_mean_evaluation_and_missing_without_one() {
+    let tmp = fixture();
+    let text = r#"
+seeds = 2
+[[bound]]
+metric = "sarsa.policy_success"
+min = 0.9
+[[bound]]
+metric = "sarsa.policy_success"
+min = 0.85
+[[bound]]
+metric = "fuzzy.policy_success"
+min = 0
+"#;
+    let e = Expectations::parse(text, "policy.toml").unwrap();
+    let shown: Vec<String> =
+        report::check(tmp.path(), &e).unwrap().iter().map(|l| l.to_string()).collect();
+    assert_eq!(shown[0], "FAIL sarsa.policy_success = 0.875 outside [0.9, ∞)");
+    assert_eq!(shown[1], "PASS sarsa.policy_success = 0.875 within [0.85, ∞)");
+    assert_eq!(
+        shown[2],
+        "FAIL fuzzy.policy_success = NaN outside [0, ∞) (2 of 2 fuzzy runs have no evaluation \
+         of their saved policy (eval/))"
+    );
+
+    // An interrupted evaluation (no DONE) is no evaluation.
+    let eval = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
+    std::fs::remove_file(eval.join(files::DONE)).unwrap();
+    let sarsa = &report::collect(tmp.path()).unwrap()[&ExperimentKind::Sarsa];
+    assert_eq!(sarsa[1].policy_success, None);
 }
 
 #[test]
@@ -280,11 +340,11 @@ fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     out
 }
 
-/// The run folders only (`<experiment>/seed-*/…`).
+/// The run folders only (`<experiment>/seed-*/…`, their policy evaluations included).
 fn run_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     tree(dir)
         .into_iter()
-        .filter(|(p, _)| p.components().count() == 3 && p.to_string_lossy().contains("seed-"))
+        .filter(|(p, _)| p.components().count() >= 3 && p.to_string_lossy().contains("seed-"))
         .collect()
 }
 
@@ -343,9 +403,21 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
 
     let (ra, rb) = (run_files(a.path()), run_files(b.path()));
     assert_eq!(ra.keys().collect::<Vec<_>>(), rb.keys().collect::<Vec<_>>());
+    // 4 runs, and an evaluation of the saved policy beside each of the 2 SARSA runs.
     for name in [files::EPISODES, files::STEPS, files::CONFIG, files::DONE] {
-        assert_eq!(ra.keys().filter(|p| p.ends_with(name)).count(), 4, "{name}");
+        assert_eq!(ra.keys().filter(|p| p.ends_with(name)).count(), 6, "{name}");
     }
+    for seed in [1, 2] {
+        let constant = report::run_dir(a.path(), ExperimentKind::Constant, seed);
+        assert!(!constant.join(files::EVAL_DIR).exists(), "no policy, no evaluation");
+        let eval = report::run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
+        let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
+        assert_eq!(episodes.len(), experiment::EVAL_EPISODES);
+        let cfg = ExperimentConfig::load(&eval.join(files::CONFIG)).unwrap();
+        assert_eq!((cfg.run.seed, cfg.run.episodes), (seed, experiment::EVAL_EPISODES));
+    }
+    let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
+    assert!(sarsa.iter().all(|r| r.policy_success.is_some_and(|p| (0.0..=1.0).contains(&p))));
     for (path, bytes) in &ra {
         assert!(
             rb[path] == *bytes,
@@ -417,6 +489,7 @@ fn shipped_expectations_cover_the_issue_bounds() {
         "ddpg.reward_after_convergence - sarsa.reward_after_convergence",
         "fuzzy.steps_after_convergence - sarsa.steps_after_convergence",
         "fuzzy.success_rate - position.success_rate",
+        "ddpg.policy_success",
     ] {
         assert!(metrics.contains(&m), "{m} missing");
     }
