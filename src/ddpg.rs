@@ -52,26 +52,52 @@
 //! the noise fades over the first few dozen episodes ("Gaussian noise added in the early
 //! training process") to a small floor. `act(obs, false)` is the deterministic μ(s).
 //!
-//! # What limits convergence on the peg task (measured, 40 seeds × 50 episodes)
-//! Converged by episode 30 (DESIGN §5) in 25 of 40 seeds with these defaults, 17 of 40 with
-//! a Xavier-drawn last layer: a wide last layer starts some actors near a bound of the box,
-//! where the tanh saturates (e.g. K3 = 4, a stiff rotation that jams the peg) and its
-//! gradient vanishes. What keeps the other seeds from converging is the learning itself,
-//! not the exploration: with no noise at all 20 of 40 converge by episode 30, and the actor
-//! wanders over K ≈ 1–3 from episode to episode, while every constant stiffness in that
-//! range gives a steady number of steps (the rule holds from episode 1). With this
-//! initialisation, none of these reached more than 27 of 40 (each measured once, on this
-//! build or on its `f64` predecessor): σ0 0.1 or 0.2, decay 0.9 or 0.98, σ_min 0.02 or 0.1,
-//! temporally correlated (Ornstein–Uhlenbeck, θ = 0.15) noise, τ 0.2 or 0.05, learning
-//! rates 0.001, Adam β1 0.95 or β2 0.99, 2 updates per step or 1 every 2 steps, 32×32 or
-//! 128×128 networks, critic weight decay 10⁻³, twin critics with the smaller target (TD3's
-//! clipped double Q), 3- or 10-step returns, a penalty on the actor's pre-tanh output, the
-//! action entering the critic at its second layer (as Lillicrap et al.; 25 of 40), acting
-//! with the averaged actor. Without it, target-policy smoothing,
+//! # Convergence on the peg task (measured, 40 seeds × 50 episodes)
+//! With these defaults and the 40 mm hole, DDPG converges by episode 30 (DESIGN §5) in 37
+//! of 40 seeds (86 of 100; median episode 8), and the saved actors pass `eval` (100
+//! episodes, eval seed 1000 + run seed) in 3919 of 4000 episodes. Every `eval` failure is a
+//! stiff rotation: an actor whose K3 sits near the stiff end keeps the peg tilted, so it
+//! stays pressed on the wall and then on the floor (`bottomed`) or jams (force limit).
+//! Measured at 40 mm:
+//! - a Xavier-drawn last layer instead of the small one: 24 of 40 (a wide last layer
+//!   starts some actors near a bound of the box, where the tanh saturates and its gradient
+//!   vanishes); no exploration noise at all: 28 of 40;
+//! - the saved average against the last actor: 3919 against 3878 `eval` successes; rates
+//!   0.005 and 0.02: 3896 and 3890;
+//! - τ = 0.05: 38 of 40, `eval` 3901; learning only once the memory is full
+//!   (`learning_starts = 300`): 35 of 40 (median episode 28), `eval` 3952, the memory full
+//!   at episode 26.
+//!
+//! With DESIGN's first hole depth, 35 mm, only 25 of 40 converged by episode 30 (55 of 100),
+//! `eval` 3907 of 4000: a peg still pressed on the wall at its sixth full-speed step (33.96
+//! mm) bottoms on the next one. Those −10 failures kept unsettling the critic, and the
+//! actors' relapses to 10–17-step episodes are K2 stiffening, which is safe at any K3
+//! (constant K2 = 2 succeeds in at least 94 % of episodes whatever K3), rather than K3
+//! softening.
+//! None of these learner changes reached more than 27 of 40 there (each measured once, on
+//! this build or on its `f64` predecessor): σ0 0.1 or 0.2, decay 0.9 or 0.98, σ_min 0.02
+//! or 0.1, temporally correlated (Ornstein–Uhlenbeck, θ = 0.15) noise, τ 0.2 or 0.05,
+//! learning rates 0.001 (both, the actor's or the critic's) or 0.0005 (the actor's), Adam β1 0.95 or
+//! β2 0.99, 2 updates per step or 1 every 2 steps, 32×32 or 128×128 networks, critic weight
+//! decay 10⁻³, gradient clipping at norm 0.5, 1 or 5, twin critics with the smaller target
+//! (TD3's clipped double Q), 3- or 10-step returns, a penalty on the actor's pre-tanh
+//! output, the action entering the critic at its second layer (as Lillicrap et al.; 25 of
+//! 40), acting with the averaged actor. With a Xavier last layer, target-policy smoothing,
 //! a Huber loss, reward scaling and finer depth scaling did not help either, and inverting
 //! gradients at the box bounds instead of the tanh did much worse: the task's optimum is the
 //! corner K = 0.1 of the box (constant K = 0.1 succeeds in 6 steps), where inverted
-//! gradients vanish.
+//! gradients vanish. Physics changes at 35 mm (friction 0.2 or 0.4, contact stiffness 10 or
+//! 30 N/mm, desired force 3–8 N, 56–120 inner cycles, speed limit 120–1000 mm/s, angular
+//! speed limit 50–250 °/s, the `bottomed` penalty −2 to −5) reached at most 33 of 40, none
+//! robustly (72 of 100 at best); the hole depth was the lever (see
+//! [`crate::geometry::GeometryConfig::hole_depth_mm`]).
+//!
+//! The memory of 300 transitions fills at episode 40–44, not at the paper's ≈ 14: once the
+//! actor learns (from the first batch, episode 5 or so), episodes take 6–7 steps. Filling
+//! it in 14 episodes needs about 21 steps per episode, far slower than the untrained actor
+//! (K ≈ 2 everywhere, 12 steps); with a 3 N desired force (K = 2 then takes 20 steps) and
+//! learning only on the full memory the memory is full at episode 17, but only 22 of 40
+//! seeds converge by episode 30.
 //!
 //! # Deviations from the paper
 //! - **τ = 1** (Table 2) is kept as the default: the target networks are *copied* from the

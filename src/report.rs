@@ -14,7 +14,7 @@
 //! regression guard: bounds on named metrics, read from `experiments/expectations.toml`.
 
 use crate::error::{Error, Result};
-use crate::experiment::{self, ExperimentConfig, ExperimentKind, files};
+use crate::experiment::{self, EVAL_EPISODES, ExperimentConfig, ExperimentKind, files};
 use crate::io::write_atomic;
 use crate::record::EpisodeRecord;
 use crate::seeding::{self, Stream};
@@ -310,6 +310,9 @@ pub struct OurRow {
     pub success_after_convergence: Estimate,
     /// Cumulative reward after convergence (mean of the last 5 episodes), over all seeds.
     pub reward_after_convergence: Estimate,
+    /// Success rate of the saved policy run greedily (`eval/`), over the seeds that have
+    /// one (NaN when none has: no policy, or runs written before evaluations were).
+    pub policy_success: Estimate,
     /// The seeds, ascending.
     pub seed_list: Vec<u64>,
 }
@@ -321,6 +324,7 @@ impl OurRow {
         let field = |f: fn(&RunSummary) -> f64| runs.iter().map(f).collect::<Vec<f64>>();
         let to_converge: Vec<Option<usize>> = runs.iter().map(|r| r.converged_episode).collect();
         let after: Vec<f64> = runs.iter().filter_map(|r| r.success_from_converged).collect();
+        let evaluated: Vec<f64> = runs.iter().filter_map(|r| r.policy_success).collect();
         OurRow {
             experiment,
             clearance_mm: runs.first().map_or(f64::NAN, |r| r.clearance_mm),
@@ -334,6 +338,7 @@ impl OurRow {
             success_rate: Estimate::of(&field(|r| r.success_rate), stream(2)),
             success_after_convergence: Estimate::of(&after, stream(3)),
             reward_after_convergence: Estimate::of(&field(|r| r.reward_after), stream(4)),
+            policy_success: Estimate::of(&evaluated, stream(5)),
             seed_list: runs.iter().map(|r| r.seed).collect(),
         }
     }
@@ -493,7 +498,7 @@ fn csv_num(x: Option<f64>) -> String {
 }
 
 /// Column names of `table3.csv`.
-pub const TABLE3_CSV_HEADER: [&str; 24] = [
+pub const TABLE3_CSV_HEADER: [&str; 27] = [
     "source",
     "method",
     "experiment",
@@ -516,6 +521,9 @@ pub const TABLE3_CSV_HEADER: [&str; 24] = [
     "reward_after_convergence",
     "reward_after_convergence_lo",
     "reward_after_convergence_hi",
+    "policy_success",
+    "policy_success_lo",
+    "policy_success_hi",
     "note",
     "seed_list",
 ];
@@ -549,9 +557,10 @@ impl Table3 {
         out.push_str(
             "| Method | Clearance (mm) | Episodes to converge, median [IQR] (seeds converged) \
              | Adjustment steps after convergence | Success rate, all episodes \
-             | Success rate after convergence | Cumulative reward after convergence |\n",
+             | Success rate after convergence | Cumulative reward after convergence \
+             | Saved policy success (eval) |\n",
         );
-        out.push_str("|---|---|---|---|---|---|---|\n");
+        out.push_str("|---|---|---|---|---|---|---|---|\n");
         let paper_row = |p: &PaperRow| {
             let steps = range_cell(p.steps, 0, 1.0, "");
             let success = range_cell(p.success, 0, 100.0, " %");
@@ -573,7 +582,7 @@ impl Table3 {
                 _ => "–".into(),
             };
             format!(
-                "| {} | {} | {episodes} | {steps} | {all} | {after} | {reward} |\n",
+                "| {} | {} | {episodes} | {steps} | {all} | {after} | {reward} | – |\n",
                 p.method,
                 cell(p.clearance_mm, 1)
             )
@@ -595,13 +604,14 @@ impl Table3 {
             };
             let _ = writeln!(
                 out,
-                "| {} | {} | {episodes} | {} | {} | {} | {} |",
+                "| {} | {} | {episodes} | {} | {} | {} | {} | {} |",
                 our_method(row.experiment),
                 cell(row.clearance_mm, 1),
                 estimate_cell(&row.steps_after_convergence, 1, 1.0, ""),
                 estimate_cell(&row.success_rate, 0, 100.0, " %"),
                 estimate_cell(&row.success_after_convergence, 0, 100.0, " %"),
                 estimate_cell(&row.reward_after_convergence, 2, 1.0, ""),
+                estimate_cell(&row.policy_success, 1, 100.0, " %"),
             );
             for p in self.paper.iter().filter(|p| p.experiment == Some(row.experiment)) {
                 out.push_str(&paper_row(p));
@@ -622,7 +632,10 @@ impl Table3 {
              interquartile range, a seed that never converged counting as ∞; in parentheses the \
              seeds that converged. Adjustment steps and cumulative reward after convergence: the \
              mean of the last {w} episodes of every seed, converged or not. Success rate after \
-             convergence: the episodes from the converged episode on, over the converged seeds."
+             convergence: the episodes from the converged episode on, over the converged seeds. \
+             Saved policy success: each run's saved policy run greedily, without exploration or \
+             learning, for {EVAL_EPISODES} episodes (`pegrl eval`, the run's `eval/` folder), over \
+             the seeds that have one."
         );
         let trivial: usize = self.ours.iter().map(|r| r.trivially_converged_seeds).sum();
         let _ = writeln!(
@@ -681,6 +694,7 @@ impl Table3 {
             row.extend(est(&r.success_rate));
             row.extend(est(&r.success_after_convergence));
             row.extend(est(&r.reward_after_convergence));
+            row.extend(est(&r.policy_success));
             row.push(if r.experiment.learns() { String::new() } else { "no learning".into() });
             let seeds: Vec<String> = r.seed_list.iter().map(u64::to_string).collect();
             row.push(seeds.join(" "));
@@ -713,6 +727,7 @@ impl Table3 {
                 row.extend(range(p.success));
             }
             row.extend([csv_num(p.reward), String::new(), String::new()]);
+            row.extend(range(None));
             row.push(p.note.to_string());
             row.push(String::new());
             write(row);

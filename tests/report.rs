@@ -182,6 +182,10 @@ fn table3_of_fixture() {
         (1.0, 1.0)
     );
     assert_eq!(sarsa.reward_after_convergence.mean, -2.125);
+    let p = sarsa.policy_success;
+    assert_eq!(p.mean, 0.875, "the mean of the evaluations' 1 and 0.75");
+    assert!(0.75 <= p.lo && p.lo < p.hi && p.hi <= 1.0, "{p:?}");
+    assert!(fuzzy.policy_success.mean.is_nan(), "fuzzy control has no saved policy");
 
     assert_eq!(fuzzy.clearance_mm, 3.0);
     assert_eq!((fuzzy.converged_seeds, fuzzy.trivially_converged_seeds), (1, 1));
@@ -189,11 +193,14 @@ fn table3_of_fixture() {
     let f = fuzzy.steps_after_convergence;
     assert_eq!((f.mean, f.lo, f.hi), (16.0, 16.0, 16.0), "both seeds' last 5 average 16");
 
-    // The same table twice: the bootstrap streams are fixed.
-    assert_eq!(report::table3(tmp.path()).unwrap(), t);
+    // The same table twice: the bootstrap streams are fixed (compared as text, since a
+    // missing estimate is NaN, which is not equal to itself).
+    let again = report::table3(tmp.path()).unwrap();
+    assert_eq!((again.markdown(), again.to_csv()), (t.markdown(), t.to_csv()));
 
     let md = t.markdown();
     assert!(md.contains("| Fuzzy SARSA (ours) | 2.5 | 3.0 [2.5–3.5] (2/2) | 8.5 ["), "{md}");
+    assert!(md.contains("| −2.12 [−2.25, −2.00] | 87.5 % ["), "SARSA's policy success: {md}");
     assert!(
         md.contains(
             "| Fuzzy control (ours) | 3.0 | (no learning) | 16.0 [16.0, 16.0] | 100 % [100, 100] |"
@@ -203,7 +210,7 @@ fn table3_of_fixture() {
     // Each of our rows is followed by the paper's; the references come last.
     let ours_sarsa = md.find("Fuzzy SARSA (ours)").unwrap();
     let paper_sarsa =
-        md.find("| Fuzzy SARSA (paper) | 3.0 | 23 | 7–8 | – | 100 % | ≈ −2.8 |").unwrap();
+        md.find("| Fuzzy SARSA (paper) | 3.0 | 23 | 7–8 | – | 100 % | ≈ −2.8 | – |").unwrap();
     let q_learning = md.find("| Fuzzy Q-learning [13] | 1.0 | 160 | 26 |").unwrap();
     assert!(ours_sarsa < paper_sarsa && paper_sarsa < q_learning, "{md}");
     assert!(
@@ -227,9 +234,11 @@ fn table3_of_fixture() {
     assert_eq!(sarsa_row["steps_after_convergence"], "8.5");
     assert_eq!(sarsa_row["clearance_mm"], "2.5");
     assert_eq!(sarsa_row["seed_list"], "1 2");
+    assert_eq!(sarsa_row["policy_success"], "0.875");
     let fuzzy_row =
         rows.iter().find(|r| r["source"] == "ours" && r["experiment"] == "fuzzy").unwrap();
     assert_eq!(fuzzy_row["episodes_to_converge_median"], "inf");
+    assert_eq!(fuzzy_row["policy_success"], "");
     let ppo = rows.iter().find(|r| r["method"].starts_with("PPO")).unwrap();
     assert_eq!(
         (ppo["source"].as_str(), ppo["success_after_convergence_lo"].as_str()),
