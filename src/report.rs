@@ -65,7 +65,11 @@ pub struct RunFolder {
     /// Its episodes, in order.
     pub episodes: Vec<EpisodeRecord>,
     /// The episodes of its saved policy's evaluation (`eval/`, written by `pegrl
-    /// reproduce` for every learning run), if that folder is complete.
+    /// reproduce` for every learning run), if that folder is complete and holds the
+    /// evaluation under the run's own configuration ([`experiment::EVAL_EPISODES`]
+    /// episodes, the run's seed and task). An `eval/` that `pegrl eval` wrote with another
+    /// seed, start distribution or episode count is not this run's evaluation and is left
+    /// out.
     pub evaluation: Option<Vec<EpisodeRecord>>,
 }
 
@@ -109,12 +113,7 @@ pub fn read_runs(dir: &Path) -> Result<BTreeMap<ExperimentKind, Vec<RunFolder>>>
                 ));
             }
             let episodes = experiment::read_episodes(&path.join(files::EPISODES))?;
-            let eval_dir = path.join(files::EVAL_DIR);
-            let evaluation = if eval_dir.join(files::DONE).is_file() {
-                Some(experiment::read_episodes(&eval_dir.join(files::EPISODES))?)
-            } else {
-                None
-            };
+            let evaluation = read_evaluation(&path.join(files::EVAL_DIR), &config)?;
             runs.push(RunFolder { seed, path, config, episodes, evaluation });
         }
         runs.sort_by_key(|r| r.seed);
@@ -136,6 +135,20 @@ pub fn read_runs(dir: &Path) -> Result<BTreeMap<ExperimentKind, Vec<RunFolder>>>
         }
     }
     Ok(all)
+}
+
+/// The episodes of the finished evaluation in `dir` if it evaluated the policy of the run
+/// configured by `run` under that same configuration (see [`RunFolder::evaluation`]).
+fn read_evaluation(dir: &Path, run: &ExperimentConfig) -> Result<Option<Vec<EpisodeRecord>>> {
+    if !dir.join(files::DONE).is_file() {
+        return Ok(None);
+    }
+    let mut expected = run.clone();
+    expected.run.episodes = EVAL_EPISODES;
+    if ExperimentConfig::load(&dir.join(files::CONFIG))? != expected {
+        return Ok(None);
+    }
+    Ok(Some(experiment::read_episodes(&dir.join(files::EPISODES))?))
 }
 
 /// What one run contributes to Table 3 and to the check.
@@ -1050,7 +1063,8 @@ fn term_value(
             let rates: Vec<f64> = rs.iter().filter_map(|r| r.policy_success).collect();
             if rates.len() < rs.len() {
                 return Err(format!(
-                    "{} of {} {} runs have no evaluation of their saved policy (eval/)",
+                    "{} of {} {} runs have no evaluation of their saved policy under their own \
+                     configuration (eval/, as pegrl reproduce writes it)",
                     rs.len() - rates.len(),
                     rs.len(),
                     t.kind

@@ -666,6 +666,35 @@ fn check_exits_one_naming_the_metric_and_zero_when_bounds_hold() {
     );
     assert_eq!(passed.status.code(), Some(0), "stdout: {}", stdout(&passed));
     assert!(stdout(&passed).contains("PASS sarsa.success_rate"));
+
+    // Reproduce evaluated every saved policy: `eval/` is what `pegrl eval --policy <run>`
+    // writes there with its defaults, byte for byte, and `check` reads it.
+    for (experiment, policy) in [("sarsa", "policy.qtable"), ("ddpg", "actor.txt")] {
+        let run = dir.join(experiment).join("seed-1");
+        let saved = tmp.path().join(format!("{experiment}-eval"));
+        std::fs::rename(run.join("eval"), &saved).unwrap();
+        ok(
+            pegrl(tmp.path(), &["eval", "--policy", s(&run.join(policy))]),
+            &format!("eval of the reproduced {experiment} policy"),
+        );
+        assert_same_files(&saved, &run.join("eval"), &RUN_FILES);
+        let (_, rows) = csv(&run.join("eval").join("episodes.csv"));
+        assert_eq!(rows.len(), 100, "{experiment}: the evaluation's episodes");
+    }
+    assert!(!dir.join("fuzzy").join("seed-1").join("eval").exists(), "fuzzy has no policy");
+    let policy = write(
+        "policy.toml",
+        "seeds = 1\n[[bound]]\nmetric = \"ddpg.policy_success\"\nmin = 0.0\n\
+         [[bound]]\nmetric = \"fuzzy.policy_success\"\nmin = 0.0\n",
+    );
+    let read_back = pegrl(
+        tmp.path(),
+        &["check", "--reuse", "--dir", dir_s, "--expect", policy.to_str().unwrap()],
+    );
+    let text = stdout(&read_back);
+    assert_eq!(read_back.status.code(), Some(1), "{text}");
+    assert!(text.contains("PASS ddpg.policy_success"), "{text}");
+    assert!(text.contains("FAIL fuzzy.policy_success = NaN"), "{text}");
 }
 
 #[test]

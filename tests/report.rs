@@ -45,8 +45,12 @@ fn write_fixture_run(
     std::fs::write(run.join(files::DONE), b"").unwrap();
 }
 
-/// Write the evaluation of a fixture run's saved policy by hand: `successes` of 4 episodes.
+/// Write the evaluation of a fixture run's saved policy by hand, under the run's own
+/// configuration: `successes` of 4 episodes (standing in for the 100 of a real one).
 fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, successes: usize) {
+    let run = report::run_dir(dir, kind, seed);
+    let mut cfg = ExperimentConfig::load(&run.join(files::CONFIG)).unwrap();
+    cfg.run.episodes = experiment::EVAL_EPISODES;
     let records: Vec<EpisodeRecord> = (0..4)
         .map(|i| EpisodeRecord {
             episode: i + 1,
@@ -58,8 +62,9 @@ fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, success
             outcome: if i < successes { Outcome::Success } else { Outcome::Bottomed },
         })
         .collect();
-    let eval = report::run_dir(dir, kind, seed).join(files::EVAL_DIR);
+    let eval = run.join(files::EVAL_DIR);
     std::fs::create_dir_all(&eval).unwrap();
+    std::fs::write(eval.join(files::CONFIG), cfg.to_toml()).unwrap();
     let ep = eval.join(files::EPISODES);
     std::fs::write(&ep, experiment::csv_bytes(&records, &ep).unwrap()).unwrap();
     std::fs::write(eval.join(files::DONE), b"").unwrap();
@@ -146,14 +151,21 @@ min = 0
     assert_eq!(
         shown[2],
         "FAIL fuzzy.policy_success = NaN outside [0, ∞) (2 of 2 fuzzy runs have no evaluation \
-         of their saved policy (eval/))"
+         of their saved policy under their own configuration (eval/, as pegrl reproduce writes \
+         it))"
     );
 
-    // An interrupted evaluation (no DONE) is no evaluation.
-    let eval = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
-    std::fs::remove_file(eval.join(files::DONE)).unwrap();
+    // `pegrl eval` under another start distribution, written over seed 1's eval/, is not
+    // the run's evaluation: it must not pass for one.
+    let eval1 = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
+    let mut other = ExperimentConfig::load(&eval1.join(files::CONFIG)).unwrap();
+    other.task.tilt_deg = [2.0, 12.0];
+    std::fs::write(eval1.join(files::CONFIG), other.to_toml()).unwrap();
+    // An interrupted evaluation (no DONE) is no evaluation either.
+    let eval2 = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
+    std::fs::remove_file(eval2.join(files::DONE)).unwrap();
     let sarsa = &report::collect(tmp.path()).unwrap()[&ExperimentKind::Sarsa];
-    assert_eq!(sarsa[1].policy_success, None);
+    assert_eq!((sarsa[0].policy_success, sarsa[1].policy_success), (None, None));
 }
 
 #[test]
