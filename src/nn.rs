@@ -14,7 +14,12 @@
 //! time. Every variant accumulates each entry in the same order with fused multiply-adds, so
 //! the AVX-512 and AVX2 results are bit-identical; only the portable fallback on an x86 CPU
 //! without FMA rounds each product separately (a software FMA would be far too slow there).
-//! Runs are reproducible on any one machine either way.
+//! Runs are reproducible on any one machine either way, and byte-identical across x86-64
+//! machines with AVX2 + FMA or AVX-512. The environment variable `PEGRL_NN_ISA` (`avx512`,
+//! `avx2` or `portable`, read once per process; a name this CPU cannot run is ignored)
+//! forces a slower variant, so one machine can show what another would compute: a DDPG run
+//! under `avx2` matches the AVX-512 run byte for byte (`tests/cli.rs`), and under `portable`
+//! it differs from the first rounding on.
 //!
 //! # Precision
 //!
@@ -1106,8 +1111,7 @@ mod kernel {
         Avx512,
     }
 
-    /// The implementations this CPU can run, fastest first (used by the kernel tests).
-    #[cfg_attr(not(test), allow(dead_code))]
+    /// The implementations this CPU can run, fastest first.
     pub(super) fn available() -> Vec<Isa> {
         let mut isas = Vec::new();
         #[cfg(target_arch = "x86_64")]
@@ -1125,8 +1129,29 @@ mod kernel {
         isas
     }
 
-    /// The fastest implementation this CPU runs.
+    /// The implementation every product, Adam step and backward pass runs: the fastest
+    /// this CPU has, unless the environment variable `PEGRL_NN_ISA` (read once) names
+    /// another one it has (`avx512`, `avx2` or `portable`).
     pub(super) fn best() -> Isa {
+        static CHOSEN: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *CHOSEN.get_or_init(|| {
+            let requested = std::env::var("PEGRL_NN_ISA").ok();
+            let named = |isa: Isa| match isa {
+                Isa::Portable => "portable",
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2 => "avx2",
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx512 => "avx512",
+            };
+            available()
+                .into_iter()
+                .find(|&isa| requested.as_deref() == Some(named(isa)))
+                .unwrap_or_else(fastest)
+        })
+    }
+
+    /// The fastest implementation this CPU runs.
+    fn fastest() -> Isa {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {

@@ -291,6 +291,48 @@ fn ddpg_same_seed_is_byte_identical_and_another_seed_differs() {
     );
 }
 
+/// `pegrl run ddpg` with the networks' kernels forced to instruction set `isa`: 8
+/// episodes, so that learning (from the first batch of 50 transitions) runs for dozens of
+/// updates.
+fn ddpg_run_on(root: &Path, isa: &str, name: &str) -> PathBuf {
+    let out = root.join(name);
+    let output = Command::new(env!("CARGO_BIN_EXE_pegrl"))
+        .args(["run", "ddpg", "--episodes", "8", "--seed", "5", "--out", s(&out)])
+        .env("PEGRL_NN_ISA", isa)
+        .current_dir(root)
+        .output()
+        .expect("the pegrl binary starts");
+    ok(output, &format!("run ddpg under PEGRL_NN_ISA={isa}"));
+    out
+}
+
+#[test]
+fn ddpg_runs_are_byte_identical_under_avx2_and_avx512() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let has = |f: &str| match f {
+            "avx512" => std::arch::is_x86_feature_detected!("avx512f"),
+            _ => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+        };
+        if !(has("avx512") && has("avx2")) {
+            eprintln!("skipped: this CPU lacks AVX-512 or AVX2 + FMA, nothing to compare");
+            return;
+        }
+        let root = TempDir::new().unwrap();
+        let a = ddpg_run_on(root.path(), "avx512", "a");
+        let b = ddpg_run_on(root.path(), "avx2", "b");
+        assert_same_files(&a, &b, &RUN_FILES);
+        assert_same_files(&a, &b, &["actor.txt"]);
+        // The portable kernel rounds each product separately: its run differs, which shows
+        // the variable did switch the kernels.
+        let c = ddpg_run_on(root.path(), "portable", "c");
+        assert!(read(&a.join("actor.txt")) != read(&c.join("actor.txt")), "PEGRL_NN_ISA ignored");
+    }
+}
+
 #[test]
 fn resolved_config_reproduces_the_run() {
     let root = TempDir::new().unwrap();
