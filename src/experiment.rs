@@ -563,6 +563,38 @@ pub mod files {
 /// reproduce` runs for the policy of every learning run (the DDPG issue's "100 episodes").
 pub const EVAL_EPISODES: usize = 100;
 
+/// How far the default seed of an evaluation lies from the run's: a run of seed s is
+/// evaluated with seed s + 1000, so the evaluation's start poses and sensor noise are not
+/// those of the training episodes (seed s draws episode k's start pose on the same stream
+/// in training and in evaluation).
+pub const EVAL_SEED_OFFSET: u64 = 1000;
+
+/// The default seed of the evaluation of a run of seed `run_seed` (see
+/// [`EVAL_SEED_OFFSET`]).
+pub fn eval_seed(run_seed: u64) -> u64 {
+    run_seed.wrapping_add(EVAL_SEED_OFFSET)
+}
+
+/// The configuration of the default evaluation of the run configured by `run`: its task,
+/// [`EVAL_EPISODES`] episodes, seed [`eval_seed`]. `pegrl eval --policy <run>` without
+/// options and `pegrl reproduce` evaluate under it.
+pub fn eval_config(run: &ExperimentConfig) -> ExperimentConfig {
+    let mut cfg = run.clone();
+    cfg.run.episodes = EVAL_EPISODES;
+    cfg.run.seed = eval_seed(run.run.seed);
+    cfg
+}
+
+/// The saved policy in a run folder of `kind`: `policy.qtable` (position, SARSA),
+/// `actor.txt` (DDPG), none for the experiments that do not learn.
+pub fn policy_path(dir: &Path, kind: ExperimentKind) -> Option<PathBuf> {
+    match kind {
+        ExperimentKind::Position | ExperimentKind::Sarsa => Some(dir.join(QTABLE_FILE)),
+        ExperimentKind::Ddpg => Some(dir.join(ACTOR_FILE)),
+        ExperimentKind::Constant | ExperimentKind::Fuzzy => None,
+    }
+}
+
 /// [`evaluate`] `policy` under `config` and write the result to the run folder `out`
 /// without a policy file: the evaluated policy is the loaded one, unchanged.
 pub fn write_evaluation(

@@ -70,7 +70,8 @@ enum Command {
         /// Number of episodes.
         #[arg(long, default_value_t = experiment::EVAL_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
         episodes: u64,
-        /// Seed of the evaluation's random streams.
+        /// Seed of the evaluation's random streams (default: the run's seed + 1000, so the
+        /// start poses are not those of the training episodes).
         #[arg(long)]
         seed: Option<u64>,
         /// Experiment file (default: config.toml beside the policy, else built-in defaults).
@@ -233,9 +234,7 @@ fn eval(
     };
     let mut cfg = pegrl::config_file::resolve(Some(kind), config_path.as_deref())?;
     cfg.run.episodes = episodes as usize;
-    if let Some(s) = seed {
-        cfg.run.seed = s;
-    }
+    cfg.run.seed = seed.unwrap_or_else(|| experiment::eval_seed(cfg.run.seed));
     if let Some(t) = tilt {
         cfg.task.tilt_deg = parse_range("tilt-deg", &t)?;
     }
@@ -294,8 +293,12 @@ fn reproduce(
     let bar = progress_bar(total, "reproduce");
     let summary = pegrl::reproduce::reproduce(&opts, &|done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
+    let evaluated = match summary.evaluated {
+        0 => String::new(),
+        n => format!(", {n} of them with their saved policy evaluated again"),
+    };
     say!(
-        "reproduce: {} runs ({} run now, {} already finished) in {:.1} s, results in {}",
+        "reproduce: {} runs ({} run now, {} already finished{evaluated}) in {:.1} s, results in {}",
         summary.jobs,
         summary.ran,
         summary.skipped,
@@ -345,8 +348,22 @@ fn check(
     Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
+/// Refuse a `PEGRL_NN_ISA` this CPU cannot honour, and say which kernels a forced one
+/// runs (on stderr, so the results on stdout stay the same).
+fn kernel_override() -> Result<()> {
+    if pegrl::nn::requested_kernel_isa()?.is_some() {
+        // What the kernels dispatch to, not the variable's text: a test holds them equal.
+        eprintln!("PEGRL_NN_ISA: the networks run the {} kernels", pegrl::nn::kernel_isa());
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = kernel_override() {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     let outcome = match cli.command {
         Command::Run { experiment, episodes, seed, config, out } => {
             run_experiment(&experiment, episodes, seed, config, out).map(|_| ExitCode::SUCCESS)

@@ -144,6 +144,37 @@ struct Layer {
     bias: usize,
 }
 
+/// The instruction set the networks' kernels run: `avx512`, `avx2` or `portable` (see the
+/// module documentation and [`requested_kernel_isa`]).
+pub fn kernel_isa() -> &'static str {
+    kernel::best().name()
+}
+
+/// The kernel instruction set forced by the environment variable `PEGRL_NN_ISA`: `None`
+/// when it is unset, its name when this CPU runs it; an error naming the variable, the
+/// value and the names this CPU can run otherwise (where [`kernel_isa`] would silently
+/// fall back to the fastest).
+pub fn requested_kernel_isa() -> Result<Option<&'static str>> {
+    let Some(value) = std::env::var_os(kernel::ISA_VARIABLE) else {
+        return Ok(None);
+    };
+    let runnable: Vec<&str> = kernel::available().into_iter().map(|i| i.name()).collect();
+    let value = value.to_string_lossy();
+    match runnable.iter().find(|&&name| name == value) {
+        Some(&name) => Ok(Some(name)),
+        None => Err(Error::Usage(format!(
+            "{}={value}: {}; this CPU runs {}",
+            kernel::ISA_VARIABLE,
+            if kernel::ISA_NAMES.contains(&value.as_ref()) {
+                "this CPU cannot run it"
+            } else {
+                "unknown instruction set (avx512, avx2 or portable)"
+            },
+            runnable.join(", ")
+        ))),
+    }
+}
+
 /// A multilayer perceptron: dense layers with activations, parameters in one flat vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mlp {
@@ -1135,19 +1166,31 @@ mod kernel {
     pub(super) fn best() -> Isa {
         static CHOSEN: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
         *CHOSEN.get_or_init(|| {
-            let requested = std::env::var("PEGRL_NN_ISA").ok();
-            let named = |isa: Isa| match isa {
+            let requested = std::env::var(ISA_VARIABLE).ok();
+            available()
+                .into_iter()
+                .find(|&isa| requested.as_deref() == Some(isa.name()))
+                .unwrap_or_else(fastest)
+        })
+    }
+
+    /// The environment variable that forces an implementation.
+    pub(super) const ISA_VARIABLE: &str = "PEGRL_NN_ISA";
+
+    /// Every implementation's name, as `PEGRL_NN_ISA` takes it.
+    pub(super) const ISA_NAMES: [&str; 3] = ["avx512", "avx2", "portable"];
+
+    impl Isa {
+        /// The name `PEGRL_NN_ISA` takes.
+        pub(super) fn name(self) -> &'static str {
+            match self {
                 Isa::Portable => "portable",
                 #[cfg(target_arch = "x86_64")]
                 Isa::Avx2 => "avx2",
                 #[cfg(target_arch = "x86_64")]
                 Isa::Avx512 => "avx512",
-            };
-            available()
-                .into_iter()
-                .find(|&isa| requested.as_deref() == Some(named(isa)))
-                .unwrap_or_else(fastest)
-        })
+            }
+        }
     }
 
     /// The fastest implementation this CPU runs.

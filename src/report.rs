@@ -65,11 +65,7 @@ pub struct RunFolder {
     /// Its episodes, in order.
     pub episodes: Vec<EpisodeRecord>,
     /// The episodes of its saved policy's evaluation (`eval/`, written by `pegrl
-    /// reproduce` for every learning run), if that folder is complete and holds the
-    /// evaluation under the run's own configuration ([`experiment::EVAL_EPISODES`]
-    /// episodes, the run's seed and task). An `eval/` that `pegrl eval` wrote with another
-    /// seed, start distribution or episode count is not this run's evaluation and is left
-    /// out.
+    /// reproduce` for every learning run), as [`evaluation_of`] reads them.
     pub evaluation: Option<Vec<EpisodeRecord>>,
 }
 
@@ -113,7 +109,7 @@ pub fn read_runs(dir: &Path) -> Result<BTreeMap<ExperimentKind, Vec<RunFolder>>>
                 ));
             }
             let episodes = experiment::read_episodes(&path.join(files::EPISODES))?;
-            let evaluation = read_evaluation(&path.join(files::EVAL_DIR), &config)?;
+            let evaluation = evaluation_of(&path.join(files::EVAL_DIR), &config);
             runs.push(RunFolder { seed, path, config, episodes, evaluation });
         }
         runs.sort_by_key(|r| r.seed);
@@ -137,18 +133,22 @@ pub fn read_runs(dir: &Path) -> Result<BTreeMap<ExperimentKind, Vec<RunFolder>>>
     Ok(all)
 }
 
-/// The episodes of the finished evaluation in `dir` if it evaluated the policy of the run
-/// configured by `run` under that same configuration (see [`RunFolder::evaluation`]).
-fn read_evaluation(dir: &Path, run: &ExperimentConfig) -> Result<Option<Vec<EpisodeRecord>>> {
+/// The episodes of the evaluation folder `dir` if it is the default evaluation of the run
+/// configured by `run`: finished (`DONE`), under [`experiment::eval_config`] of the run
+/// (its task, [`EVAL_EPISODES`] episodes, the evaluation seed) and holding that many
+/// episodes. Anything else is not this run's evaluation and gives `None`: an unfinished
+/// one, one that `pegrl eval` wrote over it with another seed, start distribution or
+/// episode count, or unreadable files. `pegrl reproduce` evaluates such a run again.
+pub fn evaluation_of(dir: &Path, run: &ExperimentConfig) -> Option<Vec<EpisodeRecord>> {
     if !dir.join(files::DONE).is_file() {
-        return Ok(None);
+        return None;
     }
-    let mut expected = run.clone();
-    expected.run.episodes = EVAL_EPISODES;
-    if ExperimentConfig::load(&dir.join(files::CONFIG))? != expected {
-        return Ok(None);
+    let config = ExperimentConfig::load(&dir.join(files::CONFIG)).ok()?;
+    if config != experiment::eval_config(run) {
+        return None;
     }
-    Ok(Some(experiment::read_episodes(&dir.join(files::EPISODES))?))
+    let episodes = experiment::read_episodes(&dir.join(files::EPISODES)).ok()?;
+    (episodes.len() == EVAL_EPISODES).then_some(episodes)
 }
 
 /// What one run contributes to Table 3 and to the check.
@@ -326,6 +326,8 @@ pub struct OurRow {
     /// Success rate of the saved policy run greedily (`eval/`), over the seeds that have
     /// one (NaN when none has: no policy, or runs written before evaluations were).
     pub policy_success: Estimate,
+    /// Seeds whose run has its saved policy's default evaluation.
+    pub evaluated_seeds: usize,
     /// The seeds, ascending.
     pub seed_list: Vec<u64>,
 }
@@ -352,6 +354,7 @@ impl OurRow {
             success_after_convergence: Estimate::of(&after, stream(3)),
             reward_after_convergence: Estimate::of(&field(|r| r.reward_after), stream(4)),
             policy_success: Estimate::of(&evaluated, stream(5)),
+            evaluated_seeds: evaluated.len(),
             seed_list: runs.iter().map(|r| r.seed).collect(),
         }
     }
@@ -479,6 +482,17 @@ fn cell(x: f64, decimals: usize) -> String {
     }
 }
 
+/// Our saved-policy success cell: `mean [lo, hi]`, with `(n/N)` when only n of the N seeds
+/// have an evaluation.
+fn policy_cell(row: &OurRow) -> String {
+    let cell = estimate_cell(&row.policy_success, 1, 100.0, " %");
+    if row.evaluated_seeds > 0 && row.evaluated_seeds < row.seeds {
+        format!("{cell} ({}/{})", row.evaluated_seeds, row.seeds)
+    } else {
+        cell
+    }
+}
+
 /// `mean [lo, hi]`.
 fn estimate_cell(e: &Estimate, decimals: usize, scale: f64, unit: &str) -> String {
     if e.mean.is_nan() {
@@ -511,7 +525,7 @@ fn csv_num(x: Option<f64>) -> String {
 }
 
 /// Column names of `table3.csv`.
-pub const TABLE3_CSV_HEADER: [&str; 27] = [
+pub const TABLE3_CSV_HEADER: [&str; 28] = [
     "source",
     "method",
     "experiment",
@@ -537,6 +551,7 @@ pub const TABLE3_CSV_HEADER: [&str; 27] = [
     "policy_success",
     "policy_success_lo",
     "policy_success_hi",
+    "evaluated_seeds",
     "note",
     "seed_list",
 ];
@@ -624,7 +639,7 @@ impl Table3 {
                 estimate_cell(&row.success_rate, 0, 100.0, " %"),
                 estimate_cell(&row.success_after_convergence, 0, 100.0, " %"),
                 estimate_cell(&row.reward_after_convergence, 2, 1.0, ""),
-                estimate_cell(&row.policy_success, 1, 100.0, " %"),
+                policy_cell(row),
             );
             for p in self.paper.iter().filter(|p| p.experiment == Some(row.experiment)) {
                 out.push_str(&paper_row(p));
@@ -647,8 +662,9 @@ impl Table3 {
              mean of the last {w} episodes of every seed, converged or not. Success rate after \
              convergence: the episodes from the converged episode on, over the converged seeds. \
              Saved policy success: each run's saved policy run greedily, without exploration or \
-             learning, for {EVAL_EPISODES} episodes (`pegrl eval`, the run's `eval/` folder), over \
-             the seeds that have one."
+             learning, for {EVAL_EPISODES} episodes from other start poses than its training's \
+             (`pegrl eval`, the run's `eval/` folder), over the seeds that have one (their count \
+             in parentheses when some have none)."
         );
         let trivial: usize = self.ours.iter().map(|r| r.trivially_converged_seeds).sum();
         let _ = writeln!(
@@ -708,6 +724,7 @@ impl Table3 {
             row.extend(est(&r.success_after_convergence));
             row.extend(est(&r.reward_after_convergence));
             row.extend(est(&r.policy_success));
+            row.push(r.evaluated_seeds.to_string());
             row.push(if r.experiment.learns() { String::new() } else { "no learning".into() });
             let seeds: Vec<String> = r.seed_list.iter().map(u64::to_string).collect();
             row.push(seeds.join(" "));
@@ -741,6 +758,7 @@ impl Table3 {
             }
             row.extend([csv_num(p.reward), String::new(), String::new()]);
             row.extend(range(None));
+            row.push(String::new());
             row.push(p.note.to_string());
             row.push(String::new());
             write(row);
@@ -1087,8 +1105,9 @@ fn term_value(
 /// - `reward_after_convergence`: mean over seeds of the mean cumulative reward of the last
 ///   5 episodes;
 /// - `policy_success`: mean over seeds of the success rate of the saved policy run greedily
-///   by `pegrl reproduce` ([`experiment::EVAL_EPISODES`] episodes, the run's seed; what
-///   `pegrl eval --policy <run>` gives), missing when a run has no such evaluation.
+///   by `pegrl reproduce` ([`experiment::eval_config`]: [`EVAL_EPISODES`] episodes, the run's
+///   seed + 1000; what `pegrl eval --policy <run>` gives), missing when a run has no such
+///   evaluation ([`evaluation_of`]).
 ///
 /// `Err` holds why the value is missing.
 pub fn metric_value(

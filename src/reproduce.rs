@@ -204,6 +204,9 @@ pub struct ReproduceSummary {
     pub ran: usize,
     /// Jobs skipped because their run folder was complete.
     pub skipped: usize,
+    /// Of the skipped jobs, those whose saved policy was evaluated again because the run's
+    /// `eval/` was missing, unfinished or not its default evaluation.
+    pub evaluated: usize,
     /// The aggregation, when it ran (unsharded invocations only).
     pub aggregate: Option<Aggregate>,
 }
@@ -258,22 +261,42 @@ fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
     remove_stale_temporaries(&dir);
     let result = experiment::run(cfg, &mut |_, _| {})?;
     // The saved policy's evaluation is written before the run's `DONE`, so a finished run
-    // always has it: it is what `pegrl eval --policy <run>` gives by default.
+    // has it: it is what `pegrl eval --policy <run>` gives by default.
     if let Some(policy) = &result.policy {
-        let mut eval_cfg = cfg.clone();
-        eval_cfg.run.episodes = experiment::EVAL_EPISODES;
-        experiment::write_evaluation(
-            &dir.join(files::EVAL_DIR),
-            &eval_cfg,
-            policy,
-            &mut |_, _| {},
-        )?;
+        evaluate(&dir, cfg, policy)?;
     }
     experiment::write_run(&dir, cfg, &result)
 }
 
+/// Write the default evaluation of `policy`, the policy of the run in `dir` configured by
+/// `cfg`, into `dir/eval/`.
+fn evaluate(dir: &Path, cfg: &ExperimentConfig, policy: &experiment::Policy) -> Result<()> {
+    let eval_dir = dir.join(files::EVAL_DIR);
+    remove_stale_temporaries(&eval_dir);
+    let eval_cfg = experiment::eval_config(cfg);
+    experiment::write_evaluation(&eval_dir, &eval_cfg, policy, &mut |_, _| {})?;
+    Ok(())
+}
+
+/// Whether the finished run in `dir` has a saved policy but not its default evaluation.
+fn needs_evaluation(dir: &Path, kind: ExperimentKind, cfg: &ExperimentConfig) -> bool {
+    experiment::policy_path(dir, kind).is_some()
+        && report::evaluation_of(&dir.join(files::EVAL_DIR), cfg).is_none()
+}
+
+/// Evaluate the saved policy of the finished run of `job` again (no retraining).
+fn evaluate_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
+    let dir = run_dir(out, job.kind, job.seed);
+    let path = experiment::policy_path(&dir, job.kind)
+        .ok_or_else(|| Error::Other(format!("{} runs save no policy to evaluate", job.kind)))?;
+    evaluate(&dir, cfg, &experiment::load_policy(&path)?)
+}
+
 /// Run the reproduction described by `opts`: every job of its shard in parallel (rayon),
-/// skipping finished run folders, then, when unsharded, [`aggregate`]. `progress` is called
+/// skipping finished run folders, then, when unsharded, [`aggregate`]. A finished learning
+/// run whose `eval/` is not its default evaluation (missing, unfinished, or overwritten by
+/// a `pegrl eval` with other options) has its saved policy evaluated again, without
+/// retraining. `progress` is called
 /// with (jobs finished or skipped, jobs of this invocation), from worker threads, once
 /// before any job and after every job.
 ///
@@ -288,19 +311,29 @@ pub fn reproduce(
     opts.validate()?;
     experiment::prepare_out_dir(&opts.out)?;
     let jobs = jobs(opts);
+    // (job, configuration, whether only its evaluation is missing)
     let mut todo = Vec::with_capacity(jobs.len());
     for job in &jobs {
         let cfg = job.config(opts)?;
-        if !finished(&run_dir(&opts.out, job.kind, job.seed), &cfg)? {
-            todo.push((*job, cfg));
+        let dir = run_dir(&opts.out, job.kind, job.seed);
+        if !finished(&dir, &cfg)? {
+            todo.push((*job, cfg, false));
+        } else if needs_evaluation(&dir, job.kind, &cfg) {
+            todo.push((*job, cfg, true));
         }
     }
     let total = jobs.len();
-    let skipped = total - todo.len();
-    let done = AtomicUsize::new(skipped);
-    progress(skipped, total);
-    todo.par_iter().try_for_each(|(job, cfg)| {
-        run_job(&opts.out, job, cfg)?;
+    let evaluated = todo.iter().filter(|(_, _, only_eval)| *only_eval).count();
+    let ran = todo.len() - evaluated;
+    let skipped = total - ran;
+    let done = AtomicUsize::new(total - todo.len());
+    progress(total - todo.len(), total);
+    todo.par_iter().try_for_each(|(job, cfg, only_eval)| {
+        if *only_eval {
+            evaluate_job(&opts.out, job, cfg)?;
+        } else {
+            run_job(&opts.out, job, cfg)?;
+        }
         progress(done.fetch_add(1, Ordering::SeqCst) + 1, total);
         Ok::<(), Error>(())
     })?;
@@ -308,7 +341,7 @@ pub fn reproduce(
         Some(_) => None,
         None => Some(aggregate(&opts.out)?),
     };
-    Ok(ReproduceSummary { jobs: total, ran: todo.len(), skipped, aggregate })
+    Ok(ReproduceSummary { jobs: total, ran, skipped, evaluated, aggregate })
 }
 
 /// Draw the figures and write Table 3 from every finished run under `out` (whichever shard

@@ -302,8 +302,27 @@ fn ddpg_run_on(root: &Path, isa: &str, name: &str) -> PathBuf {
         .current_dir(root)
         .output()
         .expect("the pegrl binary starts");
+    let err = stderr(&output);
     ok(output, &format!("run ddpg under PEGRL_NN_ISA={isa}"));
+    assert!(
+        err.contains(&format!("run the {isa} kernels")),
+        "the forced ISA is not reported: {err}"
+    );
     out
+}
+
+#[test]
+fn an_unknown_kernel_isa_is_refused() {
+    let root = TempDir::new().unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_pegrl"))
+        .args(["run", "ddpg", "--episodes", "2", "--out", "x"])
+        .env("PEGRL_NN_ISA", "sse9")
+        .current_dir(root.path())
+        .output()
+        .expect("the pegrl binary starts");
+    let err = fails(output, "PEGRL_NN_ISA=sse9");
+    assert!(err.contains("PEGRL_NN_ISA=sse9") && err.contains("portable"), "{err}");
+    assert_untouched(&root.path().join("x"));
 }
 
 #[test]

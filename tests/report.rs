@@ -45,13 +45,12 @@ fn write_fixture_run(
     std::fs::write(run.join(files::DONE), b"").unwrap();
 }
 
-/// Write the evaluation of a fixture run's saved policy by hand, under the run's own
-/// configuration: `successes` of 4 episodes (standing in for the 100 of a real one).
+/// Write the default evaluation of a fixture run's saved policy by hand: `successes` of its
+/// 100 episodes succeed.
 fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, successes: usize) {
     let run = report::run_dir(dir, kind, seed);
-    let mut cfg = ExperimentConfig::load(&run.join(files::CONFIG)).unwrap();
-    cfg.run.episodes = experiment::EVAL_EPISODES;
-    let records: Vec<EpisodeRecord> = (0..4)
+    let cfg = experiment::eval_config(&ExperimentConfig::load(&run.join(files::CONFIG)).unwrap());
+    let records: Vec<EpisodeRecord> = (0..experiment::EVAL_EPISODES)
         .map(|i| EpisodeRecord {
             episode: i + 1,
             reward: -2.0,
@@ -78,8 +77,9 @@ fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, success
 ///   windows alternate 70 and 80 against the last's 80, so only the trivial last window
 ///   (k = 6 = n − 4) qualifies and the run counts as not converged.
 ///
-/// The SARSA runs' saved policies were evaluated: seed 1 succeeded in 4 of 4 episodes, seed
-/// 2 in 3 of 4 (policy success 0.875); the fuzzy runs have no policy to evaluate.
+/// The SARSA runs' saved policies were evaluated: seed 1 succeeded in 100 of 100 episodes,
+/// seed 2 in 75 (so the experiment's policy success is their mean, 0.875); the fuzzy runs
+/// have no policy to evaluate.
 ///
 /// Plus an interrupted run (no `DONE`), which must be ignored.
 fn fixture() -> tempfile::TempDir {
@@ -93,8 +93,8 @@ fn fixture() -> tempfile::TempDir {
     s2.extend([9; 9]);
     let ok2: Vec<bool> = (0..10).map(|i| i >= 1).collect();
     write_fixture_run(d, ExperimentKind::Sarsa, 2, 12.5, &s2, &ok2);
-    write_fixture_evaluation(d, ExperimentKind::Sarsa, 1, 4);
-    write_fixture_evaluation(d, ExperimentKind::Sarsa, 2, 3);
+    write_fixture_evaluation(d, ExperimentKind::Sarsa, 1, 100);
+    write_fixture_evaluation(d, ExperimentKind::Sarsa, 2, 75);
     write_fixture_run(d, ExperimentKind::Fuzzy, 1, 13.0, &[16; 10], &[true; 10]);
     let alternating: Vec<usize> = (0..10).map(|i| if i % 2 == 0 { 10 } else { 20 }).collect();
     write_fixture_run(d, ExperimentKind::Fuzzy, 2, 13.0, &alternating, &[true; 10]);
@@ -166,6 +166,18 @@ min = 0
     std::fs::remove_file(eval2.join(files::DONE)).unwrap();
     let sarsa = &report::collect(tmp.path()).unwrap()[&ExperimentKind::Sarsa];
     assert_eq!((sarsa[0].policy_success, sarsa[1].policy_success), (None, None));
+}
+
+#[test]
+fn table3_counts_the_seeds_behind_a_partial_policy_success() {
+    let tmp = fixture();
+    let eval2 = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
+    std::fs::remove_dir_all(eval2).unwrap();
+    let t = report::table3(tmp.path()).unwrap();
+    assert_eq!((t.ours[1].evaluated_seeds, t.ours[1].policy_success.mean), (1, 1.0));
+    let md = t.markdown();
+    assert!(md.contains("| 100.0 % [100.0, 100.0] (1/2) |"), "{md}");
+    assert!(t.to_csv().contains(",1,1,1,1,"), "policy success 1 [1, 1] from 1 seed");
 }
 
 #[test]
@@ -435,7 +447,7 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
         let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
         assert_eq!(episodes.len(), experiment::EVAL_EPISODES);
         let cfg = ExperimentConfig::load(&eval.join(files::CONFIG)).unwrap();
-        assert_eq!((cfg.run.seed, cfg.run.episodes), (seed, experiment::EVAL_EPISODES));
+        assert_eq!((cfg.run.seed, cfg.run.episodes), (seed + 1000, experiment::EVAL_EPISODES));
     }
     let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
     assert!(sarsa.iter().all(|r| r.policy_success.is_some_and(|p| (0.0..=1.0).contains(&p))));
@@ -489,6 +501,42 @@ fn restart_reruns_only_the_interrupted_run_and_refuses_a_foreign_one() {
     opts.episodes = Some(3);
     let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err();
     assert!(e.to_string().contains("another configuration"), "{e}");
+    assert_eq!(run_files(a.path()), before);
+}
+
+#[test]
+fn restart_evaluates_again_a_run_whose_evaluation_is_missing_or_foreign() {
+    let a = tempfile::tempdir().unwrap();
+    let mut opts = tiny(a.path());
+    opts.experiments = vec![ExperimentKind::Sarsa];
+    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    let before = run_files(a.path());
+    let eval = |seed| report::run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
+
+    // Seed 1: `pegrl eval` under another start distribution wrote over its eval/, and a
+    // killed evaluation left a temporary file. Seed 2: eval/ was deleted.
+    let cfg_path = eval(1).join(files::CONFIG);
+    let mut other = ExperimentConfig::load(&cfg_path).unwrap();
+    other.task.tilt_deg = [2.0, 12.0];
+    std::fs::write(&cfg_path, other.to_toml()).unwrap();
+    std::fs::write(eval(1).join(".steps.csv.tmp-4242"), b"half").unwrap();
+    std::fs::remove_dir_all(eval(2)).unwrap();
+    let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
+    assert!(sarsa.iter().all(|r| r.policy_success.is_none()), "neither is the run's evaluation");
+
+    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    assert_eq!((s.ran, s.skipped, s.evaluated), (0, 2, 2), "evaluated again, not retrained");
+    assert_eq!(run_files(a.path()), before, "the evaluations are restored byte for byte");
+
+    // A truncated episodes.csv is not an evaluation of 100 episodes either.
+    let ep = eval(2).join(files::EPISODES);
+    let text = std::fs::read_to_string(&ep).unwrap();
+    let kept: Vec<&str> = text.lines().take(11).collect();
+    std::fs::write(&ep, kept.join("\n") + "\n").unwrap();
+    let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
+    assert_eq!(sarsa[1].policy_success, None);
+    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    assert_eq!(s.evaluated, 1);
     assert_eq!(run_files(a.path()), before);
 }
 
