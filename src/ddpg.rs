@@ -55,7 +55,8 @@
 //! # Convergence on the peg task (measured, 40 seeds × 50 episodes)
 //! With these defaults and the 40 mm hole, DDPG converges by episode 30 (DESIGN §5) in 37
 //! of 40 seeds (86 of 100; median episode 8), and the saved actors pass `eval` (100
-//! episodes, eval seed 1000 + run seed) in 3919 of 4000 episodes. Every `eval` failure is a
+//! episodes, eval seed 1000 + run seed, the default) in 3919 of 4000 episodes (9838 of
+//! 10000 over 100 seeds). Every `eval` failure is a
 //! stiff rotation: an actor whose K3 sits near the stiff end keeps the peg tilted, so it
 //! stays pressed on the wall and then on the floor (`bottomed`) or jams (force limit).
 //! Measured at 40 mm:
@@ -66,7 +67,11 @@
 //!   0.005 and 0.02: 3896 and 3890;
 //! - τ = 0.05: 38 of 40, `eval` 3901; learning only once the memory is full
 //!   (`learning_starts = 300`): 35 of 40 (median episode 28), `eval` 3952, the memory full
-//!   at episode 26.
+//!   at episode 26;
+//! - an untrained actor at the stiff end instead of the middle (its last-layer biases set
+//!   to give K ≈ 3.8, a slow controller that always succeeds), measured with a temporary
+//!   build: 89 of 100 by episode 30 and `eval` 9902 of 10000, against 86 and 9838. Not
+//!   adopted: a small gain for one more learner setting (DESIGN §6 tunes the physics).
 //!
 //! With DESIGN's first hole depth, 35 mm, only 25 of 40 converged by episode 30 (55 of 100),
 //! `eval` 3907 of 4000: a peg still pressed on the wall at its sixth full-speed step (33.96

@@ -40,9 +40,18 @@ pub struct GeometryConfig {
     /// land at 33.96 mm, seven at 39.6 mm). Measured over 40 seeds, DDPG with Table 2
     /// converged by episode 30 in 25 runs at 35 mm, 25 at 36, 24 at 38, 27 at 39, 37 at 40,
     /// 34 at 41 and 39 at 42: a floor past the seventh full-speed step gives the pressed peg
-    /// one more adjustment step. Stiff rotation still fails at 40 mm (constant K3 = 4 with a
-    /// soft K2 succeeds in 51 % of episodes), so the stiffness still has to be learned.
-    /// DESIGN §6 asks to tune the physics, not the learners, until the targets hold.
+    /// one more adjustment step. DESIGN §6 asks to tune the physics, not the learners, until
+    /// the targets hold.
+    ///
+    /// DESIGN §6's trade-off does not arise at either depth: the softest constant stiffness
+    /// already succeeds (K = 0.1 on every axis: 100 %, 6 steps, because the 150 mm/s speed
+    /// limit caps a step at 5.66 mm), so what a learner has to find is that corner of the
+    /// box; a mixed stiffness still fails (K3 = 4 with K2 = 0.1: 51 % at 40 mm).
+    ///
+    /// The reward's and the fuzzy controller's depth inputs keep their range [0, 35] mm: a
+    /// depth past 35 mm is clamped to 35, where their deepest sets (`bottom`, `VG`) have
+    /// membership 1, so every depth from 35 mm to the floor counts as the bottom of the hole.
+    /// DDPG's observation divides the depth by 35 mm (40 mm reads 1.14).
     pub hole_depth_mm: f64,
     /// Number of box staves in the ring that forms the hole wall.
     pub wall_staves: usize,
