@@ -504,9 +504,24 @@ pub fn evaluate(
 /// File name of a saved SARSA Q-table in a run folder.
 pub const QTABLE_FILE: &str = "policy.qtable";
 
-/// Load a policy: a Q-table file, or a DDPG actor file (or the folder holding `actor.txt`).
+/// Load a policy: a Q-table file, a DDPG actor file, or a run folder holding either
+/// (`policy.qtable` or `actor.txt`).
 pub fn load_policy(path: &Path) -> Result<Policy> {
-    let actor_path = if path.is_dir() { path.join(ACTOR_FILE) } else { path.to_path_buf() };
+    let actor_path = if path.is_dir() {
+        let found =
+            [QTABLE_FILE, ACTOR_FILE].map(|f| path.join(f)).into_iter().find(|p| p.exists());
+        found.ok_or_else(|| {
+            Error::io(
+                path,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    format!("a folder without a saved policy ({QTABLE_FILE} or {ACTOR_FILE})"),
+                ),
+            )
+        })?
+    } else {
+        path.to_path_buf()
+    };
     if !actor_path.exists() {
         return Err(Error::io(
             &actor_path,

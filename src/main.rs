@@ -64,7 +64,7 @@ enum Command {
     },
     /// Run a saved policy greedily, without learning, possibly under another start distribution.
     Eval {
-        /// policy.qtable (SARSA) or actor.txt / a DDPG run folder.
+        /// policy.qtable (position, SARSA), actor.txt (DDPG), or a run folder holding one.
         #[arg(long)]
         policy: PathBuf,
         /// Number of episodes.

@@ -151,11 +151,11 @@ pub fn kernel_isa() -> &'static str {
 }
 
 /// The kernel instruction set forced by the environment variable `PEGRL_NN_ISA`: `None`
-/// when it is unset, its name when this CPU runs it; an error naming the variable, the
+/// when it is unset or empty, its name when this CPU runs it; an error naming the variable, the
 /// value and the names this CPU can run otherwise (where [`kernel_isa`] would silently
 /// fall back to the fastest).
 pub fn requested_kernel_isa() -> Result<Option<&'static str>> {
-    let Some(value) = std::env::var_os(kernel::ISA_VARIABLE) else {
+    let Some(value) = std::env::var_os(kernel::ISA_VARIABLE).filter(|v| !v.is_empty()) else {
         return Ok(None);
     };
     let runnable: Vec<&str> = kernel::available().into_iter().map(|i| i.name()).collect();

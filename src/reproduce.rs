@@ -319,6 +319,14 @@ pub fn reproduce(
         if !finished(&dir, &cfg)? {
             todo.push((*job, cfg, false));
         } else if needs_evaluation(&dir, job.kind, &cfg) {
+            if let Some(policy) = experiment::policy_path(&dir, job.kind).filter(|p| !p.exists()) {
+                return Err(Error::Usage(format!(
+                    "{} is a finished run without its saved policy {}, so it cannot be \
+                     evaluated: remove the folder to run it again",
+                    dir.display(),
+                    policy.display()
+                )));
+            }
             todo.push((*job, cfg, true));
         }
     }

@@ -18,8 +18,14 @@ const QTABLE_HEADER: &str = "# pegrl Q-table v1";
 
 /// Run `pegrl args…` in `cwd`, with stdout and stderr captured (so neither is a terminal).
 fn pegrl(cwd: &Path, args: &[&str]) -> Output {
+    pegrl_with(cwd, args, &[])
+}
+
+/// [`pegrl`] with environment variables set.
+fn pegrl_with(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pegrl"))
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(cwd)
         .output()
         .expect("the pegrl binary starts")
@@ -296,12 +302,11 @@ fn ddpg_same_seed_is_byte_identical_and_another_seed_differs() {
 /// updates.
 fn ddpg_run_on(root: &Path, isa: &str, name: &str) -> PathBuf {
     let out = root.join(name);
-    let output = Command::new(env!("CARGO_BIN_EXE_pegrl"))
-        .args(["run", "ddpg", "--episodes", "8", "--seed", "5", "--out", s(&out)])
-        .env("PEGRL_NN_ISA", isa)
-        .current_dir(root)
-        .output()
-        .expect("the pegrl binary starts");
+    let output = pegrl_with(
+        root,
+        &["run", "ddpg", "--episodes", "8", "--seed", "5", "--out", s(&out)],
+        &[("PEGRL_NN_ISA", isa)],
+    );
     let err = stderr(&output);
     ok(output, &format!("run ddpg under PEGRL_NN_ISA={isa}"));
     assert!(
@@ -312,14 +317,28 @@ fn ddpg_run_on(root: &Path, isa: &str, name: &str) -> PathBuf {
 }
 
 #[test]
+fn a_forced_kernel_isa_is_reported_and_an_empty_one_ignored() {
+    // Every CPU runs the portable kernels, so this runs everywhere.
+    let root = TempDir::new().unwrap();
+    ddpg_run_on(root.path(), "portable", "p");
+    let output = pegrl_with(
+        root.path(),
+        &["run", "constant", "--episodes", "1", "--out", "e"],
+        &[("PEGRL_NN_ISA", "")],
+    );
+    let err = stderr(&output);
+    ok(output, "PEGRL_NN_ISA empty");
+    assert!(!err.contains("PEGRL_NN_ISA"), "an empty variable is no request: {err}");
+}
+
+#[test]
 fn an_unknown_kernel_isa_is_refused() {
     let root = TempDir::new().unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_pegrl"))
-        .args(["run", "ddpg", "--episodes", "2", "--out", "x"])
-        .env("PEGRL_NN_ISA", "sse9")
-        .current_dir(root.path())
-        .output()
-        .expect("the pegrl binary starts");
+    let output = pegrl_with(
+        root.path(),
+        &["run", "ddpg", "--episodes", "2", "--out", "x"],
+        &[("PEGRL_NN_ISA", "sse9")],
+    );
     let err = fails(output, "PEGRL_NN_ISA=sse9");
     assert!(err.contains("PEGRL_NN_ISA=sse9") && err.contains("portable"), "{err}");
     assert_untouched(&root.path().join("x"));
@@ -434,6 +453,24 @@ fn eval_of_a_sarsa_qtable() {
     let before = names(&dir);
     check_eval(root.path(), &dir.join("policy.qtable"));
     assert_eq!(names(&dir), before, "eval wrote into the run folder");
+}
+
+#[test]
+fn eval_of_a_run_folder_finds_its_policy() {
+    let root = TempDir::new().unwrap();
+    for experiment in ["sarsa", "ddpg"] {
+        let dir = run(root.path(), experiment, 2, 3, experiment);
+        let out = root.path().join(format!("{experiment}-eval"));
+        eval(root.path(), &dir, 7, &out, &[]);
+        check_eval_folder(&out);
+    }
+    let empty = root.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let err = fails(
+        pegrl(root.path(), &["eval", "--policy", s(&empty), "--out", "x"]),
+        "eval of a folder without a policy",
+    );
+    assert!(err.contains("policy.qtable or actor.txt") && err.contains(s(&empty)), "{err}");
 }
 
 #[test]

@@ -177,7 +177,30 @@ fn table3_counts_the_seeds_behind_a_partial_policy_success() {
     assert_eq!((t.ours[1].evaluated_seeds, t.ours[1].policy_success.mean), (1, 1.0));
     let md = t.markdown();
     assert!(md.contains("| 100.0 % [100.0, 100.0] (1/2) |"), "{md}");
-    assert!(t.to_csv().contains(",1,1,1,1,"), "policy success 1 [1, 1] from 1 seed");
+    let csv_text = t.to_csv();
+    let mut reader = csv::Reader::from_reader(csv_text.as_bytes());
+    let rows: Vec<BTreeMap<String, String>> = reader.deserialize().map(|r| r.unwrap()).collect();
+    let sarsa = rows.iter().find(|r| r["source"] == "ours" && r["experiment"] == "sarsa").unwrap();
+    let cells: Vec<&str> = ["policy_success", "policy_success_lo", "policy_success_hi"]
+        .iter()
+        .map(|c| sarsa[*c].as_str())
+        .collect();
+    assert_eq!((cells, sarsa["evaluated_seeds"].as_str()), (vec!["1", "1", "1"], "1"));
+}
+
+#[test]
+fn restart_refuses_a_finished_run_without_its_policy() {
+    let a = tempfile::tempdir().unwrap();
+    let mut opts = tiny(a.path());
+    opts.experiments = vec![ExperimentKind::Sarsa];
+    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    let run = report::run_dir(a.path(), ExperimentKind::Sarsa, 2);
+    std::fs::remove_dir_all(run.join(files::EVAL_DIR)).unwrap();
+    std::fs::remove_file(run.join(experiment::QTABLE_FILE)).unwrap();
+    let before = run_files(a.path());
+    let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("without its saved policy") && e.contains("policy.qtable"), "{e}");
+    assert_eq!(run_files(a.path()), before, "refused before any job started");
 }
 
 #[test]
