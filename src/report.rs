@@ -180,6 +180,10 @@ pub struct RunSummary {
     /// Fraction of the episodes of the saved policy's evaluation that succeeded; `None`
     /// without an evaluation (no policy, or a folder written before evaluations were).
     pub policy_success: Option<f64>,
+    /// DDPG: the episode (1-based) by whose end the replay memory was full, one transition
+    /// per adjustment step (paper §3.5: "approximately 14 episodes needed to fill the memory
+    /// pool"); `None` for other experiments or a memory that never filled.
+    pub memory_full_episode: Option<usize>,
 }
 
 impl RunSummary {
@@ -215,7 +219,19 @@ impl RunSummary {
             success_rate: successes(episodes),
             reward_after: mean(&tail.iter().map(|r| r.reward).collect::<Vec<_>>()),
             policy_success: None,
+            memory_full_episode: None,
         }
+    }
+
+    /// The same summary with the episode by which a replay memory of `capacity`
+    /// transitions was full, one transition stored per adjustment step.
+    pub fn with_memory(self, episodes: &[EpisodeRecord], capacity: usize) -> Self {
+        let mut stored = 0;
+        let full = episodes.iter().position(|r| {
+            stored += r.steps;
+            stored >= capacity
+        });
+        RunSummary { memory_full_episode: full.map(|i| i + 1), ..self }
     }
 
     /// The same summary with the success rate of the saved policy's evaluation.
@@ -234,9 +250,13 @@ impl RunSummary {
             run.config.geometry.clearance_mm(),
             &ConvergenceRule::default(),
         );
-        match &run.evaluation {
+        let summary = match &run.evaluation {
             Some(evaluation) => summary.with_evaluation(evaluation),
             None => summary,
+        };
+        match run.config.run.experiment {
+            ExperimentKind::Ddpg => summary.with_memory(&run.episodes, run.config.ddpg.memory_size),
+            _ => summary,
         }
     }
 
@@ -782,7 +802,7 @@ impl Table3 {
 // ---------------------------------------------------------------------------------------
 
 /// The per-experiment metrics a bound can name, as `<experiment>.<metric>`.
-pub const METRICS: [&str; 7] = [
+pub const METRICS: [&str; 8] = [
     "success_rate",
     "steps_after_convergence",
     "converged_fraction",
@@ -790,6 +810,7 @@ pub const METRICS: [&str; 7] = [
     "median_steps",
     "reward_after_convergence",
     "policy_success",
+    "memory_full_episode",
 ];
 
 /// One bound of `experiments/expectations.toml`.
@@ -1090,6 +1111,13 @@ fn term_value(
             }
             mean(&rates)
         }
+        "memory_full_episode" => {
+            if t.kind != ExperimentKind::Ddpg {
+                return Err(format!("only ddpg has a replay memory, not {}", t.kind));
+            }
+            let full: Vec<Option<usize>> = rs.iter().map(|r| r.memory_full_episode).collect();
+            censored_quantile(&full, 0.5)
+        }
         other => return Err(format!("unknown metric `{other}`")),
     };
     Ok(v)
@@ -1107,7 +1135,9 @@ fn term_value(
 /// - `policy_success`: mean over seeds of the success rate of the saved policy run greedily
 ///   by `pegrl reproduce` ([`experiment::eval_config`]: [`EVAL_EPISODES`] episodes, the run's
 ///   seed + 1000; what `pegrl eval --policy <run>` gives), missing when a run has no such
-///   evaluation ([`evaluation_of`]).
+///   evaluation ([`evaluation_of`]);
+/// - `memory_full_episode` (ddpg only): median over seeds of the episode by which the
+///   replay memory was full, a memory that never filled counting as ∞.
 ///
 /// `Err` holds why the value is missing.
 pub fn metric_value(
@@ -1179,6 +1209,46 @@ mod tests {
                 outcome: if ok { Outcome::Success } else { Outcome::ForceLimit },
             })
             .collect()
+    }
+
+    #[test]
+    fn memory_is_full_at_the_episode_whose_steps_reach_its_capacity() {
+        let rs = records(&[100, 100, 99, 1, 5], &[true; 5]);
+        let s = RunSummary::of(1, &rs, 3.0, &ConvergenceRule::default());
+        assert_eq!(s.clone().with_memory(&rs, 300).memory_full_episode, Some(4), "299 < 300");
+        assert_eq!(s.clone().with_memory(&rs, 100).memory_full_episode, Some(1));
+        assert_eq!(s.with_memory(&rs, 306).memory_full_episode, None, "305 never fill 306");
+
+        // The metric: the median over seeds, a memory that never filled counting as ∞.
+        let ddpg = |full: &[Option<usize>]| {
+            let runs = full
+                .iter()
+                .map(|&f| RunSummary {
+                    memory_full_episode: f,
+                    ..RunSummary::of(1, &rs, 3.0, &ConvergenceRule::default())
+                })
+                .collect();
+            BTreeMap::from([(ExperimentKind::Ddpg, runs)])
+        };
+        let bound = |metric: &str| Bound {
+            metric: metric.into(),
+            by_episode: None,
+            min: None,
+            max: Some(20.0),
+            above: None,
+            below: None,
+            why: None,
+        };
+        let value =
+            |full: &[Option<usize>]| metric_value(&ddpg(full), &bound("ddpg.memory_full_episode"));
+        assert_eq!(value(&[Some(12), Some(16), Some(40)]), Ok(16.0));
+        assert_eq!(value(&[Some(12), None, None]), Ok(f64::INFINITY));
+        let sarsa = BTreeMap::from([(
+            ExperimentKind::Sarsa,
+            vec![RunSummary::of(1, &rs, 3.0, &ConvergenceRule::default())],
+        )]);
+        let e = metric_value(&sarsa, &bound("sarsa.memory_full_episode")).unwrap_err();
+        assert!(e.contains("only ddpg has a replay memory"), "{e}");
     }
 
     #[test]
@@ -1267,7 +1337,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/expectations.toml");
         let e = Expectations::load(&path).unwrap();
         assert_eq!(e.seeds, 10);
-        assert_eq!(e.bounds.len(), 13);
+        assert_eq!(e.bounds.len(), 14);
     }
 
     #[test]

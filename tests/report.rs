@@ -582,6 +582,7 @@ fn shipped_expectations_cover_the_issue_bounds() {
         "fuzzy.steps_after_convergence - sarsa.steps_after_convergence",
         "fuzzy.success_rate - position.success_rate",
         "ddpg.policy_success",
+        "ddpg.memory_full_episode",
     ] {
         assert!(metrics.contains(&m), "{m} missing");
     }
