@@ -365,6 +365,24 @@ fn narrow(input: &mut [f32], values: &[f64]) {
     }
 }
 
+/// Q(s_i, μ(s_i)) for the first `n` rows of `states`: `actor` runs in `ws_actor`, then
+/// `critic` in `ws_critic` on `[s_i, μ(s_i)]`, whose output then holds the values. The TD
+/// target (the target networks on s') and the actor step (the online ones on s) both need it.
+fn forward_q_of_policy(
+    actor: &Mlp,
+    critic: &Mlp,
+    ws_actor: &mut Workspace,
+    ws_critic: &mut Workspace,
+    states: &[f64],
+    n: usize,
+) {
+    let (od, ad) = (actor.input_dim(), actor.output_dim());
+    narrow(ws_actor.input_mut(n), states);
+    actor.forward(ws_actor);
+    fill_critic_input(ws_critic.input_mut(n), states, ws_actor.output(), od, ad);
+    critic.forward(ws_critic);
+}
+
 /// Rows `[s_i, u_i]` of a critic input.
 fn fill_critic_input(
     input: &mut [f32],
@@ -429,17 +447,14 @@ impl Buffers {
         batch: &Minibatch,
     ) -> f64 {
         let (n, od, ad) = (self.rows, actor_target.input_dim(), bounds.dim());
-        let next_states = &batch.next_observations;
-        narrow(self.ws_actor_target.input_mut(n), next_states);
-        actor_target.forward(&mut self.ws_actor_target);
-        fill_critic_input(
-            self.ws_critic_target.input_mut(n),
-            next_states,
-            self.ws_actor_target.output(),
-            od,
-            ad,
+        forward_q_of_policy(
+            actor_target,
+            critic_target,
+            &mut self.ws_actor_target,
+            &mut self.ws_critic_target,
+            &batch.next_observations,
+            n,
         );
-        critic_target.forward(&mut self.ws_critic_target);
         let next_q = self.ws_critic_target.output();
         for i in 0..n {
             let next_q = f64::from(next_q[i]);
@@ -477,10 +492,7 @@ impl Buffers {
     ) -> f64 {
         let (n, od, ad) = (self.rows, actor.input_dim(), bounds.dim());
         let states = &batch.observations;
-        narrow(self.ws_actor.input_mut(n), states);
-        actor.forward(&mut self.ws_actor);
-        fill_critic_input(self.ws_critic.input_mut(n), states, self.ws_actor.output(), od, ad);
-        critic.forward(&mut self.ws_critic);
+        forward_q_of_policy(actor, critic, &mut self.ws_actor, &mut self.ws_critic, states, n);
         let scale = 1.0 / n as f64;
         let mean_q = self.ws_critic.output().iter().map(|&q| f64::from(q)).sum::<f64>() * scale;
         self.ws_critic.output_grad_mut().fill(-scale as f32);
