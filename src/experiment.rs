@@ -507,7 +507,7 @@ pub const QTABLE_FILE: &str = "policy.qtable";
 /// Load a policy: a Q-table file, a DDPG actor file, or a run folder holding either
 /// (`policy.qtable` or `actor.txt`).
 pub fn load_policy(path: &Path) -> Result<Policy> {
-    let actor_path = if path.is_dir() {
+    let file = if path.is_dir() {
         let found =
             [QTABLE_FILE, ACTOR_FILE].map(|f| path.join(f)).into_iter().find(|p| p.exists());
         found.ok_or_else(|| {
@@ -522,17 +522,17 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
     } else {
         path.to_path_buf()
     };
-    if !actor_path.exists() {
+    if !file.exists() {
         return Err(Error::io(
-            &actor_path,
+            &file,
             std::io::Error::new(std::io::ErrorKind::NotFound, "no such policy file"),
         ));
     }
-    let text = std::fs::read_to_string(&actor_path).map_err(|e| Error::io(&actor_path, e))?;
+    let text = std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?;
     if text.starts_with(crate::sarsa::QTABLE_HEADER) {
-        Ok(Policy::QTable(QTable::parse(&text, &actor_path)?))
+        Ok(Policy::QTable(QTable::parse(&text, &file)?))
     } else {
-        Ok(Policy::Actor(Box::new(Actor::from_text(&text, &actor_path)?)))
+        Ok(Policy::Actor(Box::new(Actor::from_text(&text, &file)?)))
     }
 }
 

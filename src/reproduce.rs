@@ -278,18 +278,12 @@ fn evaluate(dir: &Path, cfg: &ExperimentConfig, policy: &experiment::Policy) -> 
     Ok(())
 }
 
-/// Whether the finished run in `dir` has a saved policy but not its default evaluation.
-fn needs_evaluation(dir: &Path, kind: ExperimentKind, cfg: &ExperimentConfig) -> bool {
-    experiment::policy_path(dir, kind).is_some()
-        && report::evaluation_of(&dir.join(files::EVAL_DIR), cfg).is_none()
-}
-
-/// Evaluate the saved policy of the finished run of `job` again (no retraining).
-fn evaluate_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
-    let dir = run_dir(out, job.kind, job.seed);
-    let path = experiment::policy_path(&dir, job.kind)
-        .ok_or_else(|| Error::Other(format!("{} runs save no policy to evaluate", job.kind)))?;
-    evaluate(&dir, cfg, &experiment::load_policy(&path)?)
+/// What a job of this invocation still needs.
+enum Work {
+    /// The whole run (its evaluation included).
+    Run,
+    /// Only the evaluation of the finished run's saved policy, this file.
+    Evaluate(PathBuf),
 }
 
 /// Run the reproduction described by `opts`: every job of its shard in parallel (rayon),
@@ -311,15 +305,16 @@ pub fn reproduce(
     opts.validate()?;
     experiment::prepare_out_dir(&opts.out)?;
     let jobs = jobs(opts);
-    // (job, configuration, whether only its evaluation is missing)
     let mut todo = Vec::with_capacity(jobs.len());
     for job in &jobs {
         let cfg = job.config(opts)?;
         let dir = run_dir(&opts.out, job.kind, job.seed);
         if !finished(&dir, &cfg)? {
-            todo.push((*job, cfg, false));
-        } else if needs_evaluation(&dir, job.kind, &cfg) {
-            if let Some(policy) = experiment::policy_path(&dir, job.kind).filter(|p| !p.exists()) {
+            todo.push((*job, cfg, Work::Run));
+        } else if let Some(policy) = experiment::policy_path(&dir, job.kind)
+            && report::evaluation_of(&dir.join(files::EVAL_DIR), &cfg).is_none()
+        {
+            if !policy.exists() {
                 return Err(Error::Usage(format!(
                     "{} is a finished run without its saved policy {}, so it cannot be \
                      evaluated: remove the folder to run it again",
@@ -327,20 +322,22 @@ pub fn reproduce(
                     policy.display()
                 )));
             }
-            todo.push((*job, cfg, true));
+            todo.push((*job, cfg, Work::Evaluate(policy)));
         }
     }
     let total = jobs.len();
-    let evaluated = todo.iter().filter(|(_, _, only_eval)| *only_eval).count();
+    let evaluated = todo.iter().filter(|(_, _, w)| matches!(w, Work::Evaluate(_))).count();
     let ran = todo.len() - evaluated;
     let skipped = total - ran;
     let done = AtomicUsize::new(total - todo.len());
     progress(total - todo.len(), total);
-    todo.par_iter().try_for_each(|(job, cfg, only_eval)| {
-        if *only_eval {
-            evaluate_job(&opts.out, job, cfg)?;
-        } else {
-            run_job(&opts.out, job, cfg)?;
+    todo.par_iter().try_for_each(|(job, cfg, work)| {
+        match work {
+            Work::Run => run_job(&opts.out, job, cfg)?,
+            Work::Evaluate(policy) => {
+                let dir = run_dir(&opts.out, job.kind, job.seed);
+                evaluate(&dir, cfg, &experiment::load_policy(policy)?)?;
+            }
         }
         progress(done.fetch_add(1, Ordering::SeqCst) + 1, total);
         Ok::<(), Error>(())
