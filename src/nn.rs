@@ -155,13 +155,12 @@ pub fn kernel_isa() -> &'static str {
 /// value and the names this CPU can run otherwise (where [`kernel_isa`] would silently
 /// fall back to the fastest).
 pub fn requested_kernel_isa() -> Result<Option<&'static str>> {
-    let Some(value) = std::env::var_os(kernel::ISA_VARIABLE).filter(|v| !v.is_empty()) else {
+    let Some(value) = kernel::requested_value() else {
         return Ok(None);
     };
     let runnable: Vec<&str> = kernel::available().into_iter().map(|i| i.name()).collect();
-    let value = value.to_string_lossy();
-    match runnable.iter().find(|&&name| name == value) {
-        Some(&name) => Ok(Some(name)),
+    match kernel::runnable(&value) {
+        Some(isa) => Ok(Some(isa.name())),
         None => Err(Error::Usage(format!(
             "{}={value}: {}; this CPU runs {}",
             kernel::ISA_VARIABLE,
@@ -1166,12 +1165,21 @@ mod kernel {
     pub(super) fn best() -> Isa {
         static CHOSEN: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
         *CHOSEN.get_or_init(|| {
-            let requested = std::env::var(ISA_VARIABLE).ok();
-            available()
-                .into_iter()
-                .find(|&isa| requested.as_deref() == Some(isa.name()))
-                .unwrap_or_else(fastest)
+            // `available` always ends with the portable kernels, so it is never empty.
+            requested_value().and_then(|v| runnable(&v)).unwrap_or(available()[0])
         })
+    }
+
+    /// The value of `PEGRL_NN_ISA`, unless it is unset or empty.
+    pub(super) fn requested_value() -> Option<String> {
+        std::env::var_os(ISA_VARIABLE)
+            .filter(|v| !v.is_empty())
+            .map(|v| v.to_string_lossy().into_owned())
+    }
+
+    /// The implementation called `name`, if this CPU runs it.
+    pub(super) fn runnable(name: &str) -> Option<Isa> {
+        available().into_iter().find(|isa| isa.name() == name)
     }
 
     /// The environment variable that forces an implementation.
@@ -1191,22 +1199,6 @@ mod kernel {
                 Isa::Avx512 => "avx512",
             }
         }
-    }
-
-    /// The fastest implementation this CPU runs.
-    fn fastest() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Isa::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return Isa::Avx2;
-            }
-        }
-        Isa::Portable
     }
 
     /// One Adam step, compiled for the best ISA (square roots and divisions are exact in
