@@ -1,14 +1,16 @@
 //! Result files are written atomically: into a temporary file beside the target, then
 //! renamed over it, so an interrupted run never leaves a truncated CSV, figure or policy.
+//!
+//! Every temporary file is named `.pegrl-tmp-<pid>-<random>-<target name>`
+//! ([`TEMP_PREFIX`]), so that a later run can tell its own stale ones (those of a process
+//! that no longer runs, e.g. one killed with `kill -9`) from anything else, and remove only
+//! those ([`remove_stale_temporaries`]).
 
 use crate::error::{Error, Result};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// The temporary sibling a result file is first written to.
-pub fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
-}
+/// The start of the name of every temporary file pegrl writes.
+pub const TEMP_PREFIX: &str = ".pegrl-tmp-";
 
 /// Write `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -16,24 +18,75 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Let `write` produce the file at the temporary path it is given, then move it to `path`.
-/// On error the temporary file is removed and `path` is left as it was.
+/// The temporary path ends with `path`'s file name, extension included (an encoder that
+/// picks its format from the extension sees the right one). On error the temporary file is
+/// removed and `path` is left as it was.
 pub fn write_atomic_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let tmp = temp_path(path);
-    match write(&tmp) {
-        Ok(()) => std::fs::rename(&tmp, path).map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            Error::io(path, e)
-        }),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!("{TEMP_PREFIX}{}-", std::process::id()))
+        .suffix(&format!("-{name}"))
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(path, e))?;
+    // Dropping `tmp` on the error path removes the file.
+    write(tmp.path())?;
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
 }
 
 /// Create `dir` and its parents, with the error naming the folder.
 pub fn create_dir_all(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// The process id in a temporary file name of pegrl's: `.pegrl-tmp-<pid>-…`, or the
+/// naming of earlier versions, `.<name>.tmp-<pid>` (and `.<name>.tmp-<pid>.png` for a
+/// figure being drawn). `None` for any other name, which is never pegrl's temporary file.
+pub fn temp_file_pid(name: &str) -> Option<u32> {
+    if let Some(rest) = name.strip_prefix(TEMP_PREFIX) {
+        let (pid, _) = rest.split_once('-')?;
+        return pid.parse().ok();
+    }
+    let rest = name.strip_prefix('.')?;
+    let (_, tail) = rest.rsplit_once(".tmp-")?;
+    let tail = tail.strip_suffix(".png").unwrap_or(tail);
+    if tail.is_empty() || !tail.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    tail.parse().ok()
+}
+
+/// Whether process `pid` may still be running (and so still writing its temporary file).
+/// Where `/proc` cannot tell, only this process's own files count as live.
+fn may_be_running(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    let proc = Path::new("/proc");
+    proc.join("self").exists() && proc.join(pid.to_string()).exists()
+}
+
+/// Remove from `dir` (not below it) the temporary files pegrl's naming marks as its own
+/// ([`temp_file_pid`]) whose process no longer runs; returns how many. Nothing else is
+/// touched, and a folder that cannot be read is left alone.
+pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = temp_file_pid(&name) else { continue };
+        if entry.file_type().is_ok_and(|t| t.is_file())
+            && !may_be_running(pid)
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 #[cfg(test)]
@@ -45,6 +98,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let target = dir.path().join("a.csv");
         let r = write_atomic_with(&target, |tmp| {
+            assert!(tmp.to_string_lossy().ends_with("-a.csv"), "{}", tmp.display());
             std::fs::write(tmp, b"half").unwrap();
             Err(Error::Other("boom".into()))
         });
@@ -53,5 +107,29 @@ mod tests {
         write_atomic(&target, b"ok").unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"ok");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn only_pegrl_temporaries_of_dead_processes_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        // pid 4194305 is above Linux's largest (2^22), so no process has it.
+        let dead = [".pegrl-tmp-4194305-abc123-figure.png", ".steps.csv.tmp-4194305"];
+        let own = format!(".pegrl-tmp-{}-xyz-episodes.csv", std::process::id());
+        let foreign = [".steps.csv.tmp-notes", "notes.tmp-1", ".hidden", "figure.png"];
+        for name in dead.iter().chain(&foreign).chain([&own.as_str()]) {
+            std::fs::write(dir.path().join(name), b"x").unwrap();
+        }
+        assert_eq!(temp_file_pid(".aggregate-sarsa.png.tmp-77.png"), Some(77));
+        assert_eq!(temp_file_pid("figure.png"), None);
+        assert_eq!(remove_stale_temporaries(dir.path()), 2);
+        let mut left: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        let mut want: Vec<String> = foreign.iter().map(|s| s.to_string()).collect();
+        want.push(own);
+        want.sort();
+        assert_eq!(left, want);
     }
 }

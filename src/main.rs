@@ -3,6 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pegrl::error::{Error, Result};
+use pegrl::experiment::manifest::{self, FolderKind};
 use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
 use pegrl::experiment::{self, ExperimentKind, config_file};
 use std::path::PathBuf;
@@ -58,6 +59,13 @@ enum Command {
     Sweep(SweepArgs),
     /// Every experiment for N seeds, in parallel; the sweep, aggregate figures and Table 3.
     Reproduce(ReproduceArgs),
+    /// Table 3 and the aggregate figures of a sharded reproduction, once every shard has
+    /// finished; runs nothing, and refuses, naming them, while jobs are missing.
+    Merge {
+        /// Reproduction folder (the shards' common --out).
+        #[arg(default_value = "runs/reproduce")]
+        dir: PathBuf,
+    },
     /// Table 3 from a reproduction folder, beside the paper's rows.
     Compare {
         /// Reproduction folder.
@@ -88,6 +96,10 @@ struct RunArgs {
     /// Run folder (default runs/<experiment>/seed-<seed>).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace the run already in the folder: the files pegrl wrote there (its eval/
+    /// included) are removed first; any other file is refused, never removed.
+    #[arg(long)]
+    force: bool,
     /// (constant only) The constant stiffness K1 (x, y), K2 (z), K3 (rotation), as DDPG's
     /// action, e.g. 4,1,0.1; each within continuous.stiffness_range.
     #[arg(long, value_name = "K1,K2,K3")]
@@ -113,6 +125,9 @@ struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "runs/sweep")]
     out: PathBuf,
+    /// Replace the sweep already in the folder (only the files pegrl wrote there).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Args)]
@@ -152,6 +167,9 @@ struct CalibrateArgs {
     /// Output folder for calibration.csv and the figure.
     #[arg(long, default_value = "runs/calibration")]
     out: PathBuf,
+    /// Replace the calibration already in the folder (only the files pegrl wrote there).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Args)]
@@ -162,8 +180,9 @@ struct ReproduceArgs {
     /// Output folder.
     #[arg(long, default_value = "runs/reproduce")]
     out: PathBuf,
-    /// Run only shard I of N (1-based), e.g. 2/8.
-    #[arg(long, value_name = "I/N")]
+    /// Run only shard I of N (1-based), e.g. 2/8, or `slurm` for the array task's
+    /// (SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT); shard 1 also runs the sweep.
+    #[arg(long, value_name = "I/N|slurm")]
     shard: Option<Shard>,
     /// Episodes of every training run (default: each experiment's own); the evaluations and
     /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1).
@@ -315,6 +334,7 @@ fn run_experiment(args: RunArgs) -> Result<()> {
     }
     cfg.validate("<command line>")?;
     let out = args.out.unwrap_or_else(|| experiment::default_out_dir(kind, cfg.run.seed));
+    manifest::claim(&out, FolderKind::Run, args.force, None)?;
     experiment::prepare_out_dir(&out)?;
     let bar = progress_bar(cfg.run.episodes as u64, kind.name());
     let result = experiment::run(&cfg, &mut |done, ok| {
@@ -384,6 +404,7 @@ fn eval(args: EvalArgs) -> Result<()> {
 fn calibrate(args: CalibrateArgs) -> Result<()> {
     let cfg = config_file::resolve(None, args.config.as_deref())?;
     let out = args.out;
+    manifest::claim(&out, FolderKind::Calibration, args.force, None)?;
     experiment::prepare_out_dir(&out)?;
     let report = pegrl::sim::calibrate::run_calibration(&cfg.sensor, &cfg.calibration, args.seed)?;
     report.write_csv(&out.join("calibration.csv"))?;
@@ -394,6 +415,7 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
         "Fig. 11: gravity compensation",
         &out.join("fig11-gravity-compensation"),
     )?;
+    manifest::write(&out, FolderKind::Calibration, None)?;
     say!("{}", report.summary());
     say!("results in {}", out.display());
     Ok(())
@@ -412,7 +434,7 @@ fn sweep(args: SweepArgs) -> Result<()> {
     let cells = grid.len().pow(3) as u64;
     let bar = progress_bar(cells, "sweep");
     let started = std::time::Instant::now();
-    let rows = reproduce::run_sweep(&args.out, &cfg, &grid, &|| bar.inc(1))?;
+    let rows = reproduce::run_sweep(&args.out, &cfg, &grid, args.force, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let baseline =
         pegrl::report::Baseline::of(&rows).ok_or_else(|| Error::Other("empty sweep".into()))?;
@@ -459,6 +481,9 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
+    for (dir, why) in &summary.damaged {
+        eprintln!("warning: {} failed its manifest and was run again: {why}", dir.display());
+    }
     let evaluated = match summary.evaluated {
         0 => String::new(),
         n => format!(", {n} of them with their saved policy evaluated again"),
@@ -476,15 +501,20 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         say!("");
         say_raw!("{}", pegrl::report::table3(&opts.out)?.markdown());
     } else {
-        say!(
-            "shard done: run `pegrl compare {}` once every shard has finished",
-            opts.out.display()
-        );
+        say!("shard done: run `pegrl merge {}` once every shard has finished", opts.out.display());
     }
     Ok(())
 }
 
+fn merge(dir: PathBuf) -> Result<()> {
+    let aggregate = pegrl::experiment::reproduce::merge(&dir)?;
+    say_raw!("{}", aggregate.table.markdown());
+    say!("merge: {} figures and Table 3 in {}", aggregate.figures.len(), dir.display());
+    Ok(())
+}
+
 fn compare(dir: PathBuf) -> Result<()> {
+    manifest::verify_reproduction(&dir)?;
     let table = pegrl::report::table3(&dir)?;
     table.write(&dir)?;
     say_raw!("{}", table.markdown());
@@ -504,6 +534,7 @@ fn check(args: CheckArgs) -> Result<ExitCode> {
             no_sweep: false,
         })?;
     }
+    manifest::verify_reproduction(&args.dir)?;
     let lines = pegrl::report::check(&args.dir, &expectations)?;
     let mut failed = 0;
     for line in &lines {
@@ -534,6 +565,7 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => calibrate(args).map(|_| ExitCode::SUCCESS),
         Command::Sweep(args) => sweep(args).map(|_| ExitCode::SUCCESS),
         Command::Reproduce(args) => reproduce(args).map(|_| ExitCode::SUCCESS),
+        Command::Merge { dir } => merge(dir).map(|_| ExitCode::SUCCESS),
         Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
         Command::Check(args) => check(args),
         Command::Config(args) => show_config(args).map(|_| ExitCode::SUCCESS),

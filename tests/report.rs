@@ -190,18 +190,21 @@ fn table3_counts_the_seeds_behind_a_partial_policy_success() {
 }
 
 #[test]
-fn restart_refuses_a_finished_run_without_its_policy() {
+fn restart_reruns_a_finished_run_that_lost_its_policy() {
     let a = tempfile::tempdir().unwrap();
     let mut opts = tiny(a.path());
     opts.experiments = vec![ExperimentKind::Sarsa];
     reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    let before = run_files(a.path());
     let run = report::run_dir(a.path(), ExperimentKind::Sarsa, 2);
     std::fs::remove_dir_all(run.join(files::EVAL_DIR)).unwrap();
     std::fs::remove_file(run.join(experiment::QTABLE_FILE)).unwrap();
-    let before = run_files(a.path());
-    let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err().to_string();
-    assert!(e.contains("without its saved policy") && e.contains("policy.qtable"), "{e}");
-    assert_eq!(run_files(a.path()), before, "refused before any job started");
+    // The manifest lists the policy: the run is damaged, named, and run again.
+    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    assert_eq!((s.ran, s.skipped), (1, 1));
+    assert_eq!(s.damaged.len(), 1);
+    assert!(s.damaged[0].0 == run && s.damaged[0].1.contains("policy.qtable"), "{:?}", s.damaged);
+    assert_eq!(run_files(a.path()), before, "the run again, byte for byte");
 }
 
 #[test]

@@ -14,24 +14,32 @@
 //!   honest baseline of Table 3 and of `check`'s `policy_reward_minus_best_constant`;
 //! - `DIR/table3.md`, `DIR/table3.csv`: Table 3 ([`crate::report`]).
 //!
-//! Restartable: a run folder with its `DONE` marker is skipped (after checking that its
-//! `config.toml` is the one the job would write), one without is run again, and every file
-//! is written atomically, so an interrupted reproduction never leaves a half-written file.
+//! - `DIR/reproduction.toml`: the job list, written when the reproduction starts
+//!   ([`Reproduction`]).
+//!
+//! Restartable: a run folder whose `DONE` manifest holds ([`crate::experiment::manifest`])
+//! is skipped (after checking that its `config.toml` is the one the job would write and
+//! that it was written under the same [`Depends`]), one without `DONE` or whose files no
+//! longer match it is run again, and every file is written atomically, so an interrupted
+//! reproduction never leaves a half-written file.
 //!
 //! Scale-out: the jobs are every (experiment, seed) pair in a fixed order; shard I/N runs
-//! the jobs at positions p with p mod N = I − 1. A sharded invocation only runs its jobs;
-//! the figures and Table 3 come from an unsharded `reproduce` over the merged folder (all
-//! its runs are then skipped) or, for Table 3 alone, from `compare`.
+//! the jobs at positions p with p mod N = I − 1, and shard 1 also runs the sweep. A sharded
+//! invocation makes no figures and no table: [`merge`] (`pegrl merge`) makes them from the
+//! shards' folder once every job of `reproduction.toml` is finished, and never trains.
 
 use crate::error::{Error, Result};
+use crate::experiment::manifest::{self, Depends, FolderKind};
 use crate::experiment::{self, ExperimentConfig, ExperimentKind, files};
 use crate::experiment::{config_file, sweep};
-use crate::io::create_dir_all;
+use crate::io::{create_dir_all, remove_stale_temporaries};
 use crate::report::plot;
 use crate::report::{self, Table3, bootstrap_rng, kind_index, run_dir};
 use crate::sim::calibrate::{CalibrationConfig, run_calibration};
 use crate::sim::sensor::SensorConfig;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -83,14 +91,39 @@ impl Shard {
     pub fn contains(&self, position: usize) -> bool {
         position % self.count == self.index - 1
     }
+
+    /// The shard of a Slurm array task: `SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN` + 1
+    /// of `SLURM_ARRAY_TASK_COUNT` (so `--array=1-8` and `--array=0-7` both give 1/8 …
+    /// 8/8), read through `var`. An array with a step (`--array=1-8:2`) is refused: its
+    /// task ids do not number the shards.
+    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> std::result::Result<Self, String> {
+        let get = |name: &str| -> std::result::Result<usize, String> {
+            let text = var(name).ok_or_else(|| {
+                format!("`slurm` reads {name}, which is not set: run it inside `sbatch --array`")
+            })?;
+            text.trim().parse::<usize>().map_err(|_| format!("{name} = `{text}` is not a count"))
+        };
+        let (id, count) = (get("SLURM_ARRAY_TASK_ID")?, get("SLURM_ARRAY_TASK_COUNT")?);
+        let min = get("SLURM_ARRAY_TASK_MIN").unwrap_or(1);
+        let max = get("SLURM_ARRAY_TASK_MAX").ok();
+        if id < min || max.is_some_and(|max| max + 1 - min != count) {
+            return Err(format!(
+                "`slurm` needs an array of consecutive task ids (e.g. --array=1-8), got                  SLURM_ARRAY_TASK_ID {id}, MIN {min}, MAX {max:?}, COUNT {count}"
+            ));
+        }
+        Shard::new(id - min + 1, count).map_err(|e| e.to_string())
+    }
 }
 
 impl FromStr for Shard {
     /// The message alone: the command line's parser puts the flag's name before it.
     type Err = String;
-    /// Parse `I/N`, e.g. `2/3`.
+    /// Parse `I/N`, e.g. `2/3`, or `slurm` for [`Shard::from_slurm`] of the environment.
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        let usage = || format!("expected I/N with 1 ≤ I ≤ N, e.g. 2/3, got `{s}`");
+        if s.trim() == "slurm" {
+            return Shard::from_slurm(|name| std::env::var(name).ok());
+        }
+        let usage = || format!("expected I/N with 1 ≤ I ≤ N, e.g. 2/3, or slurm, got `{s}`");
         let (i, n) = s.split_once('/').ok_or_else(usage)?;
         let i = i.trim().parse::<usize>().map_err(|_| usage())?;
         let n = n.trim().parse::<usize>().map_err(|_| usage())?;
@@ -202,24 +235,29 @@ pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool 
     let same_grid = sweep::read_csv(&dir.join(sweep::SWEEP_CSV)).is_ok_and(|rows| {
         sweep::grid_of(&rows) == grid && rows.iter().all(|r| r.episodes == cfg.run.episodes)
     });
-    dir.join(files::DONE).is_file() && same_config && same_grid
+    dir.join(files::DONE).is_file()
+        && manifest::damage(dir).is_none()
+        && manifest::manifest(dir).is_some_and(|m| m.depends == Depends::current())
+        && same_config
+        && same_grid
 }
 
 /// Run the sweep of `cfg` over `grid` into `dir`: `config.toml`, `sweep.csv`, the heat map,
-/// then `DONE`. `progress` is called once per constant.
+/// then the `DONE` manifest. `dir` is claimed first ([`manifest::claim`]): files pegrl does
+/// not write in a sweep folder are refused, and a sweep already there is replaced only when
+/// `replace`. `progress` is called once per constant.
 pub fn run_sweep(
     dir: &Path,
     cfg: &ExperimentConfig,
     grid: &[f64],
+    replace: bool,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<sweep::SweepRow>> {
-    create_dir_all(dir)?;
-    remove_stale_temporaries(dir);
-    let _ = std::fs::remove_file(dir.join(files::DONE));
+    manifest::claim(dir, FolderKind::Sweep, replace, None)?;
     let rows = sweep::sweep(cfg, grid, progress)?;
     crate::io::write_atomic(&dir.join(files::CONFIG), cfg.to_toml().as_bytes())?;
     sweep::write(dir, &rows)?;
-    crate::io::write_atomic(&dir.join(files::DONE), b"")?;
+    manifest::write(dir, FolderKind::Sweep, None)?;
     Ok(rows)
 }
 
@@ -259,6 +297,9 @@ pub struct ReproduceSummary {
     pub swept: bool,
     /// The aggregation, when it ran (unsharded invocations only).
     pub aggregate: Option<Aggregate>,
+    /// Finished folders of this invocation's jobs whose files no longer matched their
+    /// manifest, with what differed: run again (or evaluated again, for an `eval/`).
+    pub damaged: Vec<(PathBuf, String)>,
 }
 
 /// What [`aggregate`] wrote.
@@ -274,23 +315,28 @@ pub struct Aggregate {
     pub table: Table3,
 }
 
-/// Remove temporary files (`.<name>.tmp-<pid>`, see [`crate::io::temp_path`]) that a killed
-/// process left in an incomplete run folder.
-fn remove_stale_temporaries(dir: &Path) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
-    for entry in entries.flatten() {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') && name.contains(".tmp-") {
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
+/// What a job's folder holds.
+enum State {
+    /// Nothing finished: run it.
+    Unfinished,
+    /// Finished, but its files do not match its manifest (or it has none): run it again.
+    Damaged(String),
+    /// Finished, intact, of this job's configuration and dependencies.
+    Finished,
 }
 
-/// Whether `dir` holds the finished run of `cfg`. A finished run of another configuration
-/// is an error: skipping it would mix configurations, rerunning it would destroy a result.
-fn finished(dir: &Path, cfg: &ExperimentConfig) -> Result<bool> {
+/// The state of the job folder `dir` of configuration `cfg`. A finished run of another
+/// configuration, or one written under other [`Depends`], is an error: skipping it would mix
+/// configurations or numbers, rerunning it would destroy a result.
+fn state(dir: &Path, cfg: &ExperimentConfig) -> Result<State> {
     if !dir.join(files::DONE).is_file() {
-        return Ok(false);
+        return Ok(State::Unfinished);
+    }
+    if let Some(why) = manifest::damage(dir) {
+        return Ok(State::Damaged(why));
+    }
+    if let Some(m) = manifest::manifest(dir) {
+        refuse_other_depends(dir, &m.depends)?;
     }
     let path = dir.join(files::CONFIG);
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
@@ -304,14 +350,29 @@ fn finished(dir: &Path, cfg: &ExperimentConfig) -> Result<bool> {
             dir.display()
         )));
     }
-    Ok(true)
+    Ok(State::Finished)
 }
 
-/// Run one job, configured by `cfg`, into its folder.
+/// Refuse to go on with results of `dir`, written under `depends`, unless they are this
+/// process's: a resumed reproduction must not mix numbers of two dependency sets.
+fn refuse_other_depends(dir: &Path, depends: &Depends) -> Result<()> {
+    let current = Depends::current();
+    if *depends == current {
+        return Ok(());
+    }
+    Err(Error::Usage(format!(
+        "{} was written under another dependency set than this pegrl's, so its numbers may \
+         differ from what this machine computes and a reproduction would mix the two:\n  \
+         written under: {depends}\n  this pegrl:    {current}\nresume on a machine of the \
+         first kind, or reproduce into another --out",
+        dir.display()
+    )))
+}
+
+/// Run one job, configured by `cfg`, into its folder, replacing what pegrl wrote there.
 fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
     let dir = run_dir(out, job.kind, job.seed);
-    create_dir_all(&dir)?;
-    remove_stale_temporaries(&dir);
+    manifest::claim(&dir, FolderKind::Run, true, None)?;
     let result = experiment::run(cfg, &mut |_, _| {})?;
     // The saved policy's evaluation is written before the run's `DONE`, so a finished run
     // has it: it is what `pegrl eval --policy <run>` gives by default.
@@ -322,12 +383,11 @@ fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
 }
 
 /// Write the default evaluation of `policy`, the policy of the run in `dir` configured by
-/// `cfg`, into `dir/eval/`.
+/// `cfg`, into `dir/eval/`, replacing the evaluation there.
 fn evaluate(dir: &Path, cfg: &ExperimentConfig, policy: &experiment::Policy) -> Result<()> {
     let eval_dir = dir.join(files::EVAL_DIR);
-    remove_stale_temporaries(&eval_dir);
     let eval_cfg = experiment::eval_config(cfg);
-    experiment::write_evaluation(&eval_dir, &eval_cfg, policy, &mut |_, _| {})?;
+    experiment::write_evaluation_into(&eval_dir, &eval_cfg, policy, &mut |_, _| {}, true)?;
     Ok(())
 }
 
@@ -339,18 +399,175 @@ enum Work {
     Evaluate(PathBuf),
 }
 
+/// File name of the job list inside the output folder.
+pub const RECORD_FILE: &str = "reproduction.toml";
+
+/// The `format` field of [`RECORD_FILE`].
+pub const RECORD_FORMAT: &str = "pegrl-reproduction";
+
+/// What a reproduction is to hold, written to `DIR/reproduction.toml` when it starts (by
+/// whichever shard starts first) and checked by every later invocation and by [`merge`]:
+/// the jobs are every experiment of `experiments` for seeds 1 … `seeds`, in the fixed order
+/// of [`all_jobs`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reproduction {
+    /// Always [`RECORD_FORMAT`].
+    pub format: String,
+    /// The version of the record's layout, 1.
+    pub version: u32,
+    /// The version of pegrl that started the reproduction.
+    pub pegrl: String,
+    /// The experiments, in the job order.
+    pub experiments: Vec<ExperimentKind>,
+    /// Seeds 1 … `seeds` of every experiment.
+    pub seeds: usize,
+    /// Number of jobs: experiments × seeds.
+    pub jobs: usize,
+    /// The shard count of the invocation that started it (1 unsharded): job p (0-based)
+    /// belongs to shard p mod `shards` + 1.
+    pub shards: usize,
+    /// The shard that runs the sweep (1), if there is a sweep.
+    pub sweep_shard: usize,
+    /// The sweep's stiffness grid; empty for no sweep.
+    pub sweep_grid: Vec<f64>,
+    /// SHA-256 of each experiment's resolved configuration with `run.seed = 0` (what
+    /// every job's `config.toml` holds but its seed), and of the sweep's under `sweep`.
+    pub config_sha256: BTreeMap<String, String>,
+    /// What the results' bytes depend on, as every run's manifest records it.
+    pub depends: Depends,
+}
+
+/// SHA-256 of `cfg` with its seed set to 0: the same for every job of one experiment.
+fn config_hash(cfg: &ExperimentConfig) -> String {
+    let mut c = cfg.clone();
+    c.run.seed = 0;
+    manifest::sha256_hex(c.to_toml().as_bytes())
+}
+
+impl Reproduction {
+    /// The record of `opts` with sweep grid `grid` (its configuration `sweep_cfg`).
+    fn of(opts: &ReproduceOptions, grid: &[f64], sweep_cfg: &ExperimentConfig) -> Result<Self> {
+        let experiments: Vec<ExperimentKind> =
+            ExperimentKind::ALL.into_iter().filter(|k| opts.experiments.contains(k)).collect();
+        let mut config_sha256 = BTreeMap::new();
+        for &kind in &experiments {
+            config_sha256
+                .insert(kind.name().to_string(), config_hash(&Job { kind, seed: 1 }.config(opts)?));
+        }
+        if !grid.is_empty() {
+            config_sha256.insert(
+                SWEEP_DIR.to_string(),
+                manifest::sha256_hex(sweep_cfg.to_toml().as_bytes()),
+            );
+        }
+        Ok(Reproduction {
+            format: RECORD_FORMAT.to_string(),
+            version: 1,
+            pegrl: env!("CARGO_PKG_VERSION").to_string(),
+            jobs: experiments.len() * opts.seeds,
+            experiments,
+            seeds: opts.seeds,
+            shards: opts.shard.map_or(1, |s| s.count),
+            sweep_shard: if grid.is_empty() { 0 } else { 1 },
+            sweep_grid: grid.to_vec(),
+            config_sha256,
+            depends: Depends::current(),
+        })
+    }
+
+    /// Read `dir/reproduction.toml`, `None` if there is none.
+    pub fn read(dir: &Path) -> Result<Option<Self>> {
+        let path = dir.join(RECORD_FILE);
+        if !path.exists() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let record: Reproduction = toml::from_str(&text).map_err(|e| {
+            Error::format(&path, format!("not a reproduction record: {}", e.message().trim()))
+        })?;
+        if record.format != RECORD_FORMAT || record.version != 1 {
+            return Err(Error::format(
+                &path,
+                format!("field `format`: expected {RECORD_FORMAT} version 1"),
+            ));
+        }
+        Ok(Some(record))
+    }
+
+    fn write(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(RECORD_FILE);
+        let text = toml::to_string(self).map_err(|e| Error::format(&path, e.to_string()))?;
+        let header = "# The job list of this reproduction, written when it started \
+                      (docs/run-folders.md).\n";
+        crate::io::write_atomic(&path, format!("{header}{text}").as_bytes())
+    }
+
+    /// The jobs, in the fixed order.
+    pub fn jobs(&self) -> Vec<Job> {
+        self.experiments
+            .iter()
+            .flat_map(|&kind| (1..=self.seeds as u64).map(move |seed| Job { kind, seed }))
+            .collect()
+    }
+
+    /// Refuse to go on in `dir`, whose record is `self`, with the reproduction `new`.
+    fn check_same(&self, new: &Reproduction, dir: &Path) -> Result<()> {
+        let path = dir.join(RECORD_FILE);
+        if self.depends != new.depends {
+            return refuse_other_depends(&path, &self.depends);
+        }
+        let mut what = Vec::new();
+        if self.experiments != new.experiments {
+            what.push("experiments");
+        }
+        if self.seeds != new.seeds {
+            what.push("seeds");
+        }
+        if self.sweep_grid != new.sweep_grid {
+            what.push("sweep grid");
+        }
+        if self.config_sha256 != new.config_sha256 {
+            what.push("configuration (episodes, --config, or defaults)");
+        }
+        if self.pegrl != new.pegrl {
+            what.push("pegrl version");
+        }
+        if !what.is_empty() {
+            return Err(Error::Usage(format!(
+                "{} records another configuration than this reproduction's (its {} differ): \
+                 use the options it was started with, or another --out",
+                path.display(),
+                what.join(", ")
+            )));
+        }
+        if new.shards > 1 && self.shards > 1 && new.shards != self.shards {
+            return Err(Error::Usage(format!(
+                "{} was started as {} shards, this invocation is one of {}: every shard of \
+                 one reproduction must use the same count",
+                path.display(),
+                self.shards,
+                new.shards
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Run the reproduction described by `opts`: every job of its shard in parallel (rayon),
 /// skipping finished run folders, then, when unsharded, [`aggregate`]. A finished learning
-/// run whose `eval/` is not its default evaluation (missing, unfinished, or overwritten by
-/// a `pegrl eval` with other options) has its saved policy evaluated again, without
-/// retraining. `progress` is called
-/// with (jobs finished or skipped, jobs of this invocation), from worker threads, once
-/// before any job and after every job.
+/// run whose `eval/` is not its default evaluation (missing, unfinished, damaged, or
+/// overwritten by a `pegrl eval` with other options) has its saved policy evaluated again,
+/// without retraining; a finished run whose files no longer match its manifest is run
+/// again (listed in [`ReproduceSummary::damaged`]). `progress` is called with (jobs
+/// finished or skipped, jobs of this invocation), from worker threads, once before any job
+/// and after every job. Shard 1 (or an unsharded invocation) also runs the sweep.
 ///
-/// Every job's configuration is resolved and every finished folder checked before any job
-/// starts, so a bad overlay or a folder of another configuration stops the reproduction at
-/// once. On the first failing job no new job
-/// starts; the error is returned once the running ones end, and a restart resumes.
+/// Every job's configuration is resolved, the folder's `reproduction.toml` compared with
+/// this one, and every finished folder checked before any job starts, so a bad overlay or
+/// a folder of another configuration or dependency set stops the reproduction at once. On
+/// the first failing job no new job starts; the error is returned once the running ones
+/// end, and a restart resumes.
 pub fn reproduce(
     opts: &ReproduceOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
@@ -366,33 +583,59 @@ pub fn reproduce(
     for job in jobs(opts) {
         job.config(opts)?;
     }
-    experiment::prepare_out_dir(&opts.out)?;
+    let record = Reproduction::of(opts, &grid, &sweep_cfg)?;
+    let recorded = Reproduction::read(&opts.out)?;
+    if let Some(r) = &recorded {
+        r.check_same(&record, &opts.out)?;
+    }
     let jobs = jobs(opts);
     let mut todo = Vec::with_capacity(jobs.len());
+    let mut damaged = Vec::new();
     for job in &jobs {
         let cfg = job.config(opts)?;
         let dir = run_dir(&opts.out, job.kind, job.seed);
-        if !finished(&dir, &cfg)? {
-            todo.push((*job, cfg, Work::Run));
-        } else if let Some(policy) = experiment::policy_path(&dir, job.kind)
-            && report::evaluation_of(&dir.join(files::EVAL_DIR), &cfg).is_none()
-        {
-            if !policy.exists() {
-                return Err(Error::Usage(format!(
-                    "{} is a finished run without its saved policy {}, so it cannot be \
-                     evaluated: remove the folder to run it again",
-                    dir.display(),
-                    policy.display()
-                )));
+        match state(&dir, &cfg)? {
+            State::Unfinished => todo.push((*job, cfg, Work::Run)),
+            State::Damaged(why) => {
+                damaged.push((dir, why));
+                todo.push((*job, cfg, Work::Run));
             }
-            todo.push((*job, cfg, Work::Evaluate(policy)));
+            State::Finished => {
+                let Some(policy) = experiment::policy_path(&dir, job.kind) else { continue };
+                let eval_dir = dir.join(files::EVAL_DIR);
+                let eval_damage = eval_dir
+                    .join(files::DONE)
+                    .is_file()
+                    .then(|| manifest::damage(&eval_dir))
+                    .flatten();
+                if eval_damage.is_none() && report::evaluation_of(&eval_dir, &cfg).is_some() {
+                    continue;
+                }
+                if !policy.exists() {
+                    return Err(Error::Usage(format!(
+                        "{} is a finished run without its saved policy {}, so it cannot be \
+                         evaluated: remove the folder to run it again",
+                        dir.display(),
+                        policy.display()
+                    )));
+                }
+                if let Some(why) = eval_damage {
+                    damaged.push((eval_dir, why));
+                }
+                todo.push((*job, cfg, Work::Evaluate(policy)));
+            }
         }
     }
-    // The sweep runs once per (unsharded) reproduction, after the jobs, counted in the
-    // progress one constant at a time.
+    experiment::prepare_out_dir(&opts.out)?;
+    if recorded.is_none() {
+        record.write(&opts.out)?;
+    }
+    // The sweep runs once per reproduction (in shard 1 when sharded), after the jobs,
+    // counted in the progress one constant at a time.
     let sweep_dir = opts.out.join(SWEEP_DIR);
-    let sweep_todo =
-        opts.shard.is_none() && !grid.is_empty() && !sweep_finished(&sweep_dir, &sweep_cfg, &grid);
+    let sweep_todo = opts.shard.is_none_or(|s| s.index == 1)
+        && !grid.is_empty()
+        && !sweep_finished(&sweep_dir, &sweep_cfg, &grid);
     let cells = if sweep_todo { grid.len().pow(3) } else { 0 };
     let jobs_total = jobs.len();
     let total = jobs_total + cells;
@@ -413,7 +656,7 @@ pub fn reproduce(
         Ok::<(), Error>(())
     })?;
     if sweep_todo {
-        run_sweep(&sweep_dir, &sweep_cfg, &grid, &|| {
+        run_sweep(&sweep_dir, &sweep_cfg, &grid, true, &|| {
             progress(done.fetch_add(1, Ordering::SeqCst) + 1, total);
         })?;
     }
@@ -421,7 +664,126 @@ pub fn reproduce(
         Some(_) => None,
         None => Some(aggregate(&opts.out)?),
     };
-    Ok(ReproduceSummary { jobs: jobs_total, ran, skipped, evaluated, swept: sweep_todo, aggregate })
+    Ok(ReproduceSummary {
+        jobs: jobs_total,
+        ran,
+        skipped,
+        evaluated,
+        swept: sweep_todo,
+        aggregate,
+        damaged,
+    })
+}
+
+/// Most missing jobs a refusal of [`merge`] lists one by one.
+const MERGE_LIST: usize = 20;
+
+/// Make the figures and Table 3 of the reproduction in `dir` from its shards' run folders
+/// ([`aggregate`]), running no training and no evaluation. Refused, naming what is
+/// missing and the shard it belongs to, unless every job of `dir/reproduction.toml` is
+/// finished with its manifest intact, of the recorded configuration, with its saved
+/// policy's evaluation, the sweep too if the record has one, all under one [`Depends`];
+/// finished runs outside the job list are refused as well, since Table 3 would count them.
+pub fn merge(dir: &Path) -> Result<Aggregate> {
+    let record = Reproduction::read(dir)?.ok_or_else(|| {
+        Error::Usage(format!(
+            "{} has no {RECORD_FILE}: merge needs the job list that `pegrl reproduce` writes \
+             when it starts (a reproduction made before it can be finished with an unsharded \
+             `pegrl reproduce` of the same options)",
+            dir.display()
+        ))
+    })?;
+    let mut missing: Vec<String> = Vec::new();
+    let mut depends: Vec<(Depends, PathBuf)> = Vec::new();
+    let mut note_depends = |folder: &Path| {
+        if let Some(m) = manifest::manifest(folder)
+            && !depends.iter().any(|(d, _)| *d == m.depends)
+        {
+            depends.push((m.depends, folder.to_path_buf()));
+        }
+    };
+    for (position, job) in record.jobs().iter().enumerate() {
+        let shard = position % record.shards.max(1) + 1;
+        let run = run_dir(dir, job.kind, job.seed);
+        let name = format!("{}/seed-{}", job.kind, job.seed);
+        let why = if !run.is_dir() {
+            Some("missing (no folder)".to_string())
+        } else if !run.join(files::DONE).is_file() {
+            Some("unfinished (no DONE: still running, or killed)".to_string())
+        } else if let Some(why) = manifest::damage(&run) {
+            Some(format!("damaged: {why}"))
+        } else {
+            note_depends(&run);
+            let config = ExperimentConfig::load(&run.join(files::CONFIG))?;
+            let eval = run.join(files::EVAL_DIR);
+            if record.config_sha256.get(job.kind.name()) != Some(&config_hash(&config))
+                || config.run.seed != job.seed
+            {
+                Some("of another configuration than the record's".to_string())
+            } else if job.kind.learns() && report::evaluation_of(&eval, &config).is_none() {
+                Some("its saved policy's evaluation (eval/) is missing or unfinished".to_string())
+            } else if job.kind.learns()
+                && let Some(why) = manifest::damage(&eval)
+            {
+                Some(format!("eval/ damaged: {why}"))
+            } else {
+                None
+            }
+        };
+        if let Some(why) = why {
+            missing.push(format!("shard {shard}/{}: {name}: {why}", record.shards));
+        }
+    }
+    if !record.sweep_grid.is_empty() {
+        let sweep_dir = dir.join(SWEEP_DIR);
+        let ok = sweep_dir.join(files::DONE).is_file()
+            && manifest::damage(&sweep_dir).is_none()
+            && ExperimentConfig::load(&sweep_dir.join(files::CONFIG)).is_ok_and(|c| {
+                record.config_sha256.get(SWEEP_DIR)
+                    == Some(&manifest::sha256_hex(c.to_toml().as_bytes()))
+            });
+        if ok {
+            note_depends(&sweep_dir);
+        } else {
+            missing.push(format!(
+                "shard {}/{}: {SWEEP_DIR}/: missing, unfinished, damaged or of another configuration",
+                record.sweep_shard, record.shards
+            ));
+        }
+    }
+    let expected: std::collections::BTreeSet<(ExperimentKind, u64)> =
+        record.jobs().iter().map(|j| (j.kind, j.seed)).collect();
+    for (kind, runs) in report::read_runs(dir).unwrap_or_default() {
+        for r in runs {
+            if !expected.contains(&(kind, r.seed)) {
+                missing.push(format!(
+                    "{}: a finished run outside the job list, which Table 3 would count",
+                    r.path.display()
+                ));
+            }
+        }
+    }
+    if depends.len() > 1 {
+        let list: Vec<String> =
+            depends.iter().map(|(d, p)| format!("{d} (e.g. {})", p.display())).collect();
+        missing
+            .push(format!("the shards ran under different dependency sets: {}", list.join("; ")));
+    }
+    if !missing.is_empty() {
+        let n = missing.len();
+        let mut lines: Vec<String> = missing.into_iter().take(MERGE_LIST).collect();
+        if n > MERGE_LIST {
+            lines.push(format!("… and {} more", n - MERGE_LIST));
+        }
+        return Err(Error::Usage(format!(
+            "{}: cannot merge, {n} of the recorded jobs are not finished and intact \
+             (merge runs nothing; rerun the shards named, e.g. `pegrl reproduce --shard I/N` \
+             with the options of {RECORD_FILE}):\n  - {}",
+            dir.display(),
+            lines.join("\n  - ")
+        )));
+    }
+    aggregate(dir)
 }
 
 /// Draw the figures and write Table 3 from every finished run under `out` (whichever shard
@@ -432,6 +794,9 @@ pub fn aggregate(out: &Path) -> Result<Aggregate> {
     let runs = report::read_runs(out)?;
     let fig_dir = out.join(FIGURES_DIR);
     create_dir_all(&fig_dir)?;
+    // Only the aggregation writes here, so the temporary files of a killed one are its own.
+    remove_stale_temporaries(&fig_dir);
+    remove_stale_temporaries(out);
     let mut figures = Vec::new();
     for (&kind, folders) in &runs {
         let Some(first) = folders.first() else { continue };
@@ -493,6 +858,24 @@ mod tests {
             let e = bad.parse::<Shard>().unwrap_err();
             assert!(e.contains("1 ≤ I ≤ N") && e.contains(&format!("`{bad}`")), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn a_slurm_array_numbers_the_shards_from_its_first_task() {
+        fn env<'a>(vars: &'a [(&str, &str)]) -> impl Fn(&str) -> Option<String> + 'a {
+            move |name: &str| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
+        }
+        let zero_based = [
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+            ("SLURM_ARRAY_TASK_MAX", "7"),
+            ("SLURM_ARRAY_TASK_COUNT", "8"),
+        ];
+        assert_eq!(Shard::from_slurm(env(&zero_based)), Ok(Shard { index: 1, count: 8 }));
+        let last = [("SLURM_ARRAY_TASK_ID", "8"), ("SLURM_ARRAY_TASK_COUNT", "8")];
+        assert_eq!(Shard::from_slurm(env(&last)), Ok(Shard { index: 8, count: 8 }));
+        let beyond = [("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_COUNT", "8")];
+        assert!(Shard::from_slurm(env(&beyond)).is_err());
     }
 
     #[test]

@@ -17,6 +17,7 @@ use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::{ContinuousPeg, DepthBins, FuzzyAgent, ObservationScale};
 use crate::env::{Agent, Environment};
 use crate::error::{Error, Result, require, require_count};
+use crate::experiment::manifest::{self, FolderKind};
 use crate::experiment::record::{EpisodeRecord, StepRecord};
 use crate::fuzzy::controller::{FuzzyControlConfig, FuzzyStiffness};
 use crate::io::{create_dir_all, write_atomic, write_atomic_with};
@@ -631,7 +632,8 @@ pub mod files {
     pub const STEPS: &str = "steps.csv";
     /// The paper-style figure (`figure.png`, `figure.svg`).
     pub const FIGURE_STEM: &str = "figure";
-    /// Written last: its presence marks a complete run folder.
+    /// Written last, the manifest of the folder ([`crate::experiment::manifest`]): its
+    /// presence marks a complete run folder.
     pub const DONE: &str = "DONE";
     /// The evaluation of a run's saved policy, itself a run folder inside the run folder
     /// (`pegrl eval`'s default output; `pegrl reproduce` writes it for every learned policy).
@@ -675,18 +677,45 @@ pub fn policy_path(dir: &Path, kind: ExperimentKind) -> Option<PathBuf> {
 }
 
 /// [`evaluate`] `policy` under `config` and write the result to the run folder `out`
-/// without a policy file: the evaluated policy is the loaded one, unchanged.
+/// without a policy file: the evaluated policy is the loaded one, unchanged. `out` is
+/// claimed first ([`manifest::claim`]): a folder holding a training run, another policy's
+/// evaluation or files pegrl does not write there is refused before any episode runs.
 pub fn write_evaluation(
     out: &Path,
     config: &ExperimentConfig,
     policy: &Policy,
     progress: Progress<'_>,
 ) -> Result<RunResult> {
+    write_evaluation_into(out, config, policy, progress, false)
+}
+
+/// [`write_evaluation`]; `replace` lets a reproduction replace whatever evaluation its own
+/// run folder holds.
+pub(crate) fn write_evaluation_into(
+    out: &Path,
+    config: &ExperimentConfig,
+    policy: &Policy,
+    progress: Progress<'_>,
+    replace: bool,
+) -> Result<RunResult> {
+    let hash = policy_sha256(policy)?;
+    manifest::claim(out, FolderKind::Evaluation, replace, Some(&hash))?;
     prepare_out_dir(out)?;
     let result = RunResult { policy: None, ..evaluate(config, policy, progress)? };
     write_schedule(out, config, policy, &result)?;
-    write_run(out, config, &result)?;
+    write_files(out, config, &result)?;
+    manifest::write(out, FolderKind::Evaluation, Some(hash))?;
     Ok(result)
+}
+
+/// SHA-256 of a policy's text, as its file holds it: what names the policy of an
+/// evaluation in its manifest.
+pub fn policy_sha256(policy: &Policy) -> Result<String> {
+    let text = match policy {
+        Policy::QTable(t) => t.to_text(),
+        Policy::Actor(a) => a.to_text()?,
+    };
+    Ok(manifest::sha256_hex(text.as_bytes()))
 }
 
 /// Stem of the "what was learned" figure of an evaluation (`schedule.png`, `.svg`).
@@ -742,14 +771,25 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Write a run folder: configuration, CSVs, figure, policy, then the `DONE` marker. Every
-/// file is written atomically; a folder without `DONE` is incomplete.
+/// Write a run folder: configuration, CSVs, figure, policy, then the `DONE` manifest
+/// ([`manifest::write`]). Every file is written atomically; a folder without `DONE` is
+/// incomplete. The folder is expected to be claimed ([`manifest::claim`]) by the caller:
+/// this writes its own files and removes nothing.
 pub fn write_run(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Result<()> {
     create_dir_all(dir)?;
-    let _ = std::fs::remove_file(dir.join(files::DONE));
-    // A folder reused for another experiment must not keep the old run's policy.
-    for stale in [QTABLE_FILE, ACTOR_FILE] {
-        let _ = std::fs::remove_file(dir.join(stale));
+    write_files(dir, config, result)?;
+    let hash = result.policy.as_ref().map(policy_sha256).transpose()?;
+    manifest::write(dir, FolderKind::Run, hash)?;
+    Ok(())
+}
+
+/// The files of [`write_run`], without `DONE`.
+fn write_files(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Result<()> {
+    if dir.join(files::DONE).exists() {
+        return Err(Error::Other(format!(
+            "{} is finished (DONE): a finished folder is never written over",
+            dir.display()
+        )));
     }
     write_atomic(&dir.join(files::CONFIG), config.to_toml().as_bytes())?;
     let ep_path = dir.join(files::EPISODES);
@@ -773,7 +813,7 @@ pub fn write_run(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> R
         }
         None => {}
     }
-    write_atomic(&dir.join(files::DONE), b"")
+    Ok(())
 }
 
 /// The default run folder of an experiment: `runs/<experiment>/seed-<seed>`.

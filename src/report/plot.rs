@@ -5,7 +5,7 @@
 //! Every figure is written twice, `<stem>.png` and `<stem>.svg`: the suffix is appended to
 //! the whole file name of `out_stem`, so a stem such as `figs/fig9.sarsa` keeps its dot.
 //! The folder must exist (see [`crate::io::create_dir_all`]). Both files are drawn to
-//! temporary siblings ([`crate::io::temp_path`]) and renamed into place, the SVG first and
+//! temporary siblings ([`crate::io::TEMP_PREFIX`]) and renamed into place, the SVG first and
 //! the PNG only after it, so a failure while drawing or writing leaves neither a partial
 //! file, nor a temporary one, nor a lone new file (a previous pair, if any, stays).
 //!
@@ -623,24 +623,11 @@ trait Drawing {
         Ok(buffer)
     }
 
-    /// Draw the PNG to `tmp`. The bitmap encoder picks the format from the file extension,
-    /// which `tmp` lacks, so it is drawn to `<tmp>.png` and renamed to `tmp`. Errors name
-    /// `png`, the file the caller asked for.
+    /// Draw the PNG to `tmp`, whose name ends with `png`'s (the bitmap encoder picks the
+    /// format from the extension). Errors name `png`, the file the caller asked for.
     fn render_png(&self, tmp: &Path, png: &Path) -> Result<()> {
-        let name = tmp.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let drawn_to = tmp.with_file_name(format!("{name}.png"));
-        let outcome = {
-            let root = BitMapBackend::new(&drawn_to, self.size()).into_drawing_area();
-            self.draw(&root).and_then(|()| root.present()).map_err(|e| drawing_error(png, e))
-            // The backend is dropped here; on error it makes a last attempt to save, which
-            // is why the clean-up below comes after this block.
-        };
-        let outcome =
-            outcome.and_then(|()| std::fs::rename(&drawn_to, tmp).map_err(|e| Error::io(png, e)));
-        if outcome.is_err() {
-            let _ = std::fs::remove_file(&drawn_to);
-        }
-        outcome
+        let root = BitMapBackend::new(tmp, self.size()).into_drawing_area();
+        self.draw(&root).and_then(|()| root.present()).map_err(|e| drawing_error(png, e))
     }
 }
 

@@ -1,0 +1,385 @@
+//! Run folders are written once and prove they are whole: the `pegrl` binary end to end on
+//! the write-once rules, the `DONE` manifest, stale temporary files, and a sharded
+//! reproduction merged by `pegrl merge` (docs/run-folders.md).
+//!
+//! Every command runs inside a fresh temporary folder with 2-episode runs: the point is
+//! what happens to the files, not what is learned.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use tempfile::TempDir;
+
+fn pegrl_with(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pegrl"))
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(cwd)
+        .output()
+        .expect("the pegrl binary starts")
+}
+
+fn pegrl(cwd: &Path, args: &[&str]) -> Output {
+    pegrl_with(cwd, args, &[])
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[track_caller]
+fn ok(out: Output, what: &str) -> String {
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    text(&out.stdout)
+}
+
+/// A refusal: non-zero exit, no panic, a message; returns stderr.
+#[track_caller]
+fn fails(out: Output, what: &str) -> String {
+    let err = text(&out.stderr);
+    assert!(
+        !out.status.success() && out.status.code().is_some(),
+        "{what}: expected a refusal, got {:?}\nstdout:\n{}\nstderr:\n{err}",
+        out.status.code(),
+        text(&out.stdout)
+    );
+    assert!(!err.contains("panicked"), "{what}: panicked:\n{err}");
+    assert!(!err.trim().is_empty(), "{what}: failed without a message");
+    err
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("temporary paths are UTF-8")
+}
+
+/// Every file under `dir`, by path relative to it, with its bytes.
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                out.insert(
+                    path.strip_prefix(root).unwrap().to_path_buf(),
+                    std::fs::read(&path).unwrap(),
+                );
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    if dir.exists() {
+        walk(dir, dir, &mut out);
+    }
+    out
+}
+
+#[track_caller]
+fn assert_same_tree(a: &BTreeMap<PathBuf, Vec<u8>>, b: &BTreeMap<PathBuf, Vec<u8>>, what: &str) {
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>(), "{what}: file lists");
+    for (path, bytes) in a {
+        assert!(b[path] == *bytes, "{what}: {} differs", path.display());
+    }
+}
+
+fn run(root: &Path, experiment: &str, seed: u64, out: &Path, extra: &[&str]) -> Output {
+    let seed = seed.to_string();
+    let mut args = vec!["run", experiment, "--episodes", "2", "--seed", &seed, "--out", s(out)];
+    args.extend_from_slice(extra);
+    pegrl(root, &args)
+}
+
+#[test]
+fn eval_refuses_a_training_run_and_another_policys_evaluation_and_loses_nothing() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let before = tree(&r);
+    let policy = r.join("policy.qtable");
+    let err = fails(
+        pegrl(root.path(), &["eval", "--policy", s(&policy), "--episodes", "2", "--out", s(&r)]),
+        "eval --out <the training run>",
+    );
+    assert!(err.contains("training run") && err.contains(s(&r)), "{err}");
+    assert_same_tree(&before, &tree(&r), "the training run after the refused eval");
+
+    // An evaluation of one policy is not overwritten by another policy's, but by its own.
+    let r2 = root.path().join("r2");
+    ok(run(root.path(), "sarsa", 4, &r2, &[]), "run sarsa seed 4");
+    let e = root.path().join("e");
+    ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2", "--out", s(&e)]), "eval");
+    let first = tree(&e);
+    let err = fails(
+        pegrl(root.path(), &["eval", "--policy", s(&r2), "--episodes", "2", "--out", s(&e)]),
+        "eval of another policy into an evaluation",
+    );
+    assert!(err.contains("another policy"), "{err}");
+    assert_same_tree(&first, &tree(&e), "the evaluation after the refused eval");
+    ok(
+        pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2", "--out", s(&e)]),
+        "the same policy's evaluation again",
+    );
+    assert_same_tree(&first, &tree(&e), "the same evaluation, written again");
+    let done = std::fs::read_to_string(e.join("DONE")).unwrap();
+    assert!(done.contains("kind = \"evaluation\"") && done.contains("policy_sha256"), "{done}");
+}
+
+#[test]
+fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothing_else() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]), "eval into r/eval");
+    assert!(r.join("eval").join("DONE").is_file());
+    let before = tree(&r);
+
+    let err = fails(run(root.path(), "constant", 3, &r, &[]), "run into a finished run");
+    assert!(err.contains("finished") && err.contains("--force"), "{err}");
+    assert_same_tree(&before, &tree(&r), "after the refusal");
+
+    std::fs::write(r.join("notes.txt"), b"mine").unwrap();
+    std::fs::write(r.join("eval").join("plot.py"), b"mine too").unwrap();
+    let err =
+        fails(run(root.path(), "constant", 3, &r, &["--force"]), "--force with foreign files");
+    assert!(err.contains("notes.txt") && err.contains("plot.py"), "names them: {err}");
+    assert!(r.join("policy.qtable").exists() && r.join("eval").join("DONE").exists());
+    std::fs::remove_file(r.join("notes.txt")).unwrap();
+    std::fs::remove_file(r.join("eval").join("plot.py")).unwrap();
+
+    ok(run(root.path(), "constant", 3, &r, &["--force"]), "run --force");
+    let names: Vec<String> = tree(&r).keys().map(|p| p.display().to_string()).collect();
+    assert_eq!(
+        names,
+        ["DONE", "config.toml", "episodes.csv", "figure.png", "figure.svg", "steps.csv"],
+        "the sarsa policy and its eval/ are gone, the constant run is there"
+    );
+    // The forced run is the run a fresh folder gets, byte for byte.
+    let fresh = root.path().join("fresh");
+    ok(run(root.path(), "constant", 3, &fresh, &[]), "run into a fresh folder");
+    assert_same_tree(&tree(&fresh), &tree(&r), "forced and fresh run");
+}
+
+/// `reproduce` of all five experiments, 1 seed of 2 episodes, no sweep, into `dir`.
+fn small_reproduction(root: &Path, dir: &Path) -> String {
+    ok(
+        pegrl(
+            root,
+            &["reproduce", "--seeds", "1", "--episodes", "2", "--no-sweep", "--out", s(dir)],
+        ),
+        "reproduce",
+    )
+}
+
+#[test]
+fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("rep");
+    small_reproduction(root.path(), &d);
+    let before = tree(&d);
+    let expect = root.path().join("easy.toml");
+    std::fs::write(
+        &expect,
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0.0\nwhy = \"holds\"\n",
+    )
+    .unwrap();
+    ok(pegrl(root.path(), &["compare", s(&d)]), "compare of the intact folder");
+
+    // episodes.csv cut at a line boundary, and one digit of steps.csv changed.
+    let episodes = d.join("sarsa/seed-1/episodes.csv");
+    let full = std::fs::read_to_string(&episodes).unwrap();
+    let first_two: Vec<&str> = full.lines().take(2).collect();
+    std::fs::write(&episodes, first_two.join("\n") + "\n").unwrap();
+    let steps = d.join("fuzzy/seed-1/steps.csv");
+    let mut bytes = std::fs::read(&steps).unwrap();
+    let digit = bytes.iter().rposition(|b| b.is_ascii_digit() && *b != b'9').unwrap();
+    bytes[digit] += 1;
+    std::fs::write(&steps, &bytes).unwrap();
+
+    for (what, out) in [
+        ("compare", pegrl(root.path(), &["compare", s(&d)])),
+        (
+            "check --reuse",
+            pegrl(root.path(), &["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)]),
+        ),
+    ] {
+        let err = fails(out, what);
+        assert!(err.contains("sarsa/seed-1") && err.contains("episodes.csv"), "{what}: {err}");
+        assert!(err.contains("fuzzy/seed-1") && err.contains("steps.csv"), "{what}: {err}");
+    }
+
+    let out = pegrl(
+        root.path(),
+        &["reproduce", "--seeds", "1", "--episodes", "2", "--no-sweep", "--out", s(&d)],
+    );
+    let err = text(&out.stderr);
+    let said = ok(out, "reproduce over the damaged folder");
+    assert!(said.contains("2 run now"), "{said}");
+    assert!(err.contains("sarsa/seed-1") && err.contains("episodes.csv"), "warned: {err}");
+    assert_same_tree(&before, &tree(&d), "the reproduction after the rerun");
+    ok(pegrl(root.path(), &["compare", s(&d)]), "compare after the rerun");
+
+    // A resume under another dependency set (simulated by editing a manifest) is refused.
+    let done = d.join("ddpg/seed-1/DONE");
+    let manifest = std::fs::read_to_string(&done).unwrap();
+    let edited = manifest.replacen("cpu_features = [", "cpu_features = [\"other-kernel\", ", 1);
+    assert_ne!(edited, manifest, "the manifest records the CPU features:\n{manifest}");
+    std::fs::write(&done, &edited).unwrap();
+    let before = tree(&d);
+    let err = fails(
+        pegrl(
+            root.path(),
+            &["reproduce", "--seeds", "1", "--episodes", "2", "--no-sweep", "--out", s(&d)],
+        ),
+        "resume under another dependency set",
+    );
+    assert!(err.contains("dependency set") && err.contains("ddpg/seed-1"), "{err}");
+    assert!(err.contains("other-kernel"), "says what differs: {err}");
+    assert_same_tree(&before, &tree(&d), "after the refused resume");
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare of mixed dependencies");
+    assert!(err.contains("dependency sets"), "{err}");
+}
+
+#[test]
+fn stale_temporary_files_of_killed_runs_are_removed_and_only_those() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("rep");
+    small_reproduction(root.path(), &d);
+    let figures = d.join("figures");
+    // 4194305 is above Linux's largest process id: the process that wrote these is gone.
+    let stale = [
+        figures.join(".aggregate-sarsa.png.tmp-4194305.png"),
+        figures.join(".pegrl-tmp-4194305-Ab12Cd-aggregate-ddpg.png"),
+        d.join(".pegrl-tmp-4194305-Zz99Yy-table3.md"),
+    ];
+    let kept = [figures.join(".notes"), figures.join("my.tmp-4194305.txt")];
+    for f in stale.iter().chain(&kept) {
+        std::fs::write(f, b"half").unwrap();
+    }
+    // An interrupted run: no DONE, and a killed writer's temporary file.
+    let interrupted = d.join("constant/seed-1");
+    std::fs::remove_file(interrupted.join("DONE")).unwrap();
+    let run_tmp = interrupted.join(".pegrl-tmp-4194305-q1w2e3-steps.csv");
+    std::fs::write(&run_tmp, b"half").unwrap();
+
+    small_reproduction(root.path(), &d);
+    for f in &stale {
+        assert!(!f.exists(), "{} is left", f.display());
+    }
+    assert!(!run_tmp.exists(), "{} is left", run_tmp.display());
+    for f in &kept {
+        assert!(f.exists(), "{} is not pegrl's and was removed", f.display());
+    }
+
+    // `run --force` removes a killed run's temporary files too.
+    let r = root.path().join("r");
+    ok(run(root.path(), "constant", 1, &r, &[]), "run");
+    let tmp = r.join(".pegrl-tmp-4194305-x-figure.png");
+    std::fs::write(&tmp, b"half").unwrap();
+    ok(run(root.path(), "constant", 1, &r, &["--force"]), "run --force");
+    assert!(!tmp.exists());
+}
+
+#[test]
+fn shards_in_separate_processes_then_merge_give_the_unsharded_table_and_figures() {
+    let root = TempDir::new().unwrap();
+    let common = ["--seeds", "2", "--episodes", "2", "--sweep-grid", "1"];
+    let whole = root.path().join("whole");
+    let mut args = vec!["reproduce", "--out", s(&whole)];
+    args.extend_from_slice(&common);
+    ok(pegrl(root.path(), &args), "unsharded reproduce");
+
+    let sharded = root.path().join("sharded");
+    let spawn = |shard: &str, env: &[(&str, &str)]| {
+        let mut args = vec!["reproduce", "--out", s(&sharded), "--shard", shard];
+        args.extend_from_slice(&common);
+        Command::new(env!("CARGO_BIN_EXE_pegrl"))
+            .args(&args)
+            .envs(env.iter().copied())
+            .current_dir(root.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the pegrl binary starts")
+    };
+    // Shards 1 and 3 at once, shard 3 from a Slurm array task's environment.
+    let slurm = [
+        ("SLURM_ARRAY_TASK_ID", "3"),
+        ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ("SLURM_ARRAY_TASK_MIN", "1"),
+        ("SLURM_ARRAY_TASK_MAX", "3"),
+    ];
+    let children = [spawn("1/3", &[]), spawn("slurm", &slurm)];
+    for child in children {
+        let said = ok(child.wait_with_output().unwrap(), "a shard");
+        assert!(said.contains("pegrl merge"), "{said}");
+    }
+    let record = std::fs::read_to_string(sharded.join("reproduction.toml")).unwrap();
+    assert!(record.contains("shards = 3") && record.contains("jobs = 10"), "{record}");
+
+    // Shard 2 is missing: merge names it, writes nothing and runs nothing.
+    let before = tree(&sharded);
+    let err = fails(pegrl(root.path(), &["merge", s(&sharded)]), "merge without shard 2");
+    assert!(err.contains("shard 2/3") && err.contains("missing"), "{err}");
+    assert!(!err.contains("shard 1/3") && !err.contains("shard 3/3"), "{err}");
+    assert_same_tree(&before, &tree(&sharded), "after the refused merge");
+    // An unfinished job of shard 2 (a shard still running) is named as such.
+    std::fs::create_dir_all(sharded.join("fuzzy/seed-1")).unwrap();
+    let err = fails(pegrl(root.path(), &["merge", s(&sharded)]), "merge with a running shard");
+    assert!(err.contains("fuzzy/seed-1: unfinished"), "{err}");
+    std::fs::remove_dir(sharded.join("fuzzy/seed-1")).unwrap();
+
+    ok(spawn("2/3", &[]).wait_with_output().unwrap(), "shard 2");
+    let said = ok(pegrl(root.path(), &["merge", s(&sharded)]), "merge");
+    assert!(said.contains("Episodes to converge"), "Table 3 printed:\n{said}");
+    let (mut a, mut b) = (tree(&whole), tree(&sharded));
+    // The job lists differ in their shard count only.
+    let record = Path::new("reproduction.toml");
+    let (ra, rb) = (text(&a.remove(record).unwrap()), text(&b.remove(record).unwrap()));
+    assert_eq!(ra.replace("shards = 1", "shards = 3"), rb);
+    assert_same_tree(&a, &b, "the merged shards and the unsharded reproduction");
+    assert!(b.contains_key(Path::new("table3.md")));
+    assert!(b.contains_key(Path::new("figures/aggregate-ddpg.png")));
+    assert!(b.contains_key(Path::new("sweep/sweep.csv")), "shard 1 ran the sweep");
+}
+
+#[test]
+fn merge_refuses_a_folder_without_a_job_list() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("d");
+    std::fs::create_dir(&d).unwrap();
+    let err = fails(pegrl(root.path(), &["merge", s(&d)]), "merge of a folder without a record");
+    assert!(err.contains("reproduction.toml"), "{err}");
+    assert_eq!(tree(&d).len(), 0);
+}
+
+#[test]
+fn shard_from_slurm_needs_the_array_environment() {
+    let root = TempDir::new().unwrap();
+    let err = fails(
+        pegrl_with(
+            root.path(),
+            &["reproduce", "--shard", "slurm"],
+            &[("SLURM_ARRAY_TASK_ID", "2")],
+        ),
+        "--shard slurm without SLURM_ARRAY_TASK_COUNT",
+    );
+    assert!(err.contains("SLURM_ARRAY_TASK_COUNT"), "{err}");
+    let stepped = [
+        ("SLURM_ARRAY_TASK_ID", "3"),
+        ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ("SLURM_ARRAY_TASK_MIN", "1"),
+        ("SLURM_ARRAY_TASK_MAX", "7"),
+    ];
+    let err = fails(
+        pegrl_with(root.path(), &["reproduce", "--shard", "slurm"], &stepped),
+        "--shard slurm of an array with a step",
+    );
+    assert!(err.contains("consecutive"), "{err}");
+    assert!(!root.path().join("runs").exists(), "nothing written");
+}
