@@ -678,11 +678,15 @@ fn no_progress_bar_control_characters_when_not_a_terminal() {
 }
 
 #[test]
-fn reused_out_folder_holds_no_stale_policy() {
+fn reused_out_folder_needs_force_and_then_holds_no_stale_policy() {
     let root = TempDir::new().unwrap();
-    run(root.path(), "sarsa", 2, 3, "x");
-    let dir = run(root.path(), "constant", 2, 3, "x");
+    let dir = run(root.path(), "sarsa", 2, 3, "x");
+    let args = ["run", "constant", "--episodes", "2", "--seed", "3", "--out", s(&dir)];
+    let err = fails(pegrl(root.path(), &args), "run into a finished run");
+    assert!(err.contains("--force") && err.contains(s(&dir)), "{err}");
+    ok(pegrl(root.path(), &[&args[..], &["--force"]].concat()), "run --force");
     check_run_folder(&dir, "constant", 2);
+    assert!(!dir.join("policy.qtable").exists(), "the sarsa policy is left");
 }
 
 #[test]

@@ -111,6 +111,13 @@ impl Shard {
                 "`slurm` needs an array of consecutive task ids (e.g. --array=1-8), got                  SLURM_ARRAY_TASK_ID {id}, MIN {min}, MAX {max:?}, COUNT {count}"
             ));
         }
+        if count == 1 && id != 1 {
+            // A task resubmitted alone (`--array=3`) is no longer numbered among its shards.
+            return Err(format!(
+                "`slurm`: a one-task array (task {id}) does not say how many shards there \
+                 are: pass --shard {id}/N with the reproduction's shard count"
+            ));
+        }
         Shard::new(id - min + 1, count).map_err(|e| e.to_string())
     }
 }
@@ -876,6 +883,13 @@ mod tests {
         assert_eq!(Shard::from_slurm(env(&last)), Ok(Shard { index: 8, count: 8 }));
         let beyond = [("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_COUNT", "8")];
         assert!(Shard::from_slurm(env(&beyond)).is_err());
+        let alone = [
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "3"),
+            ("SLURM_ARRAY_TASK_MAX", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "1"),
+        ];
+        assert!(Shard::from_slurm(env(&alone)).unwrap_err().contains("--shard 3/N"));
     }
 
     #[test]
