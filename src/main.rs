@@ -181,7 +181,7 @@ struct ReproduceArgs {
     #[arg(long, default_value = "runs/reproduce")]
     out: PathBuf,
     /// Run only shard I of N (1-based), e.g. 2/8, or `slurm` for the array task's
-    /// (SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT); shard 1 also runs the sweep.
+    /// (SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT); each shard runs 1/N of the sweep too.
     #[arg(long, value_name = "I/N|slurm")]
     shard: Option<Shard>,
     /// Episodes of every training run (default: each experiment's own); the evaluations and
@@ -488,7 +488,11 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         0 => String::new(),
         n => format!(", {n} of them with their saved policy evaluated again"),
     };
-    let swept = if summary.swept { ", and the constant-stiffness sweep" } else { "" };
+    let swept = match (summary.swept, opts.shard) {
+        (false, _) => "",
+        (true, None) => ", and the constant-stiffness sweep",
+        (true, Some(_)) => ", and its part of the constant-stiffness sweep",
+    };
     say!(
         "reproduce: {} runs ({} run now, {} already finished{evaluated}){swept} in {:.1} s, results in {}",
         summary.jobs,

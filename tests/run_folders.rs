@@ -288,7 +288,8 @@ fn stale_temporary_files_of_killed_runs_are_removed_and_only_those() {
 #[test]
 fn shards_in_separate_processes_then_merge_give_the_unsharded_table_and_figures() {
     let root = TempDir::new().unwrap();
-    let common = ["--seeds", "2", "--episodes", "2", "--sweep-grid", "1"];
+    // 8 constants in the sweep, split over the 3 shards like the jobs.
+    let common = ["--seeds", "2", "--episodes", "2", "--sweep-grid", "1,2"];
     let whole = root.path().join("whole");
     let mut args = vec!["reproduce", "--out", s(&whole)];
     args.extend_from_slice(&common);
@@ -326,6 +327,7 @@ fn shards_in_separate_processes_then_merge_give_the_unsharded_table_and_figures(
     let before = tree(&sharded);
     let err = fails(pegrl(root.path(), &["merge", s(&sharded)]), "merge without shard 2");
     assert!(err.contains("shard 2/3") && err.contains("missing"), "{err}");
+    assert!(err.contains("shard 2/3: sweep-shards/2-of-3/"), "the sweep's part: {err}");
     assert!(!err.contains("shard 1/3") && !err.contains("shard 3/3"), "{err}");
     assert_same_tree(&before, &tree(&sharded), "after the refused merge");
     // An unfinished job of shard 2 (a shard still running) is named as such.
@@ -338,6 +340,12 @@ fn shards_in_separate_processes_then_merge_give_the_unsharded_table_and_figures(
     let said = ok(pegrl(root.path(), &["merge", s(&sharded)]), "merge");
     assert!(said.contains("Episodes to converge"), "Table 3 printed:\n{said}");
     let (mut a, mut b) = (tree(&whole), tree(&sharded));
+    // The shards' parts of the sweep are beside the assembled sweep.
+    let parts: Vec<PathBuf> = b.keys().filter(|p| p.starts_with("sweep-shards")).cloned().collect();
+    assert_eq!(parts.len(), 9, "config.toml, sweep.csv and DONE of 3 parts: {parts:?}");
+    for p in parts {
+        b.remove(&p);
+    }
     // The job lists differ in their shard count only.
     let record = Path::new("reproduction.toml");
     let (ra, rb) = (text(&a.remove(record).unwrap()), text(&b.remove(record).unwrap()));
@@ -345,7 +353,7 @@ fn shards_in_separate_processes_then_merge_give_the_unsharded_table_and_figures(
     assert_same_tree(&a, &b, "the merged shards and the unsharded reproduction");
     assert!(b.contains_key(Path::new("table3.md")));
     assert!(b.contains_key(Path::new("figures/aggregate-ddpg.png")));
-    assert!(b.contains_key(Path::new("sweep/sweep.csv")), "shard 1 ran the sweep");
+    assert!(b.contains_key(Path::new("sweep/sweep.png")), "merge assembled the sweep");
 }
 
 #[test]

@@ -24,9 +24,10 @@
 //! reproduction never leaves a half-written file.
 //!
 //! Scale-out: the jobs are every (experiment, seed) pair in a fixed order; shard I/N runs
-//! the jobs at positions p with p mod N = I − 1, and shard 1 also runs the sweep. A sharded
-//! invocation makes no figures and no table: [`merge`] (`pegrl merge`) makes them from the
-//! shards' folder once every job of `reproduction.toml` is finished, and never trains.
+//! the jobs at positions p with p mod N = I − 1, and the sweep's constants at positions
+//! p with p mod N = I − 1 into `DIR/sweep-shards/I-of-N/`. A sharded invocation makes no
+//! figures and no table: [`merge`] (`pegrl merge`) assembles the sweep and makes them from
+//! the shards' folder once every job of `reproduction.toml` is finished, and never trains.
 
 use crate::error::{Error, Result};
 use crate::experiment::manifest::{self, Depends, FolderKind};
@@ -47,6 +48,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Folder of the constant-stiffness sweep inside the output folder.
 pub const SWEEP_DIR: &str = "sweep";
+
+/// Folder of the parts of the sweep that the shards of a sharded reproduction run, one
+/// sub-folder `<I>-of-<N>` per shard, which [`merge`] assembles into [`SWEEP_DIR`].
+pub const SWEEP_SHARDS_DIR: &str = "sweep-shards";
 
 /// Folder of the aggregate figures inside the output folder.
 pub const FIGURES_DIR: &str = "figures";
@@ -268,6 +273,59 @@ pub fn run_sweep(
     Ok(rows)
 }
 
+/// The folder of shard `shard`'s part of the sweep.
+pub fn sweep_part_dir(out: &Path, shard: Shard) -> PathBuf {
+    out.join(SWEEP_SHARDS_DIR).join(format!("{}-of-{}", shard.index, shard.count))
+}
+
+/// The constants of the sweep over `grid` that `shard` runs: those at positions p of
+/// [`sweep::cells`] with p mod N = I − 1, as for the jobs.
+pub fn sweep_part_cells(grid: &[f64], shard: Shard) -> Vec<[f64; 3]> {
+    let cells = sweep::cells(grid);
+    cells.into_iter().enumerate().filter(|(p, _)| shard.contains(*p)).map(|(_, k)| k).collect()
+}
+
+/// The rows of a part of the sweep in `dir`, if it is finished, intact, of `cfg` and of
+/// exactly the constants `cells`.
+fn sweep_part(
+    dir: &Path,
+    cfg: &ExperimentConfig,
+    cells: &[[f64; 3]],
+) -> Option<Vec<sweep::SweepRow>> {
+    if !dir.join(files::DONE).is_file() || manifest::damage(dir).is_some() {
+        return None;
+    }
+    let config = ExperimentConfig::load(&dir.join(files::CONFIG)).ok()?;
+    if config != *cfg {
+        return None;
+    }
+    let mut reader = csv::Reader::from_path(dir.join(sweep::SWEEP_CSV)).ok()?;
+    let rows: Vec<sweep::SweepRow> =
+        reader.deserialize().collect::<std::result::Result<_, _>>().ok()?;
+    let same =
+        rows.len() == cells.len() && rows.iter().zip(cells).all(|(r, k)| r.stiffness() == *k);
+    same.then_some(rows)
+}
+
+/// Run shard `shard`'s part of the sweep of `cfg` over `grid` into its folder: `config.toml`,
+/// `sweep.csv` with its rows only, the `DONE` manifest.
+fn run_sweep_part(
+    out: &Path,
+    cfg: &ExperimentConfig,
+    grid: &[f64],
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<()> {
+    let dir = sweep_part_dir(out, shard);
+    manifest::claim(&dir, FolderKind::Sweep, true, None)?;
+    let rows = sweep::sweep_cells(cfg, &sweep_part_cells(grid, shard), progress)?;
+    crate::io::write_atomic(&dir.join(files::CONFIG), cfg.to_toml().as_bytes())?;
+    let csv_path = dir.join(sweep::SWEEP_CSV);
+    crate::io::write_atomic(&csv_path, &sweep::to_csv(&rows, &csv_path)?)?;
+    manifest::write(&dir, FolderKind::Sweep, None)?;
+    Ok(())
+}
+
 /// Every job of `opts`, unsharded, in the fixed order: experiments as in
 /// [`ExperimentKind::ALL`], seeds 1 … N within each.
 pub fn all_jobs(opts: &ReproduceOptions) -> Vec<Job> {
@@ -434,8 +492,6 @@ pub struct Reproduction {
     /// The shard count of the invocation that started it (1 unsharded): job p (0-based)
     /// belongs to shard p mod `shards` + 1.
     pub shards: usize,
-    /// The shard that runs the sweep (1), if there is a sweep.
-    pub sweep_shard: usize,
     /// The sweep's stiffness grid; empty for no sweep.
     pub sweep_grid: Vec<f64>,
     /// SHA-256 of each experiment's resolved configuration with `run.seed = 0` (what
@@ -476,7 +532,6 @@ impl Reproduction {
             experiments,
             seeds: opts.seeds,
             shards: opts.shard.map_or(1, |s| s.count),
-            sweep_shard: if grid.is_empty() { 0 } else { 1 },
             sweep_grid: grid.to_vec(),
             config_sha256,
             depends: Depends::current(),
@@ -568,7 +623,8 @@ impl Reproduction {
 /// without retraining; a finished run whose files no longer match its manifest is run
 /// again (listed in [`ReproduceSummary::damaged`]). `progress` is called with (jobs
 /// finished or skipped, jobs of this invocation), from worker threads, once before any job
-/// and after every job. Shard 1 (or an unsharded invocation) also runs the sweep.
+/// and after every job. An unsharded invocation also runs the sweep, a shard its part of the
+/// sweep's constants ([`sweep_part_cells`]).
 ///
 /// Every job's configuration is resolved, the folder's `reproduction.toml` compared with
 /// this one, and every finished folder checked before any job starts, so a bad overlay or
@@ -637,13 +693,23 @@ pub fn reproduce(
     if recorded.is_none() {
         record.write(&opts.out)?;
     }
-    // The sweep runs once per reproduction (in shard 1 when sharded), after the jobs,
-    // counted in the progress one constant at a time.
+    // The sweep runs after the jobs, counted in the progress one constant at a time: the
+    // whole of it when unsharded, this shard's part of its constants when sharded.
     let sweep_dir = opts.out.join(SWEEP_DIR);
-    let sweep_todo = opts.shard.is_none_or(|s| s.index == 1)
-        && !grid.is_empty()
-        && !sweep_finished(&sweep_dir, &sweep_cfg, &grid);
-    let cells = if sweep_todo { grid.len().pow(3) } else { 0 };
+    let sweep_todo = !grid.is_empty()
+        && match opts.shard {
+            None => !sweep_finished(&sweep_dir, &sweep_cfg, &grid),
+            Some(shard) => {
+                let cells = sweep_part_cells(&grid, shard);
+                !cells.is_empty()
+                    && sweep_part(&sweep_part_dir(&opts.out, shard), &sweep_cfg, &cells).is_none()
+            }
+        };
+    let cells = match (sweep_todo, opts.shard) {
+        (false, _) => 0,
+        (true, None) => grid.len().pow(3),
+        (true, Some(shard)) => sweep_part_cells(&grid, shard).len(),
+    };
     let jobs_total = jobs.len();
     let total = jobs_total + cells;
     let evaluated = todo.iter().filter(|(_, _, w)| matches!(w, Work::Evaluate(_))).count();
@@ -663,9 +729,13 @@ pub fn reproduce(
         Ok::<(), Error>(())
     })?;
     if sweep_todo {
-        run_sweep(&sweep_dir, &sweep_cfg, &grid, true, &|| {
+        let tick = || {
             progress(done.fetch_add(1, Ordering::SeqCst) + 1, total);
-        })?;
+        };
+        match opts.shard {
+            None => drop(run_sweep(&sweep_dir, &sweep_cfg, &grid, true, &tick)?),
+            Some(shard) => run_sweep_part(&opts.out, &sweep_cfg, &grid, shard, &tick)?,
+        }
     }
     let aggregate = match opts.shard {
         Some(_) => None,
@@ -689,7 +759,9 @@ const MERGE_LIST: usize = 20;
 /// ([`aggregate`]), running no training and no evaluation. Refused, naming what is
 /// missing and the shard it belongs to, unless every job of `dir/reproduction.toml` is
 /// finished with its manifest intact, of the recorded configuration, with its saved
-/// policy's evaluation, the sweep too if the record has one, all under one [`Depends`];
+/// policy's evaluation, and so is the sweep if the record has one (whole, or every shard's
+/// part, which merge then assembles into `sweep/` as an unsharded sweep writes it), all
+/// under one [`Depends`];
 /// finished runs outside the job list are refused as well, since Table 3 would count them.
 pub fn merge(dir: &Path) -> Result<Aggregate> {
     let record = Reproduction::read(dir)?.ok_or_else(|| {
@@ -741,21 +813,54 @@ pub fn merge(dir: &Path) -> Result<Aggregate> {
             missing.push(format!("shard {shard}/{}: {name}: {why}", record.shards));
         }
     }
+    // The sweep: whole already (an unsharded pass ran it), or assembled from its parts.
+    let mut assemble: Option<(ExperimentConfig, Vec<sweep::SweepRow>)> = None;
     if !record.sweep_grid.is_empty() {
         let sweep_dir = dir.join(SWEEP_DIR);
-        let ok = sweep_dir.join(files::DONE).is_file()
+        let recorded = record.config_sha256.get(SWEEP_DIR);
+        let of_record = |folder: &Path| {
+            ExperimentConfig::load(&folder.join(files::CONFIG))
+                .ok()
+                .filter(|c| recorded == Some(&manifest::sha256_hex(c.to_toml().as_bytes())))
+        };
+        let whole = sweep_dir.join(files::DONE).is_file()
             && manifest::damage(&sweep_dir).is_none()
-            && ExperimentConfig::load(&sweep_dir.join(files::CONFIG)).is_ok_and(|c| {
-                record.config_sha256.get(SWEEP_DIR)
-                    == Some(&manifest::sha256_hex(c.to_toml().as_bytes()))
-            });
-        if ok {
+            && of_record(&sweep_dir).is_some();
+        if whole {
             note_depends(&sweep_dir);
         } else {
-            missing.push(format!(
-                "shard {}/{}: {SWEEP_DIR}/: missing, unfinished, damaged or of another configuration",
-                record.sweep_shard, record.shards
-            ));
+            let mut rows = Vec::new();
+            let mut config = None;
+            for index in 1..=record.shards.max(1) {
+                let shard = Shard { index, count: record.shards.max(1) };
+                let cells = sweep_part_cells(&record.sweep_grid, shard);
+                if cells.is_empty() {
+                    continue;
+                }
+                let part = sweep_part_dir(dir, shard);
+                let found =
+                    of_record(&part).and_then(|c| sweep_part(&part, &c, &cells).map(|r| (c, r)));
+                match found {
+                    Some((c, r)) => {
+                        note_depends(&part);
+                        rows.extend(r);
+                        config = Some(c);
+                    }
+                    None => missing.push(format!(
+                        "shard {shard}: {SWEEP_SHARDS_DIR}/{}-of-{}/ (its {} constants of the \
+                         sweep): missing, unfinished, damaged or of another configuration",
+                        shard.index,
+                        shard.count,
+                        cells.len()
+                    )),
+                }
+            }
+            if let Some(c) = config {
+                // Back in the order of the whole grid, as an unsharded sweep writes them.
+                let order = sweep::cells(&record.sweep_grid);
+                rows.sort_by_key(|r| order.iter().position(|k| *k == r.stiffness()));
+                assemble = Some((c, rows));
+            }
         }
     }
     let expected: std::collections::BTreeSet<(ExperimentKind, u64)> =
@@ -789,6 +894,13 @@ pub fn merge(dir: &Path) -> Result<Aggregate> {
             dir.display(),
             lines.join("\n  - ")
         )));
+    }
+    if let Some((cfg, rows)) = assemble {
+        let sweep_dir = dir.join(SWEEP_DIR);
+        manifest::claim(&sweep_dir, FolderKind::Sweep, true, None)?;
+        crate::io::write_atomic(&sweep_dir.join(files::CONFIG), cfg.to_toml().as_bytes())?;
+        sweep::write(&sweep_dir, &rows)?;
+        manifest::write(&sweep_dir, FolderKind::Sweep, None)?;
     }
     aggregate(dir)
 }

@@ -763,11 +763,15 @@ fn write_schedule(
 }
 
 /// Check that `dir` can be used for results (created if missing) before any work is done.
+/// The probe is a temporary file of pegrl's naming ([`crate::io::TEMP_PREFIX`]), created
+/// anew, so no file of that name is ever overwritten or removed.
 pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     create_dir_all(dir)?;
-    let probe = dir.join(".pegrl-write-test");
-    std::fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
-    let _ = std::fs::remove_file(&probe);
+    tempfile::Builder::new()
+        .prefix(&format!("{}{}-", crate::io::TEMP_PREFIX, std::process::id()))
+        .suffix("-write-test")
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(dir, e))?;
     Ok(())
 }
 

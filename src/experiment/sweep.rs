@@ -147,8 +147,12 @@ pub fn sweep(
     grid: &[f64],
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepRow>> {
-    let (episodes, seed) = (base.run.episodes, base.run.seed);
     validate_grid(grid, base, "--grid")?;
+    sweep_cells(base, &cells(grid), progress)
+}
+
+/// Every constant of the grid A³, K1 outermost, K3 innermost: the order of the rows.
+pub fn cells(grid: &[f64]) -> Vec<[f64; 3]> {
     let mut combos = Vec::with_capacity(grid.len().pow(3));
     for &k1 in grid {
         for &k2 in grid {
@@ -158,6 +162,17 @@ pub fn sweep(
         }
     }
     combos
+}
+
+/// The rows of the constants `cells` of the sweep of `base` (in parallel, in that order):
+/// what [`sweep`] runs for the whole grid, and a shard of a reproduction for its part.
+pub fn sweep_cells(
+    base: &ExperimentConfig,
+    cells: &[[f64; 3]],
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<SweepRow>> {
+    let (episodes, seed) = (base.run.episodes, base.run.seed);
+    cells
         .par_iter()
         .map(|&k| {
             let config = constant_config(base, k, episodes, seed);
