@@ -1,38 +1,17 @@
 //! The `pegrl` command line: parse, dispatch to the library, report errors.
 
+mod cli;
+
 use clap::{Args, Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
+use cli::output::{say, say_raw, tell};
+use cli::progress::Progress;
 use pegrl::error::{Error, Result};
 use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
 use pegrl::experiment::{self, ExperimentKind, config_file};
-use std::path::PathBuf;
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::str::FromStr;
-
-/// `println!` to stdout, except that a closed pipe (`pegrl compare | head -3`) ends the
-/// process quietly with status 141 — what a shell reports for a tool stopped by SIGPIPE —
-/// instead of the panic inside `println!`. Every result file is written before anything is
-/// printed, so nothing is left half-done, and `check` cannot report a success it never
-/// finished printing.
-macro_rules! say {
-    ($($arg:tt)*) => { emit(format_args!("{}\n", format_args!($($arg)*))) };
-}
-
-/// `print!` with the same handling of a closed pipe as [`say!`].
-macro_rules! say_raw {
-    ($($arg:tt)*) => { emit(format_args!($($arg)*)) };
-}
-
-fn emit(text: std::fmt::Arguments<'_>) {
-    use std::io::Write as _;
-    let mut out = std::io::stdout().lock();
-    if let Err(e) = out.write_fmt(text).and_then(|()| out.flush()) {
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            eprintln!("error: writing to standard output: {e}");
-        }
-        std::process::exit(141);
-    }
-}
 
 #[derive(Parser)]
 #[command(
@@ -43,6 +22,13 @@ fn emit(text: std::fmt::Arguments<'_>) {
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Worker threads of the parallel work (default: SLURM_CPUS_PER_TASK if set, else the
+    /// CPUs this process may use).
+    #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    threads: Option<u64>,
+    /// Say on stderr how many worker threads run, and where that number came from.
+    #[arg(long, short, global = true)]
+    verbose: bool,
 }
 
 #[derive(Subcommand)]
@@ -187,9 +173,10 @@ struct CheckArgs {
     /// Expectations file.
     #[arg(long, default_value = "experiments/expectations.toml")]
     expect: PathBuf,
-    /// Reproduction folder (reused when complete, filled otherwise).
-    #[arg(long, default_value = "runs/check")]
-    dir: PathBuf,
+    /// Reproduction folder, filled with what is missing, then checked (default: a finished
+    /// runs/reproduce of the same configuration and seeds, reused as it is, else runs/check).
+    #[arg(long)]
+    dir: Option<PathBuf>,
     /// Seeds (default: the expectations file's).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000))]
     seeds: Option<u64>,
@@ -266,18 +253,6 @@ impl From<Range> for [f64; 2] {
     }
 }
 
-fn progress_bar(len: u64, what: &str) -> ProgressBar {
-    // indicatif draws to stderr only when it is a terminal, so logs and CI stay clean.
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(what.to_string());
-    bar
-}
-
 fn run_experiment(args: RunArgs) -> Result<()> {
     let kind = args.experiment;
     let mut cfg = config_file::resolve(Some(kind), args.config.as_deref())?;
@@ -316,12 +291,11 @@ fn run_experiment(args: RunArgs) -> Result<()> {
     cfg.validate("<command line>")?;
     let out = args.out.unwrap_or_else(|| experiment::default_out_dir(kind, cfg.run.seed));
     experiment::prepare_out_dir(&out)?;
-    let bar = progress_bar(cfg.run.episodes as u64, kind.name());
+    let bar = Progress::new(cfg.run.episodes as u64, kind.name());
     let result = experiment::run(&cfg, &mut |done, ok| {
-        bar.set_position(done as u64);
-        bar.set_message(format!("success {ok}/{done}"));
+        bar.set_with(done as u64, format!("success {ok}/{done}"));
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     experiment::write_run(&out, &cfg, &result)?;
     let n = result.episodes.len();
     let ok = result.episodes.iter().filter(|e| e.success).count();
@@ -332,7 +306,7 @@ fn run_experiment(args: RunArgs) -> Result<()> {
         100.0 * ok as f64 / n as f64,
         steps[n / 2],
         out.display()
-    );
+    )?;
     Ok(())
 }
 
@@ -365,19 +339,18 @@ fn eval(args: EvalArgs) -> Result<()> {
     }
     cfg.validate("<command line>")?;
     let out = args.out.unwrap_or_else(|| policy_dir.join(experiment::files::EVAL_DIR));
-    let bar = progress_bar(cfg.run.episodes as u64, "eval");
+    let bar = Progress::new(cfg.run.episodes as u64, "eval");
     let result = experiment::write_evaluation(&out, &cfg, &loaded, &mut |done, ok| {
-        bar.set_position(done as u64);
-        bar.set_message(format!("success {ok}/{done}"));
+        bar.set_with(done as u64, format!("success {ok}/{done}"));
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     let n = result.episodes.len();
     let ok = result.episodes.iter().filter(|e| e.success).count();
     say!(
         "eval: success {ok}/{n} ({:.1} %), results in {}",
         100.0 * ok as f64 / n as f64,
         out.display()
-    );
+    )?;
     Ok(())
 }
 
@@ -394,8 +367,8 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
         "Fig. 11: gravity compensation",
         &out.join("fig11-gravity-compensation"),
     )?;
-    say!("{}", report.summary());
-    say!("results in {}", out.display());
+    say!("{}", report.summary())?;
+    say!("results in {}", out.display())?;
     Ok(())
 }
 
@@ -410,10 +383,10 @@ fn sweep(args: SweepArgs) -> Result<()> {
     sweep::validate_grid(&grid, &cfg, "--grid")?;
     experiment::prepare_out_dir(&args.out)?;
     let cells = grid.len().pow(3) as u64;
-    let bar = progress_bar(cells, "sweep");
+    let bar = Progress::new(cells, "sweep");
     let started = std::time::Instant::now();
-    let rows = reproduce::run_sweep(&args.out, &cfg, &grid, &|| bar.inc(1))?;
-    bar.finish_and_clear();
+    let rows = reproduce::run_sweep(&args.out, &cfg, &grid, &|| bar.inc())?;
+    bar.finish();
     let baseline =
         pegrl::report::Baseline::of(&rows).ok_or_else(|| Error::Other("empty sweep".into()))?;
     let line = |what: &str, r: &sweep::SweepRow| {
@@ -434,9 +407,9 @@ fn sweep(args: SweepArgs) -> Result<()> {
         args.seed,
         started.elapsed().as_secs_f64(),
         args.out.display()
-    );
-    say!("{}", line("best constant", &baseline.best));
-    say!("{}", line("best single stiffness", &baseline.best_uniform));
+    )?;
+    say!("{}", line("best constant", &baseline.best))?;
+    say!("{}", line("best single stiffness", &baseline.best_uniform))?;
     Ok(())
 }
 
@@ -453,12 +426,11 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
     };
     let started = std::time::Instant::now();
     let total = pegrl::experiment::reproduce::jobs(&opts).len() as u64;
-    let bar = progress_bar(total, "reproduce");
+    let bar = Progress::new(total, "reproduce");
     let summary = pegrl::experiment::reproduce::reproduce(&opts, &|done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
+        bar.set(done as u64, total as u64);
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     let evaluated = match summary.evaluated {
         0 => String::new(),
         n => format!(", {n} of them with their saved policy evaluated again"),
@@ -471,78 +443,165 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         summary.skipped,
         started.elapsed().as_secs_f64(),
         opts.out.display()
-    );
+    )?;
     if summary.aggregate.is_some() {
-        say!("");
-        say_raw!("{}", pegrl::report::table3(&opts.out)?.markdown());
+        say!("")?;
+        show_table(&pegrl::report::table3(&opts.out)?, &opts.out)?;
     } else {
         say!(
             "shard done: run `pegrl compare {}` once every shard has finished",
             opts.out.display()
-        );
+        )?;
     }
     Ok(())
 }
 
+/// Table 3 on stdout: on a terminal the compact table, elsewhere (a file, a pipe) the
+/// Markdown that `table3.md` holds.
+fn show_table(table: &pegrl::report::Table3, dir: &Path) -> Result<()> {
+    if std::io::stdout().is_terminal() {
+        let width = console::Term::stdout().size_checked().map_or(120, |(_, w)| w);
+        say_raw!("{}", table.compact(width))?;
+        say!("The full table with its notes: {}", dir.join(pegrl::report::TABLE3_MD).display())
+    } else {
+        say_raw!("{}", table.markdown())
+    }
+}
+
 fn compare(dir: PathBuf) -> Result<()> {
     let table = pegrl::report::table3(&dir)?;
-    table.write(&dir)?;
-    say_raw!("{}", table.markdown());
-    Ok(())
+    // The table is shown before the files are written, so that a folder that cannot be
+    // written (read-only, full) still shows it; the files are written even when stdout
+    // fails, and the first error is the one reported.
+    let shown = show_table(&table, &dir);
+    let written = table.write(&dir).map_err(|e| {
+        Error::Other(format!(
+            "cannot write Table 3 into {} ({e}); the table was printed, the folder is unchanged",
+            dir.display()
+        ))
+    });
+    if let Ok((md, csv)) = &written {
+        // On stderr too, so that the table is found when stdout went nowhere (`>&-`, which
+        // the Rust runtime turns into /dev/null before main, so it cannot be detected).
+        tell!("compare: Table 3 written to {} and {}", md.display(), csv.display());
+    }
+    shown.and(written).map(|_| ())
 }
 
 fn check(args: CheckArgs) -> Result<ExitCode> {
     let expectations = pegrl::report::Expectations::load(&args.expect)?;
-    if !args.reuse {
+    let seeds = args.seeds.unwrap_or(expectations.seeds as u64);
+    let mut opts = ReproduceOptions::new(args.dir.clone().unwrap_or_else(|| "runs/check".into()));
+    opts.seeds = seeds as usize;
+    opts.overlay = args.config.clone();
+    let dir = if args.reuse {
+        opts.out.clone()
+    } else if args.dir.is_none() && reusable(&opts)? {
+        PathBuf::from(REPRODUCE_DIR)
+    } else {
         reproduce(ReproduceArgs {
-            seeds: args.seeds.unwrap_or(expectations.seeds as u64),
-            out: args.dir.clone(),
+            seeds,
+            out: opts.out.clone(),
             shard: None,
             episodes: None,
             config: args.config,
             sweep_grid: None,
             no_sweep: false,
         })?;
-    }
-    let lines = pegrl::report::check(&args.dir, &expectations)?;
+        opts.out.clone()
+    };
+    let lines = pegrl::report::check(&dir, &expectations)?;
+    let runs = pegrl::report::read_runs(&dir)?;
+    let counts: Vec<String> = runs.iter().map(|(k, r)| format!("{k} {}", r.len())).collect();
+    let short = runs.values().any(|r| r.len() as u64 != seeds);
+    say!(
+        "check: {}: finished runs per method: {}{}",
+        dir.display(),
+        counts.join(", "),
+        if short { format!(" (the check asks for {seeds} each)") } else { String::new() }
+    )?;
     let mut failed = 0;
     for line in &lines {
         if !line.pass {
             failed += 1;
         }
-        say!("{line}");
+        say!("{line}")?;
     }
-    say!("check: {} of {} bounds hold", lines.len() - failed, lines.len());
+    say!("check: {} of {} bounds hold", lines.len() - failed, lines.len())?;
     Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `pegrl reproduce`'s default folder, which `check` reuses when it holds what check
+/// would run.
+const REPRODUCE_DIR: &str = "runs/reproduce";
+
+/// Whether [`REPRODUCE_DIR`] is a finished reproduction of `opts` (its folder aside), said
+/// on stdout either way, so the log shows which folder the check read.
+fn reusable(opts: &ReproduceOptions) -> Result<bool> {
+    let candidate = ReproduceOptions { out: REPRODUCE_DIR.into(), ..opts.clone() };
+    if !candidate.out.is_dir() {
+        return Ok(false);
+    }
+    match pegrl::report::unfinished_reproduction(&candidate)? {
+        None => {
+            say!(
+                "check: reusing {REPRODUCE_DIR}, a finished reproduction of the same \
+                 configuration and seeds 1 to {} (nothing is run)",
+                opts.seeds
+            )?;
+            Ok(true)
+        }
+        Some(why) => {
+            say!(
+                "check: not reusing {REPRODUCE_DIR} ({why}); reproducing into {}",
+                opts.out.display()
+            )?;
+            Ok(false)
+        }
+    }
 }
 
 fn show_config(args: ConfigArgs) -> Result<()> {
     let cfg = config_file::resolve(args.experiment, args.config.as_deref())?;
     if args.reference {
-        say_raw!("{}", config_file::reference_text(&cfg));
+        say_raw!("{}", config_file::reference_text(&cfg))?;
     } else {
-        say_raw!("{}", cfg.to_toml());
+        say_raw!("{}", cfg.to_toml())?;
     }
     Ok(())
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let outcome = match cli.command {
-        Command::Run(args) => run_experiment(args).map(|_| ExitCode::SUCCESS),
-        Command::Eval(args) => eval(args).map(|_| ExitCode::SUCCESS),
-        Command::Calibrate(args) => calibrate(args).map(|_| ExitCode::SUCCESS),
-        Command::Sweep(args) => sweep(args).map(|_| ExitCode::SUCCESS),
-        Command::Reproduce(args) => reproduce(args).map(|_| ExitCode::SUCCESS),
-        Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
-        Command::Check(args) => check(args),
-        Command::Config(args) => show_config(args).map(|_| ExitCode::SUCCESS),
-    };
+    let outcome = cli::threads::configure(cli.threads.map(|n| n as usize)).and_then(|threads| {
+        let long = !matches!(cli.command, Command::Compare { .. } | Command::Config(_));
+        // A log (stderr not a terminal) says what the allocation gave, as --verbose does.
+        if cli.verbose || (long && !std::io::stderr().is_terminal()) {
+            tell!("pegrl: {threads}");
+        }
+        match cli.command {
+            Command::Run(args) => run_experiment(args).map(|_| ExitCode::SUCCESS),
+            Command::Eval(args) => eval(args).map(|_| ExitCode::SUCCESS),
+            Command::Calibrate(args) => calibrate(args).map(|_| ExitCode::SUCCESS),
+            Command::Sweep(args) => sweep(args).map(|_| ExitCode::SUCCESS),
+            Command::Reproduce(args) => reproduce(args).map(|_| ExitCode::SUCCESS),
+            Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
+            Command::Check(args) => check(args),
+            Command::Config(args) => show_config(args).map(|_| ExitCode::SUCCESS),
+        }
+    });
     match outcome {
         Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e}");
+        // The reader of stdout stopped reading: nothing to tell it (see cli::output).
+        Err(e) if cli::output::is_closed_pipe(&e) => ExitCode::from(1),
+        // Command-line mistakes exit 2, as clap's own; every other failure 1.
+        Err(e @ Error::Usage(_)) => {
+            tell!("error: {e}");
             ExitCode::from(2)
+        }
+        Err(e) => {
+            tell!("error: {e}");
+            ExitCode::from(1)
         }
     }
 }

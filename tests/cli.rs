@@ -790,7 +790,8 @@ fn a_closed_stdout_ends_quietly_after_the_results_are_written() {
     let out = child.wait_with_output().unwrap();
     let err = stderr(&out);
     assert!(!err.contains("panicked"), "the binary panicked on a closed pipe:\n{err}");
-    assert_eq!(out.status.code(), Some(141), "stderr:\n{err}");
+    // Status 1, not 0: the output was cut short (README, "Output and exit status").
+    assert_eq!(out.status.code(), Some(1), "stderr:\n{err}");
     let done = tmp.path().join("piped").join("DONE");
     assert!(done.exists(), "the run folder was finished before the summary line");
 }

@@ -10,8 +10,13 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::ExperimentKind;
-use crate::report::stats::{mean, median};
-use crate::report::table3::{Baseline, RunSummary, censored_quantile, collect};
+use crate::experiment::reproduce::{self, ReproduceOptions};
+use crate::experiment::{self, ExperimentConfig, files};
+use crate::report::stats::median;
+use crate::report::table3::{
+    Baseline, OurRow, RunSummary, censored_quantile, collect, evaluation_of, read_runs,
+    require_runs, run_dir,
+};
 use serde::de::{self, MapAccess, Visitor};
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -20,12 +25,13 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
-/// A quantity of one experiment over its seeds, as [`metric_value`] computes it.
+/// A quantity of one experiment over its seeds, as [`metric_value`] computes it. Those
+/// that Table 3 also shows are read from its row ([`OurRow`]), so the two never disagree.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
     /// Mean over seeds of the fraction of all episodes that succeeded.
     SuccessRate,
-    /// Median over seeds of the mean steps of the last 5 episodes.
+    /// Mean over seeds of the mean steps of the last 5 episodes (Table 3's column).
     StepsAfterConvergence,
     /// Fraction of seeds converged (strict reading) by the bound's `by_episode`.
     ConvergedFraction,
@@ -75,6 +81,23 @@ impl Quantity {
             Quantity::MemoryFullEpisode => "memory_full_episode",
             Quantity::PolicyReward => "policy_reward",
             Quantity::PolicyRewardMinusBestConstant => "policy_reward_minus_best_constant",
+        }
+    }
+}
+
+impl Quantity {
+    /// How the per-run figures are combined over the seeds, as a check line names it.
+    pub fn statistic(self) -> &'static str {
+        match self {
+            Quantity::StepsAfterConvergence
+            | Quantity::SuccessRate
+            | Quantity::SuccessFromConverged
+            | Quantity::RewardAfterConvergence
+            | Quantity::PolicySuccess
+            | Quantity::PolicyReward
+            | Quantity::PolicyRewardMinusBestConstant => "mean",
+            Quantity::MedianSteps | Quantity::MemoryFullEpisode => "median",
+            Quantity::ConvergedFraction => "fraction",
         }
     }
 }
@@ -410,14 +433,17 @@ pub struct CheckLine {
     pub pass: bool,
     /// Why the value is missing, if it is.
     pub missing: Option<String>,
+    /// How the value was formed over the seeds, e.g. `mean over 10 sarsa seeds`.
+    pub over: String,
 }
 
 impl fmt::Display for CheckLine {
-    /// `PASS m = v within [a, b]` or `FAIL m = v outside [a, b]` (plus the reason a value is
-    /// missing).
+    /// `PASS m = v within [a, b] (mean over 10 sarsa seeds)` or `FAIL m = v outside [a, b] (…)`
+    /// (plus the reason a value is missing).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (tag, rel) = if self.pass { ("PASS", "within") } else { ("FAIL", "outside") };
         write!(f, "{tag} {} = {} {rel} {}", self.metric, number(self.value), self.bound)?;
+        write!(f, " ({})", self.over)?;
         if let Some(why) = &self.missing {
             write!(f, " ({why})")?;
         }
@@ -436,37 +462,38 @@ fn term_value(
         return Err(format!("no finished {} runs", t.experiment));
     };
     let field = |f: fn(&RunSummary) -> f64| rs.iter().map(f).collect::<Vec<f64>>();
-    // The mean over seeds of a figure of the saved policy's evaluation, which every run
-    // must have.
-    let evaluated = |f: fn(&RunSummary) -> Option<f64>| {
-        let values: Vec<f64> = rs.iter().filter_map(f).collect();
-        if values.len() < rs.len() {
+    // Table 3's row of the experiment: every mean over seeds that the table shows is taken
+    // from it, so that a check line and its Table 3 cell are one number.
+    let row = OurRow::of(t.experiment, rs);
+    // A figure of the saved policy's evaluation, which every run must have.
+    let evaluated = |present: usize, value: f64| {
+        if present < rs.len() {
             return Err(format!(
                 "{} of {} {} runs have no evaluation of their saved policy under their own \
                  configuration (eval/, as pegrl reproduce writes it)",
-                rs.len() - values.len(),
+                rs.len() - present,
                 rs.len(),
                 t.experiment
             ));
         }
-        Ok(mean(&values))
+        Ok(value)
     };
+    let with_evaluation = rs.iter().filter(|r| r.policy_success.is_some()).count();
     let v = match t.quantity {
-        Quantity::SuccessRate => mean(&field(|r| r.success_rate)),
-        Quantity::StepsAfterConvergence => median(&field(|r| r.steps_after_convergence)),
+        Quantity::SuccessRate => row.success_rate.mean,
+        Quantity::StepsAfterConvergence => row.steps_after_convergence.mean,
         Quantity::MedianSteps => median(&field(|r| r.median_steps)),
-        Quantity::RewardAfterConvergence => mean(&field(|r| r.reward_after)),
+        Quantity::RewardAfterConvergence => row.reward_after_convergence.mean,
         Quantity::ConvergedFraction => {
             let by = by_episode.unwrap_or(usize::MAX);
             rs.iter().filter(|r| r.converged_episode.is_some_and(|k| k <= by)).count() as f64
                 / rs.len() as f64
         }
         Quantity::SuccessFromConverged => {
-            let after: Vec<f64> = rs.iter().filter_map(|r| r.success_from_converged).collect();
-            if after.is_empty() {
+            if row.converged_seeds == 0 {
                 return Err(format!("no {} seed converged", t.experiment));
             }
-            mean(&after)
+            row.success_after_convergence.mean
         }
         Quantity::PolicyReward | Quantity::PolicyRewardMinusBestConstant => {
             if t.quantity == Quantity::PolicyRewardMinusBestConstant
@@ -477,7 +504,7 @@ fn term_value(
                     t.experiment
                 ));
             }
-            let reward = evaluated(|r| r.policy_reward)?;
+            let reward = evaluated(with_evaluation, row.policy_reward.mean)?;
             if t.quantity == Quantity::PolicyReward {
                 reward
             } else {
@@ -489,7 +516,7 @@ fn term_value(
                 reward - b.for_experiment(t.experiment).mean_reward
             }
         }
-        Quantity::PolicySuccess => evaluated(|r| r.policy_success)?,
+        Quantity::PolicySuccess => evaluated(with_evaluation, row.policy_success.mean)?,
         Quantity::MemoryFullEpisode => {
             if t.experiment != ExperimentKind::Ddpg {
                 return Err(format!("only ddpg has a replay memory, not {}", t.experiment));
@@ -503,7 +530,8 @@ fn term_value(
 
 /// The value of a bound's metric, as [`check`] computes each [`Quantity`]:
 /// - `success_rate`: mean over seeds of the fraction of all episodes that succeeded;
-/// - `steps_after_convergence`: median over seeds of the mean steps of the last 5 episodes;
+/// - `steps_after_convergence`: mean over seeds of the mean steps of the last 5 episodes
+///   (Table 3's "adjustment steps after convergence");
 /// - `converged_fraction`: fraction of seeds converged (strict reading) by `by_episode`;
 /// - `success_from_converged`: mean over the converged seeds of the success rate from the
 ///   converged episode on (missing when none converged);
@@ -522,7 +550,8 @@ fn term_value(
 /// - `memory_full_episode` (ddpg only): median over seeds of the episode by which the
 ///   replay memory was full, a memory that never filled counting as ∞.
 ///
-/// `Err` holds why the value is missing.
+/// Every mean that Table 3 also shows is read from its row ([`OurRow::of`]). `Err` holds
+/// why the value is missing.
 pub fn metric_value(
     runs: &BTreeMap<ExperimentKind, Vec<RunSummary>>,
     baseline: Option<&Baseline>,
@@ -538,8 +567,19 @@ pub fn metric_value(
 /// Check every bound of `expectations` against the finished runs under `dir`, in the order
 /// of the file. A metric that cannot be computed (no runs of its experiment, no converged
 /// seed) fails.
+///
+/// A folder without any finished run is an error, not a list of failures.
 pub fn check(dir: &Path, expectations: &Expectations) -> Result<Vec<CheckLine>> {
-    Ok(check_summaries(&collect(dir)?, Baseline::read(dir)?.as_ref(), expectations))
+    let runs = collect(dir)?;
+    require_runs(dir, runs.values().map(Vec::len).sum())?;
+    Ok(check_summaries(&runs, Baseline::read(dir)?.as_ref(), expectations))
+}
+
+/// How `term` is formed over its seeds: `mean over 10 sarsa seeds`.
+fn over(runs: &BTreeMap<ExperimentKind, Vec<RunSummary>>, t: Term) -> String {
+    let n = runs.get(&t.experiment).map_or(0, Vec::len);
+    let s = if n == 1 { "" } else { "s" };
+    format!("{} over {n} {} seed{s}", t.quantity.statistic(), t.experiment)
 }
 
 /// [`check`] on summaries already collected.
@@ -556,15 +596,72 @@ pub fn check_summaries(
                 Ok(v) => (v, None),
                 Err(why) => (f64::NAN, Some(why)),
             };
+            let over = match b.metric {
+                Metric::Of(t) => over(runs, t),
+                Metric::Difference(a, c) => format!("{} minus {}", over(runs, a), over(runs, c)),
+            };
             CheckLine {
                 metric: b.label(),
                 value,
                 bound: b.interval(),
                 pass: b.holds(value),
                 missing,
+                over,
             }
         })
         .collect()
+}
+
+/// Why `opts.out` is not a finished reproduction of exactly `opts` (unsharded, the default
+/// sweep grid), `None` when it is. "Exactly" means: every job's run folder is finished
+/// (`DONE`) under the configuration the job would run ([`reproduce::Job::config`], so the
+/// same experiments, seeds, episodes, overlay and defaults), every learning run has its
+/// saved policy's default evaluation, the folder holds no other finished run (no other
+/// seeds), and the sweep is finished over the default grid. Such a folder is what
+/// `pegrl reproduce` with `opts` would leave after running nothing, so checking it gives
+/// the lines a fresh reproduction would.
+pub fn unfinished_reproduction(opts: &ReproduceOptions) -> Result<Option<String>> {
+    let out = &opts.out;
+    if !out.is_dir() {
+        return Ok(Some(format!("{} does not exist", out.display())));
+    }
+    let all = reproduce::all_jobs(opts);
+    for job in &all {
+        let cfg = job.config(opts)?;
+        let dir = run_dir(out, job.kind, job.seed);
+        if !dir.join(files::DONE).is_file() {
+            return Ok(Some(format!("{} is missing or unfinished", dir.display())));
+        }
+        let same = ExperimentConfig::load(&dir.join(files::CONFIG)).is_ok_and(|c| c == cfg);
+        if !same {
+            return Ok(Some(format!(
+                "{} ran another configuration (episodes, overlay or defaults)",
+                dir.display()
+            )));
+        }
+        if experiment::policy_path(&dir, job.kind).is_some()
+            && evaluation_of(&dir.join(files::EVAL_DIR), &cfg).is_none()
+        {
+            return Ok(Some(format!("{} has no default evaluation", dir.display())));
+        }
+    }
+    let found: usize = read_runs(out)?.values().map(Vec::len).sum();
+    if found != all.len() {
+        return Ok(Some(format!(
+            "{} holds {found} finished runs, not the {} of {} seeds",
+            out.display(),
+            all.len(),
+            opts.seeds
+        )));
+    }
+    let sweep_cfg = reproduce::sweep_config(opts)?;
+    let grid =
+        opts.sweep_grid.clone().unwrap_or_else(|| sweep_cfg.discrete.stiffness_actions.clone());
+    let sweep_dir = out.join(reproduce::SWEEP_DIR);
+    if !reproduce::sweep_finished(&sweep_dir, &sweep_cfg, &grid) {
+        return Ok(Some(format!("{} is not the finished sweep", sweep_dir.display())));
+    }
+    Ok(None)
 }
 
 /// Whether every line passed (the check's exit status is 0 exactly then).

@@ -643,9 +643,26 @@ impl Baseline {
     }
 }
 
-/// Table 3 from the finished run folders under `dir` (all seeds found, shards merged).
+/// Refuse a reproduction folder `dir` in which `found` finished runs were found (none).
+pub fn require_runs(dir: &Path, found: usize) -> Result<()> {
+    if found > 0 {
+        return Ok(());
+    }
+    let names: Vec<&str> = ExperimentKind::ALL.iter().map(|k| k.name()).collect();
+    Err(Error::Other(format!(
+        "{}: no finished run: looked for <experiment>/seed-<k>/ folders holding a `{}` marker, \
+         <experiment> one of {} (is this a reproduction folder, and has it finished?)",
+        dir.display(),
+        files::DONE,
+        names.join(", ")
+    )))
+}
+
+/// Table 3 from the finished run folders under `dir` (all seeds found, shards merged). A
+/// folder without any finished run is an error.
 pub fn table3(dir: &Path) -> Result<Table3> {
     let runs = read_runs(dir)?;
+    require_runs(dir, runs.values().map(Vec::len).sum())?;
     let baseline = Baseline::read(dir)?;
     if let Some(b) = &baseline {
         b.check_matches(&runs)?;
@@ -653,6 +670,28 @@ pub fn table3(dir: &Path) -> Result<Table3> {
     let summaries =
         runs.iter().map(|(&k, f)| (k, f.iter().map(RunSummary::of_folder).collect())).collect();
     Ok(Table3::from_summaries(&summaries).with_baseline(baseline))
+}
+
+/// `text` broken into lines of at most `width` characters, at spaces (a longer word keeps
+/// its own line).
+fn wrap(text: &str, width: usize) -> String {
+    let mut out = String::new();
+    let mut line = 0;
+    for word in text.split_whitespace() {
+        let n = word.chars().count();
+        if line > 0 && line + 1 + n > width {
+            out.push('\n');
+            line = 0;
+        }
+        if line > 0 {
+            out.push(' ');
+            line += 1;
+        }
+        out.push_str(word);
+        line += n;
+    }
+    out.push('\n');
+    out
 }
 
 /// A number for a table cell: `decimals` decimals, `–` for NaN, `∞` for infinity.
@@ -746,6 +785,35 @@ pub const TABLE3_CSV_HEADER: [&str; 28] = [
     "seed_list",
 ];
 
+/// Column headers of the Markdown table. The statistic over seeds is named in the notes
+/// and, for the columns a check bound reads too, in the header.
+const MARKDOWN_HEADER: [&str; 8] = [
+    "Method",
+    "Clearance (mm)",
+    "Episodes to converge, median [IQR] (seeds converged)",
+    "Adjustment steps after convergence, mean",
+    "Success rate, all episodes",
+    "Success rate after convergence",
+    "Cumulative reward after convergence",
+    "Saved policy success (eval)",
+];
+
+/// The same columns, short, for a terminal.
+const COMPACT_HEADER: [&str; 8] = [
+    "Method",
+    "Clear. (mm)",
+    "Episodes to converge (median)",
+    "Steps after conv. (mean)",
+    "Success, all",
+    "Success after conv.",
+    "Reward after conv.",
+    "Saved policy success",
+];
+
+/// Column headers of the honest-baseline table.
+const BASELINE_HEADER: [&str; 6] =
+    ["Method", "Stiffness", "Success", "Mean steps", "Mean reward", "Reward minus best constant"];
+
 /// The method name of our row.
 fn our_method(kind: ExperimentKind) -> &'static str {
     match kind {
@@ -772,43 +840,38 @@ impl Table3 {
         Table3 { baseline, ..self }
     }
 
-    /// The honest-baseline section of the Markdown: each saved policy beside the best
-    /// constant stiffness on the same held-out starts.
-    fn baseline_markdown(&self, out: &mut String) {
-        let Some(b) = &self.baseline else { return };
+    /// The honest-baseline section's introduction (Markdown) and rows: each saved policy
+    /// beside the best constant stiffness on the same held-out starts.
+    fn baseline_rows(&self) -> Option<(String, Vec<Vec<String>>)> {
+        let b = self.baseline.as_ref()?;
         let k = |r: &SweepRow| format!("[{}, {}, {}]", r.k1, r.k2, r.k3);
-        let _ = writeln!(
-            out,
-            "\n### Saved policies against the best constant stiffness\n\n\
-             The saved policies run greedily (`eval/`: {EVAL_EPISODES} episodes, seed {}), \
+        let intro = format!(
+            "The saved policies run greedily (`eval/`: {EVAL_EPISODES} episodes, seed {}), \
              the constants by `pegrl sweep` ({} episodes each, seed {}; {} constants \
              [K1 (x, y), K2 (z), K3 (rotation)] over the grid {:?}); the same seed gives the \
              same start poses. SARSA is compared with the best constant it could choose \
              itself (one stiffness on every axis), DDPG with the best of the whole grid. The \
              best constant is chosen on the same episodes it is scored on, which flatters it \
-             a little.\n",
+             a little.",
             crate::experiment::EVAL_SEED,
             b.episodes,
             b.seed().map_or("unknown".to_string(), |s| s.to_string()),
             b.constants,
             b.grid
         );
-        out.push_str(
-            "| Method | Stiffness | Success | Mean steps | Mean reward | Reward minus best constant |\n",
-        );
-        out.push_str("|---|---|---|---|---|---|\n");
+        let mut rows = Vec::new();
         for (name, r) in [
             ("Best constant admittance (ours, swept)", &b.best),
             ("Best single-stiffness constant (ours, swept)", &b.best_uniform),
         ] {
-            let _ = writeln!(
-                out,
-                "| {name} | {} | {} % | {} | {} | – |",
+            rows.push(vec![
+                name.to_string(),
                 k(r),
-                cell(100.0 * r.success_rate, 0),
+                format!("{} %", cell(100.0 * r.success_rate, 0)),
                 cell(r.mean_steps, 1),
-                cell(r.mean_reward, 2)
-            );
+                cell(r.mean_reward, 2),
+                "–".to_string(),
+            ]);
         }
         for row in self.ours.iter().filter(|r| r.evaluated_seeds > 0) {
             if !matches!(row.experiment, ExperimentKind::Sarsa | ExperimentKind::Ddpg) {
@@ -816,32 +879,33 @@ impl Table3 {
             }
             let reference = b.for_experiment(row.experiment);
             let margin = row.policy_reward.mean - reference.mean_reward;
-            let _ = writeln!(
-                out,
-                "| {} saved policy ({} seeds) | learned | {} | {} | {} | {} vs {} |",
-                row.method(),
-                row.evaluated_seeds,
+            rows.push(vec![
+                format!("{} saved policy ({} seeds)", row.method(), row.evaluated_seeds),
+                "learned".to_string(),
                 estimate_cell(&row.policy_success, 0, 100.0, " %"),
                 estimate_cell(&row.policy_steps, 1, 1.0, ""),
                 estimate_cell(&row.policy_reward, 2, 1.0, ""),
-                cell(margin, 2),
-                k(reference)
-            );
+                format!("{} vs {}", cell(margin, 2), k(reference)),
+            ]);
+        }
+        Some((intro, rows))
+    }
+
+    /// The honest-baseline section of the Markdown.
+    fn baseline_markdown(&self, out: &mut String) {
+        let Some((intro, rows)) = self.baseline_rows() else { return };
+        let _ =
+            writeln!(out, "\n### Saved policies against the best constant stiffness\n\n{intro}\n");
+        let _ = writeln!(out, "| {} |", BASELINE_HEADER.join(" | "));
+        out.push_str("|---|---|---|---|---|---|\n");
+        for row in rows {
+            let _ = writeln!(out, "| {} |", row.join(" | "));
         }
     }
 
-    /// The table as Markdown: each of our rows followed by the paper's row for the same
-    /// method, the two reference methods last, then the notes, the convergence definition
-    /// and the seed count.
-    pub fn markdown(&self) -> String {
-        let mut out = String::new();
-        out.push_str(
-            "| Method | Clearance (mm) | Episodes to converge, median [IQR] (seeds converged) \
-             | Adjustment steps after convergence | Success rate, all episodes \
-             | Success rate after convergence | Cumulative reward after convergence \
-             | Saved policy success (eval) |\n",
-        );
-        out.push_str("|---|---|---|---|---|---|---|---|\n");
+    /// The cells of the main table, row by row: each of our rows followed by the paper's
+    /// row for the same method, the two reference methods last.
+    fn rows(&self) -> Vec<Vec<String>> {
         let paper_row = |p: &PaperRow| {
             let steps = range_cell(p.steps, 0, 1.0, "");
             let success = range_cell(p.success, 0, 100.0, " %");
@@ -862,12 +926,18 @@ impl Table3 {
                 (Some(ExperimentKind::Position), None) => "oscillating".into(),
                 _ => "–".into(),
             };
-            format!(
-                "| {} | {} | {episodes} | {steps} | {all} | {after} | {reward} | – |\n",
-                p.method,
-                cell(p.clearance_mm, 1)
-            )
+            vec![
+                p.method.to_string(),
+                cell(p.clearance_mm, 1),
+                episodes,
+                steps,
+                all,
+                after,
+                reward,
+                "–".to_string(),
+            ]
         };
+        let mut rows = Vec::new();
         for row in &self.ours {
             let episodes = if !row.experiment.learns() {
                 "(no learning)".to_string()
@@ -883,26 +953,84 @@ impl Table3 {
                     row.seeds
                 )
             };
-            let _ = writeln!(
-                out,
-                "| {} | {} | {episodes} | {} | {} | {} | {} | {} |",
-                row.method(),
+            rows.push(vec![
+                row.method().to_string(),
                 cell(row.clearance_mm, 1),
+                episodes,
                 estimate_cell(&row.steps_after_convergence, 1, 1.0, ""),
                 estimate_cell(&row.success_rate, 0, 100.0, " %"),
                 estimate_cell(&row.success_after_convergence, 0, 100.0, " %"),
                 estimate_cell(&row.reward_after_convergence, 2, 1.0, ""),
                 policy_cell(row),
-            );
+            ]);
             for p in self.paper.iter().filter(|p| p.experiment == Some(row.experiment)) {
-                out.push_str(&paper_row(p));
+                rows.push(paper_row(p));
             }
         }
         for p in &self.paper {
             let shown = p.experiment.is_some_and(|k| self.ours.iter().any(|r| r.experiment == k));
             if !shown {
-                out.push_str(&paper_row(p));
+                rows.push(paper_row(p));
             }
+        }
+        rows
+    }
+
+    /// The seed count line: `Seeds: 10 per method.` or each method's count.
+    fn seeds_line(&self) -> String {
+        let counts: Vec<usize> = self.ours.iter().map(|r| r.seeds).collect();
+        if !counts.is_empty() && counts.iter().all(|&c| c == counts[0]) {
+            format!("Seeds: {} per method.", counts[0])
+        } else {
+            let seeds: Vec<String> =
+                self.ours.iter().map(|r| format!("{} {}", r.experiment, r.seeds)).collect();
+            format!("Seeds: {}.", seeds.join(", "))
+        }
+    }
+
+    /// The table for a terminal `width` columns wide: the same cells as [`Table3::markdown`]
+    /// with short headers, wrapped to fit, and two lines of notes instead of five
+    /// paragraphs (those are in `table3.md`).
+    pub fn compact(&self, width: u16) -> String {
+        let table = |header: &[&str], rows: Vec<Vec<String>>| {
+            let mut t = comfy_table::Table::new();
+            t.load_style(comfy_table::presets::UTF8_FULL_CONDENSED)
+                .set_content_arrangement(comfy_table::ContentArrangement::Dynamic)
+                .set_width(width)
+                .set_header(header.to_vec());
+            for row in rows {
+                t.add_row(row);
+            }
+            t.trim_fmt()
+        };
+        let mut out = table(&COMPACT_HEADER, self.rows());
+        out.push('\n');
+        if let Some((_, rows)) = self.baseline_rows() {
+            out.push_str("\nSaved policies against the best constant stiffness, on the same held-out starts:\n");
+            out.push_str(&table(&BASELINE_HEADER, rows));
+            out.push('\n');
+        }
+        let notes = format!(
+            "Ours: mean over seeds [95 % bootstrap interval]; episodes to converge: median \
+             [IQR] over seeds (seeds converged); steps and reward after convergence: the last \
+             {} episodes. {}",
+            self.rule.window,
+            self.seeds_line()
+        );
+        out.push('\n');
+        out.push_str(&wrap(&notes, width.into()));
+        out
+    }
+
+    /// The table as Markdown: each of our rows followed by the paper's row for the same
+    /// method, the two reference methods last, then the notes, the convergence definition
+    /// and the seed count.
+    pub fn markdown(&self) -> String {
+        let mut out = String::new();
+        let _ = writeln!(out, "| {} |", MARKDOWN_HEADER.join(" | "));
+        out.push_str("|---|---|---|---|---|---|---|---|\n");
+        for row in self.rows() {
+            let _ = writeln!(out, "| {} |", row.join(" | "));
         }
         self.baseline_markdown(&mut out);
         let w = self.rule.window;
@@ -938,14 +1066,7 @@ impl Table3 {
              success rates are those of the converged (or fixed) controller."
         );
         let _ = writeln!(out, "\n{}", self.rule.describe());
-        let seeds: Vec<String> =
-            self.ours.iter().map(|r| format!("{} {}", r.experiment, r.seeds)).collect();
-        let counts: Vec<usize> = self.ours.iter().map(|r| r.seeds).collect();
-        if !counts.is_empty() && counts.iter().all(|&c| c == counts[0]) {
-            let _ = writeln!(out, "\nSeeds: {} per method.", counts[0]);
-        } else {
-            let _ = writeln!(out, "\nSeeds: {}.", seeds.join(", "));
-        }
+        let _ = writeln!(out, "\n{}", self.seeds_line());
         out
     }
 

@@ -1,0 +1,170 @@
+//! Progress of the long commands (run, eval, sweep, reproduce, check), on stderr.
+//!
+//! On a terminal, an indicatif bar that redraws in place. Anywhere else (a CI log, a Slurm
+//! output file, a pipe) a bar draws nothing until the end, so a plain line is written
+//! instead each time another tenth of the work is done, or when at least
+//! [`PLAIN_EVERY`] has passed since the last line, and a last line when the work ends:
+//! `reproduce: 25/50 (50 %), 31 s`.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::{IsTerminal as _, Write as _};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Longest pause between two plain lines while work is reported.
+pub(crate) const PLAIN_EVERY: Duration = Duration::from_secs(10);
+
+/// A progress report of `len` steps; [`Progress::set`] and [`Progress::inc`] may be called
+/// from any thread.
+pub(crate) struct Progress {
+    what: String,
+    started: Instant,
+    shape: Shape,
+}
+
+enum Shape {
+    Bar(ProgressBar),
+    Plain(Mutex<Plain>),
+}
+
+struct Plain {
+    len: u64,
+    pos: u64,
+    message: String,
+    /// Tenths of the work already reported.
+    tenths: u64,
+    last_line: Instant,
+    last_pos: Option<u64>,
+}
+
+impl Progress {
+    /// A bar on a terminal, plain lines otherwise.
+    pub(crate) fn new(len: u64, what: &str) -> Self {
+        let terminal = std::io::stderr().is_terminal();
+        Progress::with_terminal(len, what, terminal)
+    }
+
+    fn with_terminal(len: u64, what: &str, terminal: bool) -> Self {
+        let shape = if terminal {
+            let bar = ProgressBar::new(len);
+            bar.set_style(
+                ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
+                    .expect("static template")
+                    .progress_chars("=> "),
+            );
+            bar.set_prefix(what.to_string());
+            Shape::Bar(bar)
+        } else {
+            let now = Instant::now();
+            Shape::Plain(Mutex::new(Plain {
+                len,
+                pos: 0,
+                message: String::new(),
+                tenths: 0,
+                last_line: now,
+                last_pos: None,
+            }))
+        };
+        Progress { what: what.to_string(), started: Instant::now(), shape }
+    }
+
+    /// `pos` of `len` steps done (`len` may change, as a reproduction learns its size).
+    pub(crate) fn set(&self, pos: u64, len: u64) {
+        match &self.shape {
+            Shape::Bar(bar) => {
+                bar.set_length(len);
+                bar.set_position(pos);
+            }
+            Shape::Plain(plain) => {
+                let mut p = plain.lock().unwrap_or_else(|e| e.into_inner());
+                p.len = len;
+                p.pos = pos;
+                self.maybe_line(&mut p, false);
+            }
+        }
+    }
+
+    /// `pos` steps done, with a short note (e.g. the success count so far).
+    pub(crate) fn set_with(&self, pos: u64, message: String) {
+        match &self.shape {
+            Shape::Bar(bar) => {
+                bar.set_position(pos);
+                bar.set_message(message);
+            }
+            Shape::Plain(plain) => {
+                let mut p = plain.lock().unwrap_or_else(|e| e.into_inner());
+                p.pos = pos;
+                p.message = message;
+                self.maybe_line(&mut p, false);
+            }
+        }
+    }
+
+    /// One more step done.
+    pub(crate) fn inc(&self) {
+        match &self.shape {
+            Shape::Bar(bar) => bar.inc(1),
+            Shape::Plain(plain) => {
+                let mut p = plain.lock().unwrap_or_else(|e| e.into_inner());
+                p.pos += 1;
+                self.maybe_line(&mut p, false);
+            }
+        }
+    }
+
+    /// The work is over: the bar is cleared, or the last plain line written if the last
+    /// one written was not of this position.
+    pub(crate) fn finish(&self) {
+        match &self.shape {
+            Shape::Bar(bar) => bar.finish_and_clear(),
+            Shape::Plain(plain) => {
+                let mut p = plain.lock().unwrap_or_else(|e| e.into_inner());
+                self.maybe_line(&mut p, true);
+            }
+        }
+    }
+
+    fn maybe_line(&self, p: &mut Plain, last: bool) {
+        let tenths = (p.pos.min(p.len) * 10).checked_div(p.len).unwrap_or(0);
+        let due = tenths > p.tenths || p.last_line.elapsed() >= PLAIN_EVERY;
+        if p.last_pos == Some(p.pos) || !(due || last) {
+            return;
+        }
+        p.tenths = p.tenths.max(tenths);
+        p.last_line = Instant::now();
+        p.last_pos = Some(p.pos);
+        let percent = (100 * p.pos.min(p.len)).checked_div(p.len).unwrap_or(100);
+        let note = if p.message.is_empty() { String::new() } else { format!(", {}", p.message) };
+        // Progress is a courtesy: a log that cannot be written must not stop the work.
+        let _ = writeln!(
+            std::io::stderr().lock(),
+            "{}: {}/{} ({percent} %){note}, {:.0} s",
+            self.what,
+            p.pos,
+            p.len,
+            self.started.elapsed().as_secs_f64()
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_lines_come_once_per_tenth_and_once_at_the_end() {
+        let progress = Progress::with_terminal(40, "t", false);
+        let Shape::Plain(plain) = &progress.shape else { panic!("plain expected") };
+        let mut reported = Vec::new();
+        for _ in 0..40 {
+            progress.inc();
+            let p = plain.lock().unwrap();
+            if p.last_pos == Some(p.pos) && reported.last() != Some(&p.pos) {
+                reported.push(p.pos);
+            }
+        }
+        assert_eq!(reported, vec![4, 8, 12, 16, 20, 24, 28, 32, 36, 40]);
+        progress.finish();
+        assert_eq!(plain.lock().unwrap().last_pos, Some(40), "no second line at the end");
+    }
+}

@@ -1,0 +1,394 @@
+//! The `pegrl` binary's messages and output channels: `compare` and `check` on folders
+//! without runs, Table 3 shown before it is written, write errors on stdout, progress in a
+//! log, the thread count, `check`'s reuse of a finished reproduction and the one
+//! definition of each metric shared by `check` and Table 3.
+//!
+//! Every command runs inside a fresh temporary folder; runs are 2 episodes.
+
+use std::fs::File;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use tempfile::TempDir;
+
+fn pegrl_cmd(cwd: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_pegrl"));
+    c.args(args).current_dir(cwd).env_remove("SLURM_CPUS_PER_TASK");
+    c
+}
+
+/// Run `pegrl args…` in `cwd` with stdout and stderr captured (neither is a terminal).
+fn pegrl(cwd: &Path, args: &[&str]) -> Output {
+    pegrl_cmd(cwd, args).output().expect("the pegrl binary starts")
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[track_caller]
+fn ok(out: Output, what: &str) -> String {
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        stdout(&out),
+        stderr(&out)
+    );
+    stdout(&out)
+}
+
+/// Assert exit status `code` without a panic and with a message on stderr; return stderr.
+#[track_caller]
+fn fails_with(out: &Output, code: i32, what: &str) -> String {
+    let err = stderr(out);
+    assert_eq!(
+        out.status.code(),
+        Some(code),
+        "{what}: exit status\nstdout:\n{}\nstderr:\n{err}",
+        stdout(out)
+    );
+    assert!(!err.contains("panicked"), "{what}: the binary panicked:\n{err}");
+    assert!(err.contains("error: "), "{what}: no error message:\n{err}");
+    err
+}
+
+/// A quick reproduction into `tmp/<name>`: 2 episodes, a one-constant sweep.
+fn quick_reproduction(tmp: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let dir = tmp.join(name);
+    let mut args = vec!["reproduce", "--episodes", "2", "--sweep-grid", "1", "--out"];
+    args.push(dir.to_str().unwrap());
+    args.extend_from_slice(extra);
+    ok(pegrl(tmp, &args), "quick reproduction");
+    dir
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn compare_and_check_refuse_a_folder_without_finished_runs() {
+    let tmp = TempDir::new().unwrap();
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    // An unfinished run (no DONE) is not a finished one either.
+    std::fs::create_dir_all(empty.join("sarsa").join("seed-1")).unwrap();
+    let expect = write(
+        tmp.path(),
+        "e.toml",
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0\n",
+    );
+    for args in [
+        vec!["compare", empty.to_str().unwrap()],
+        vec![
+            "check",
+            "--reuse",
+            "--dir",
+            empty.to_str().unwrap(),
+            "--expect",
+            expect.to_str().unwrap(),
+        ],
+    ] {
+        let out = pegrl(tmp.path(), &args);
+        let err = fails_with(&out, 1, args[0]);
+        assert!(
+            err.contains(empty.to_str().unwrap()),
+            "{}: the folder is not named: {err}",
+            args[0]
+        );
+        assert!(err.contains("no finished run") && err.contains("DONE"), "{}: {err}", args[0]);
+        assert!(err.contains("<experiment>/seed-<k>"), "{}: what was looked for: {err}", args[0]);
+        assert!(
+            stdout(&out).is_empty(),
+            "{}: printed a table of no runs:\n{}",
+            args[0],
+            stdout(&out)
+        );
+    }
+    assert!(!empty.join("table3.md").exists() && !empty.join("table3.csv").exists());
+}
+
+#[test]
+fn compare_prints_the_table_before_a_failed_write_and_names_the_folder() {
+    let tmp = TempDir::new().unwrap();
+    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    let before = std::fs::read(dir.join("table3.csv")).unwrap();
+    std::fs::remove_file(dir.join("table3.md")).unwrap();
+    // A directory where table3.md goes: the write fails for root too, unlike a read-only
+    // mode bit.
+    std::fs::create_dir(dir.join("table3.md")).unwrap();
+    let out = pegrl(tmp.path(), &["compare", dir.to_str().unwrap()]);
+    let err = fails_with(&out, 1, "compare into an unwritable folder");
+    assert!(err.contains("cannot write Table 3") && err.contains(dir.to_str().unwrap()), "{err}");
+    let text = stdout(&out);
+    assert!(text.contains("Fuzzy SARSA (ours)") && text.contains("Seeds: 1 per method."), "{text}");
+    assert_eq!(std::fs::read(dir.join("table3.csv")).unwrap(), before, "table3.csv changed");
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp-"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+}
+
+#[test]
+fn a_full_stdout_is_an_error_with_exit_one_and_a_closed_pipe_is_not_success() {
+    let tmp = TempDir::new().unwrap();
+    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    std::fs::remove_file(dir.join("table3.md")).unwrap();
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let out = pegrl_cmd(tmp.path(), &["compare", dir.to_str().unwrap()])
+        .stdout(Stdio::from(full))
+        .output()
+        .unwrap();
+    let err = fails_with(&out, 1, "compare > /dev/full");
+    assert!(err.contains("standard output") && err.contains("No space left"), "{err}");
+    assert!(dir.join("table3.md").is_file(), "the files are written even when stdout fails");
+
+    // `pegrl run … | head -0`: the reader is gone before the summary line. The run folder
+    // is finished, nothing is said (the reader chose to stop), and the status is 1, not
+    // 0 (the output was cut) nor 141 (a signal).
+    let mut child =
+        pegrl_cmd(tmp.path(), &["run", "constant", "--episodes", "2", "--out", "piped"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked") && !err.contains("error"), "{err}");
+    assert_eq!(out.status.code(), Some(1), "stderr:\n{err}");
+    assert!(tmp.path().join("piped").join("DONE").is_file());
+}
+
+#[test]
+fn compare_with_a_closed_stdout_says_where_the_table_went() {
+    // With `>&-`, the Rust runtime puts /dev/null where stdout was before main runs, so
+    // the lost lines cannot be told from `> /dev/null`; stderr names the files instead.
+    let tmp = TempDir::new().unwrap();
+    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    std::fs::remove_file(dir.join("table3.md")).unwrap();
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(format!("'{}' compare '{}' >&-", env!("CARGO_BIN_EXE_pegrl"), dir.display()))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(err.contains(&dir.join("table3.md").display().to_string()), "{err}");
+    assert!(dir.join("table3.md").is_file());
+}
+
+#[test]
+fn progress_is_a_line_every_tenth_when_stderr_is_a_file() {
+    let tmp = TempDir::new().unwrap();
+    let log = tmp.path().join("log.txt");
+    let out = pegrl_cmd(tmp.path(), &["run", "constant", "--episodes", "10", "--out", "r"])
+        .stderr(Stdio::from(File::create(&log).unwrap()))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&log).unwrap();
+    let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("constant: ")).collect();
+    assert_eq!(lines.len(), 10, "one line per tenth of the episodes:\n{text}");
+    for (i, line) in lines.iter().enumerate() {
+        let k = i + 1;
+        assert!(line.starts_with(&format!("constant: {k}/10 ({} %), success ", 10 * k)), "{line}");
+        assert!(line.ends_with(" s"), "{line}");
+    }
+    assert!(text.contains("worker thread"), "a log says the thread count:\n{text}");
+    assert!(!text.contains('\r') && !text.contains('\u{1b}'), "no terminal control in a log");
+}
+
+#[test]
+fn threads_follow_the_flag_then_slurm_and_a_bad_slurm_value_is_refused() {
+    let tmp = TempDir::new().unwrap();
+    let threads = |env: Option<&str>, flag: &[&str]| {
+        let mut args = vec!["--verbose", "config"];
+        args.extend_from_slice(flag);
+        let mut c = pegrl_cmd(tmp.path(), &args);
+        if let Some(v) = env {
+            c.env("SLURM_CPUS_PER_TASK", v);
+        }
+        c.output().unwrap()
+    };
+    let out = threads(Some("3"), &[]);
+    assert!(out.status.success());
+    assert!(
+        stderr(&out).contains("3 worker threads (from SLURM_CPUS_PER_TASK=3)"),
+        "{}",
+        stderr(&out)
+    );
+    let out = threads(Some("3"), &["--threads", "2"]);
+    assert!(stderr(&out).contains("2 worker threads (from --threads)"), "{}", stderr(&out));
+    let out = threads(None, &[]);
+    assert!(stderr(&out).contains("(from the CPUs this process may use)"), "{}", stderr(&out));
+    for bad in ["0", "four", ""] {
+        let out = threads(Some(bad), &[]);
+        let err = fails_with(&out, 2, &format!("SLURM_CPUS_PER_TASK={bad}"));
+        assert!(err.contains("SLURM_CPUS_PER_TASK") && err.contains(&format!("`{bad}`")), "{err}");
+        assert!(err.contains("--threads"), "{err}");
+    }
+    // A sweep on the allocation's one thread gives the bytes of one on the machine's.
+    let sweep = |env: &str, out: &str| {
+        let mut c =
+            pegrl_cmd(tmp.path(), &["sweep", "--grid", "1,2", "--episodes", "2", "--out", out]);
+        c.env("SLURM_CPUS_PER_TASK", env);
+        ok(c.output().unwrap(), "sweep");
+        std::fs::read(tmp.path().join(out).join("sweep.csv")).unwrap()
+    };
+    assert_eq!(sweep("1", "s1"), sweep("2", "s2"));
+}
+
+#[test]
+fn check_states_the_seeds_per_method_of_a_one_shard_folder() {
+    let tmp = TempDir::new().unwrap();
+    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "2", "--shard", "1/3"]);
+    let expect = write(
+        tmp.path(),
+        "e.toml",
+        "seeds = 2\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0\n",
+    );
+    let out = pegrl(
+        tmp.path(),
+        &["check", "--reuse", "--dir", dir.to_str().unwrap(), "--expect", expect.to_str().unwrap()],
+    );
+    let text = stdout(&out);
+    let line = text
+        .lines()
+        .find(|l| l.contains("finished runs per method"))
+        .unwrap_or_else(|| panic!("{text}"));
+    // Shard 1/3 of the 10 jobs: positions 0, 3, 6, 9, each an experiment's seed 1 or 2.
+    assert!(line.contains("constant 1, position 1, sarsa 1, ddpg 1"), "{line}");
+    assert!(line.contains("(the check asks for 2 each)"), "{line}");
+    assert!(text.contains("(mean over 1 sarsa seed)"), "{text}");
+}
+
+#[test]
+fn check_reuses_a_finished_reproduction_of_the_same_configuration_only() {
+    let tmp = TempDir::new().unwrap();
+    // A small configuration, laid over every experiment by both commands: 2 episodes, a
+    // sweep of 2³ constants.
+    let quick = write(
+        tmp.path(),
+        "quick.toml",
+        "[run]\nepisodes = 2\n[discrete]\nstiffness_actions = [1.0, 2.0]\n",
+    );
+    let q = quick.to_str().unwrap();
+    ok(pegrl(tmp.path(), &["reproduce", "--seeds", "1", "--config", q]), "reproduce");
+    let expect = write(
+        tmp.path(),
+        "e.toml",
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0\n",
+    );
+    let e = expect.to_str().unwrap();
+    let text = ok(pegrl(tmp.path(), &["check", "--expect", e, "--config", q]), "check");
+    assert!(
+        text.contains("check: reusing runs/reproduce, a finished reproduction of the same configuration and seeds 1 to 1"),
+        "{text}"
+    );
+    assert!(text.contains("check: runs/reproduce: finished runs per method"), "{text}");
+    assert!(!tmp.path().join("runs").join("check").exists(), "nothing was run");
+
+    // Another configuration (the defaults) is not reused: it is run into runs/check. Here
+    // a run is made unfinished instead, which is cheaper to run again.
+    std::fs::remove_file(tmp.path().join("runs/reproduce/fuzzy/seed-1/DONE")).unwrap();
+    let text = ok(pegrl(tmp.path(), &["check", "--expect", e, "--config", q]), "check");
+    assert!(text.contains("check: not reusing runs/reproduce (runs/reproduce/fuzzy/seed-1 is missing or unfinished); reproducing into runs/check"), "{text}");
+    assert!(tmp.path().join("runs/check/fuzzy/seed-1/DONE").is_file());
+}
+
+#[test]
+fn check_and_table3_report_the_same_mean_steps_and_say_it_is_a_mean() {
+    let tmp = TempDir::new().unwrap();
+    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "3"]);
+    // Each seed's steps after convergence: the mean of its last 5 episodes (here both).
+    let per_seed: Vec<f64> = (1..=3)
+        .map(|k| {
+            let mut r =
+                csv::Reader::from_path(dir.join(format!("sarsa/seed-{k}/episodes.csv"))).unwrap();
+            let steps: Vec<f64> = r.records().map(|x| x.unwrap()[2].parse().unwrap()).collect();
+            steps.iter().sum::<f64>() / steps.len() as f64
+        })
+        .collect();
+    let mean = per_seed.iter().sum::<f64>() / 3.0;
+    let mut sorted = per_seed.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert_ne!(sorted[1], mean, "the seeds must tell a mean from a median: {per_seed:?}");
+
+    let mut table = csv::Reader::from_path(dir.join("table3.csv")).unwrap();
+    let header = table.headers().unwrap().clone();
+    let col = header.iter().position(|h| h == "steps_after_convergence").unwrap();
+    let exp = header.iter().position(|h| h == "experiment").unwrap();
+    let row = table
+        .records()
+        .map(Result::unwrap)
+        .find(|r| &r[exp] == "sarsa" && &r[0] == "ours")
+        .unwrap();
+    let in_table: f64 = row[col].parse().unwrap();
+    assert!((in_table - mean).abs() < 1e-12, "Table 3: {in_table}, mean {mean}");
+
+    let expect = write(
+        tmp.path(),
+        "e.toml",
+        "seeds = 3\n[[bound]]\nmetric = \"sarsa.steps_after_convergence\"\nmin = 0\n",
+    );
+    let text = ok(
+        pegrl(
+            tmp.path(),
+            &[
+                "check",
+                "--reuse",
+                "--dir",
+                dir.to_str().unwrap(),
+                "--expect",
+                expect.to_str().unwrap(),
+            ],
+        ),
+        "check",
+    );
+    let line = text.lines().find(|l| l.contains("sarsa.steps_after_convergence")).unwrap();
+    let value: f64 = line.split(" = ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!((value - mean).abs() < 1e-4, "check says {value}, Table 3 {in_table}: {line}");
+    assert!(line.ends_with("(mean over 3 sarsa seeds)"), "{line}");
+    let md = std::fs::read_to_string(dir.join("table3.md")).unwrap();
+    assert!(md.contains("| Adjustment steps after convergence, mean |"), "{md}");
+}
+
+#[test]
+fn compare_on_a_terminal_prints_a_compact_table_and_keeps_the_markdown_in_the_file() {
+    let tmp = TempDir::new().unwrap();
+    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    // `script` runs the command on a pseudo-terminal of 100 columns.
+    let cmd = format!(
+        "stty rows 40 cols 100 2>/dev/null; '{}' compare '{}'",
+        env!("CARGO_BIN_EXE_pegrl"),
+        dir.display()
+    );
+    let out = Command::new("script")
+        .args(["-qec", &cmd, "/dev/null"])
+        .stdin(Stdio::null())
+        .output()
+        .expect("script (util-linux) runs");
+    let text = stdout(&out);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        // Cells wrap to the width, so words are looked for, not whole headers.
+        text.contains("Fuzzy SARSA") && text.contains("(mean)") && text.contains("(median)"),
+        "{text}"
+    );
+    assert!(!text.contains("|---|"), "Markdown on a terminal:\n{text}");
+    for line in text.lines() {
+        assert!(line.trim_end().chars().count() <= 100, "wider than the terminal: {line}");
+    }
+    assert!(!text.contains("Paper: Table 3 and §3.2"), "the long notes belong in the file");
+    let md = std::fs::read_to_string(dir.join("table3.md")).unwrap();
+    assert!(md.contains("|---|") && md.contains("Paper: Table 3 and §3.2"), "{md}");
+}
