@@ -372,8 +372,31 @@ fn calibrate(args: CalibrateArgs) -> Result<()> {
     Ok(())
 }
 
+/// Refuse an overlay that names `run.experiment` for a command that chooses the
+/// experiments itself, saying why, before the configuration's own check would blame an
+/// experiment the user never asked for ("the command asks for `constant`"). A file that
+/// cannot be read or parsed is left to that check, which names the problem.
+fn refuse_named_experiment(overlay: Option<&Path>, command: &str, why: &str) -> Result<()> {
+    let Some(path) = overlay else { return Ok(()) };
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let Ok(value) = text.parse::<toml::Table>() else { return Ok(()) };
+    if let Some(named) = value.get("run").and_then(|r| r.get("experiment")) {
+        return Err(Error::config(
+            path.display().to_string(),
+            "run.experiment",
+            format!("is {named}, but `pegrl {command}` {why}: remove the field from the file"),
+        ));
+    }
+    Ok(())
+}
+
 fn sweep(args: SweepArgs) -> Result<()> {
     use pegrl::experiment::{reproduce, sweep};
+    refuse_named_experiment(
+        args.config.as_deref(),
+        "sweep",
+        "runs the constant experiment (its physics and task are taken from the file)",
+    )?;
     let cfg = sweep::base_config(args.config.as_deref(), args.episodes as usize, args.seed)?;
     let grid = match args.grid {
         Some(StiffnessList(g)) => g,
@@ -414,6 +437,11 @@ fn sweep(args: SweepArgs) -> Result<()> {
 }
 
 fn reproduce(args: ReproduceArgs) -> Result<()> {
+    refuse_named_experiment(
+        args.config.as_deref(),
+        "reproduce",
+        "lays the file over every experiment",
+    )?;
     let mut opts = ReproduceOptions::new(args.out);
     opts.overlay = args.config;
     opts.seeds = args.seeds as usize;
@@ -489,6 +517,11 @@ fn compare(dir: PathBuf) -> Result<()> {
 }
 
 fn check(args: CheckArgs) -> Result<ExitCode> {
+    refuse_named_experiment(
+        args.config.as_deref(),
+        "check",
+        "lays the file over every experiment",
+    )?;
     let expectations = pegrl::report::Expectations::load(&args.expect)?;
     let seeds = args.seeds.unwrap_or(expectations.seeds as u64);
     let mut opts = ReproduceOptions::new(args.dir.clone().unwrap_or_else(|| "runs/check".into()));

@@ -392,3 +392,27 @@ fn compare_on_a_terminal_prints_a_compact_table_and_keeps_the_markdown_in_the_fi
     let md = std::fs::read_to_string(dir.join("table3.md")).unwrap();
     assert!(md.contains("|---|") && md.contains("Paper: Table 3 and §3.2"), "{md}");
 }
+
+#[test]
+fn an_overlay_naming_an_experiment_is_refused_by_the_commands_that_choose_their_own() {
+    let tmp = TempDir::new().unwrap();
+    let overlay = write(tmp.path(), "o.toml", "[run]\nexperiment = \"sarsa\"\n");
+    let o = overlay.to_str().unwrap();
+    for (args, why) in [
+        (
+            vec!["reproduce", "--seeds", "1", "--config", o, "--out", "r"],
+            "lays the file over every experiment",
+        ),
+        (vec!["check", "--config", o, "--dir", "c"], "lays the file over every experiment"),
+        (vec!["sweep", "--config", o, "--out", "s"], "runs the constant experiment"),
+    ] {
+        let out = pegrl(tmp.path(), &args);
+        let err = fails_with(&out, 1, args[0]);
+        assert!(err.contains(o) && err.contains("run.experiment"), "{}: {err}", args[0]);
+        assert!(err.contains("\"sarsa\"") && err.contains(why), "{}: {err}", args[0]);
+        assert!(!err.contains("asks for `constant`"), "{}: {err}", args[0]);
+    }
+    for folder in ["r", "c", "s"] {
+        assert!(!tmp.path().join(folder).exists(), "{folder} was created by a refused command");
+    }
+}
