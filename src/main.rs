@@ -504,7 +504,7 @@ fn compare(dir: PathBuf) -> Result<()> {
     let shown = show_table(&table, &dir);
     let written = table.write(&dir).map_err(|e| {
         Error::Other(format!(
-            "cannot write Table 3 into {} ({e}); the table was printed, the folder is unchanged",
+            "cannot write Table 3 into {} ({e}); the table was printed before the attempt",
             dir.display()
         ))
     });
@@ -545,8 +545,10 @@ fn check(args: CheckArgs) -> Result<ExitCode> {
     };
     let lines = pegrl::report::check(&dir, &expectations)?;
     let runs = pegrl::report::read_runs(&dir)?;
-    let counts: Vec<String> = runs.iter().map(|(k, r)| format!("{k} {}", r.len())).collect();
-    let short = runs.values().any(|r| r.len() as u64 != seeds);
+    let found = |k: &ExperimentKind| runs.get(k).map_or(0, Vec::len);
+    let counts: Vec<String> =
+        ExperimentKind::ALL.iter().map(|k| format!("{k} {}", found(k))).collect();
+    let short = ExperimentKind::ALL.iter().any(|k| found(k) as u64 != seeds);
     say!(
         "check: {}: finished runs per method: {}{}",
         dir.display(),

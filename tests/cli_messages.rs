@@ -266,7 +266,7 @@ fn check_states_the_seeds_per_method_of_a_one_shard_folder() {
         .find(|l| l.contains("finished runs per method"))
         .unwrap_or_else(|| panic!("{text}"));
     // Shard 1/3 of the 10 jobs: positions 0, 3, 6, 9, each an experiment's seed 1 or 2.
-    assert!(line.contains("constant 1, position 1, sarsa 1, ddpg 1"), "{line}");
+    assert!(line.contains("constant 1, position 1, fuzzy 0, sarsa 1, ddpg 1"), "{line}");
     assert!(line.contains("(the check asks for 2 each)"), "{line}");
     assert!(text.contains("(mean over 1 sarsa seed)"), "{text}");
 }
