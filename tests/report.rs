@@ -147,11 +147,17 @@ min = 0
     let e = Expectations::parse(text, "policy.toml").unwrap();
     let shown: Vec<String> =
         report::check(tmp.path(), &e).unwrap().iter().map(|l| l.to_string()).collect();
-    assert_eq!(shown[0], "FAIL sarsa.policy_success = 0.875 outside [0.9, ∞)");
-    assert_eq!(shown[1], "PASS sarsa.policy_success = 0.875 within [0.85, ∞)");
+    assert_eq!(
+        shown[0],
+        "FAIL sarsa.policy_success = 0.875 outside [0.9, ∞) (mean over 2 sarsa seeds)"
+    );
+    assert_eq!(
+        shown[1],
+        "PASS sarsa.policy_success = 0.875 within [0.85, ∞) (mean over 2 sarsa seeds)"
+    );
     assert_eq!(
         shown[2],
-        "FAIL fuzzy.policy_success = NaN outside [0, ∞) (2 of 2 fuzzy runs have no evaluation \
+        "FAIL fuzzy.policy_success = NaN outside [0, ∞) (mean over 2 fuzzy seeds) (2 of 2 fuzzy runs have no evaluation \
          of their saved policy under their own configuration (eval/, as pegrl reproduce writes \
          it))"
     );
@@ -336,7 +342,10 @@ fn check_passes_when_every_bound_holds() {
     let lines = report::check(tmp.path(), &e).unwrap();
     assert_eq!(lines.len(), 5);
     assert!(report::all_pass(&lines), "{lines:#?}");
-    assert_eq!(lines[1].to_string(), "PASS sarsa.steps_after_convergence = 8.5 within [8, 9]");
+    assert_eq!(
+        lines[1].to_string(),
+        "PASS sarsa.steps_after_convergence = 8.5 within [8, 9] (mean over 2 sarsa seeds)"
+    );
     assert_eq!(lines[2].value, 7.5);
     assert_eq!(lines[4].value, 15.5);
 }
@@ -368,11 +377,23 @@ min = 1
     let lines = report::check(tmp.path(), &e).unwrap();
     assert!(!report::all_pass(&lines));
     let shown: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
-    assert_eq!(shown[0], "FAIL sarsa.steps_after_convergence = 8.5 outside [6, 8]");
+    assert_eq!(
+        shown[0],
+        "FAIL sarsa.steps_after_convergence = 8.5 outside [6, 8] (mean over 2 sarsa seeds)"
+    );
     // Seed 1 converges at 4 > 3: half the seeds.
-    assert_eq!(shown[1], "FAIL sarsa.converged_fraction (by episode 3) = 0.5 outside [0.8, ∞)");
-    assert_eq!(shown[2], "FAIL ddpg.success_rate = NaN outside [0.9, ∞) (no finished ddpg runs)");
-    assert_eq!(shown[3], "FAIL sarsa.success_rate = 0.8 outside (−∞, 0.75)");
+    assert_eq!(
+        shown[1],
+        "FAIL sarsa.converged_fraction (by episode 3) = 0.5 outside [0.8, ∞) (fraction over 2 sarsa seeds)"
+    );
+    assert_eq!(
+        shown[2],
+        "FAIL ddpg.success_rate = NaN outside [0.9, ∞) (mean over 0 ddpg seeds) (no finished ddpg runs)"
+    );
+    assert_eq!(
+        shown[3],
+        "FAIL sarsa.success_rate = 0.8 outside (−∞, 0.75) (mean over 2 sarsa seeds)"
+    );
     assert!(lines[4].pass, "{}", shown[4]);
     assert_eq!(lines.iter().filter(|l| !l.pass).count(), 4);
 }
