@@ -44,7 +44,9 @@ enum Command {
     Sweep(SweepArgs),
     /// Every experiment for N seeds, in parallel; the sweep, aggregate figures and Table 3.
     Reproduce(ReproduceArgs),
-    /// Table 3 from a reproduction folder, beside the paper's rows.
+    /// Table 3 from a reproduction folder, beside the paper's rows: printed (compact on a
+    /// terminal, else Markdown), then written to table3.md (with all its notes) and
+    /// table3.csv in the folder.
     Compare {
         /// Reproduction folder.
         #[arg(default_value = "runs/reproduce")]

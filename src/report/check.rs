@@ -83,9 +83,7 @@ impl Quantity {
             Quantity::PolicyRewardMinusBestConstant => "policy_reward_minus_best_constant",
         }
     }
-}
 
-impl Quantity {
     /// How the per-run figures are combined over the seeds, as a check line names it.
     pub fn statistic(self) -> &'static str {
         match self {
