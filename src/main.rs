@@ -58,6 +58,9 @@ enum Command {
     Sweep(SweepArgs),
     /// Every experiment for N seeds, in parallel; the sweep, aggregate figures and Table 3.
     Reproduce(ReproduceArgs),
+    /// Every saved policy, fuzzy and the sweep's best constant under shifted starts and
+    /// physics, one factor at a time: the robustness table, the paper's claims, a figure.
+    Robustness(RobustnessArgs),
     /// Table 3 from a reproduction folder, beside the paper's rows.
     Compare {
         /// Reproduction folder.
@@ -180,6 +183,19 @@ struct ReproduceArgs {
     /// Table 3 its baseline rows).
     #[arg(long)]
     no_sweep: bool,
+    /// Run no robustness table after the sweep (`pegrl robustness DIR` makes it later).
+    #[arg(long)]
+    no_robustness: bool,
+}
+
+#[derive(Args)]
+struct RobustnessArgs {
+    /// Reproduction folder (its saved policies, fuzzy run and sweep).
+    #[arg(default_value = "runs/reproduce")]
+    dir: PathBuf,
+    /// Episodes per evaluation (every method, every level), from the evaluation seed.
+    #[arg(long, default_value_t = experiment::EVAL_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    episodes: u64,
 }
 
 #[derive(Args)]
@@ -459,6 +475,11 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
+    let robustness = if summary.aggregate.is_some() && !args.no_robustness {
+        Some(robustness_table(&opts.out, experiment::EVAL_EPISODES)?)
+    } else {
+        None
+    };
     let evaluated = match summary.evaluated {
         0 => String::new(),
         n => format!(", {n} of them with their saved policy evaluated again"),
@@ -472,6 +493,9 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         started.elapsed().as_secs_f64(),
         opts.out.display()
     );
+    if let Some(line) = robustness {
+        say!("{line}");
+    }
     if summary.aggregate.is_some() {
         say!("");
         say_raw!("{}", pegrl::report::table3(&opts.out)?.markdown());
@@ -484,10 +508,45 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
     Ok(())
 }
 
+/// Evaluate the reproduction in `dir` under every robustness condition and write the
+/// table; the summary line to print.
+fn robustness_table(dir: &std::path::Path, episodes: usize) -> Result<String> {
+    use pegrl::experiment::robustness::{RobustnessOptions, count, robustness};
+    let opts = RobustnessOptions { dir: dir.to_path_buf(), episodes };
+    let started = std::time::Instant::now();
+    let bar = progress_bar(count(&opts)? as u64, "robustness");
+    let run = robustness(&opts, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let files = pegrl::report::robustness::write(dir, &run)?;
+    let mut text = format!(
+        "robustness: {} evaluations ({} run now) × {episodes} episodes in {:.1} s, table in {}",
+        run.evaluations.len(),
+        run.ran,
+        started.elapsed().as_secs_f64(),
+        files.md.display()
+    );
+    for claim in pegrl::report::robustness::claims(&files.rows) {
+        text.push_str(&format!("\n  {} claim: {}", claim.method.name(), claim.verdict));
+    }
+    for m in &run.missing {
+        text.push_str(&format!("\n  left out: {m}"));
+    }
+    Ok(text)
+}
+
+fn robustness(args: RobustnessArgs) -> Result<()> {
+    let line = robustness_table(&args.dir, args.episodes as usize)?;
+    say!("{line}");
+    Ok(())
+}
+
 fn compare(dir: PathBuf) -> Result<()> {
     let table = pegrl::report::table3(&dir)?;
     table.write(&dir)?;
     say_raw!("{}", table.markdown());
+    if let Some(pointer) = pegrl::report::robustness_pointer(&dir) {
+        say!("\n{pointer}");
+    }
     Ok(())
 }
 
@@ -502,6 +561,7 @@ fn check(args: CheckArgs) -> Result<ExitCode> {
             config: args.config,
             sweep_grid: None,
             no_sweep: false,
+            no_robustness: !expectations.needs_robustness(),
         })?;
     }
     let lines = pegrl::report::check(&args.dir, &expectations)?;
@@ -534,6 +594,7 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => calibrate(args).map(|_| ExitCode::SUCCESS),
         Command::Sweep(args) => sweep(args).map(|_| ExitCode::SUCCESS),
         Command::Reproduce(args) => reproduce(args).map(|_| ExitCode::SUCCESS),
+        Command::Robustness(args) => robustness(args).map(|_| ExitCode::SUCCESS),
         Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
         Command::Check(args) => check(args),
         Command::Config(args) => show_config(args).map(|_| ExitCode::SUCCESS),

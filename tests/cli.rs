@@ -712,7 +712,18 @@ fn check_exits_one_naming_the_metric_and_zero_when_bounds_hold() {
     let out = ok(
         pegrl(
             tmp.path(),
-            &["reproduce", "--seeds", "1", "--episodes", "2", "--sweep-grid", "1", "--out", dir_s],
+            &[
+                "reproduce",
+                "--seeds",
+                "1",
+                "--episodes",
+                "2",
+                "--sweep-grid",
+                "1",
+                "--no-robustness",
+                "--out",
+                dir_s,
+            ],
         ),
         "reproduce",
     );

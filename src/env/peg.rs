@@ -384,6 +384,11 @@ impl PegInHole {
     /// Build the environment and run the gravity-compensation calibration with `run_seed`.
     pub fn new(config: PegEnvConfig, run_seed: u64) -> Result<Self> {
         let report = run_calibration(&config.sensor, &config.calibration, run_seed)?;
+        // The bias drifted by `residual_bias_force_n` after the calibration: the reading
+        // carries it and the calibrated compensation does not, so it stays in every
+        // compensated reading. Subtracting a zero drift leaves every bit as it was.
+        let mut compensation = report.identified;
+        compensation.bias.force -= Vector3::from(config.sensor.residual_bias_force_n);
         let scene = Scene::new(&config.geometry);
         let admittance = Admittance5::new(config.control.translation, config.control.rotation);
         let robot = Robot::new(&config.robot, config.control.translation.period_s);
@@ -391,7 +396,7 @@ impl PegInHole {
             scene,
             contact: ContactModel::new(config.contact.clone()),
             sensor: FtSensor::new(config.sensor.clone()),
-            compensation: report.identified,
+            compensation,
             reward: Reward::new(config.reward.clone()),
             admittance,
             robot,

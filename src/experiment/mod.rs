@@ -5,6 +5,7 @@
 pub mod config_file;
 pub mod record;
 pub mod reproduce;
+pub mod robustness;
 pub mod run;
 pub mod sweep;
 

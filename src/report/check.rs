@@ -10,6 +10,8 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::ExperimentKind;
+use crate::experiment::robustness::{CONDITIONS, Method};
+use crate::report::robustness::{RobustnessRow, find};
 use crate::report::stats::{mean, median};
 use crate::report::table3::{Baseline, RunSummary, censored_quantile, collect};
 use serde::de::{self, MapAccess, Visitor};
@@ -45,7 +47,17 @@ pub enum Quantity {
     /// stiffness of the sweep on the same starts: for SARSA the best single stiffness on
     /// every axis, for DDPG the best of the grid. Positive: the learner beats the constant.
     PolicyRewardMinusBestConstant,
+    /// (sarsa, ddpg, fuzzy, constant) The success rate of the robustness table's row at a
+    /// condition, an index into [`CONDITIONS`]: `success_at.<condition key>`, e.g.
+    /// `ddpg.success_at.tilt_10_15`; `constant` is the sweep's best constant.
+    SuccessAt(usize),
+    /// The mean reward of the same row: `reward_at.<condition key>`.
+    RewardAt(usize),
 }
+
+/// The prefixes of the quantities of the robustness table, `<prefix>.<condition key>`.
+const SUCCESS_AT: &str = "success_at";
+const REWARD_AT: &str = "reward_at";
 
 impl Quantity {
     /// Every quantity, in the order the expectations files document them.
@@ -75,6 +87,25 @@ impl Quantity {
             Quantity::MemoryFullEpisode => "memory_full_episode",
             Quantity::PolicyReward => "policy_reward",
             Quantity::PolicyRewardMinusBestConstant => "policy_reward_minus_best_constant",
+            Quantity::SuccessAt(_) => SUCCESS_AT,
+            Quantity::RewardAt(_) => REWARD_AT,
+        }
+    }
+
+    /// Whether the quantity is read from the robustness table.
+    pub fn needs_robustness(self) -> bool {
+        matches!(self, Quantity::SuccessAt(_) | Quantity::RewardAt(_))
+    }
+}
+
+impl fmt::Display for Quantity {
+    /// As written in an expectations file: `success_rate`, `success_at.tilt_10_15`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Quantity::SuccessAt(c) | Quantity::RewardAt(c) => {
+                write!(f, "{}.{}", self.name(), CONDITIONS[c].key())
+            }
+            _ => f.write_str(self.name()),
         }
     }
 }
@@ -83,9 +114,28 @@ impl FromStr for Quantity {
     type Err = String;
 
     fn from_str(s: &str) -> std::result::Result<Self, String> {
+        if let Some((prefix, key)) = s.split_once('.')
+            && [SUCCESS_AT, REWARD_AT].contains(&prefix)
+        {
+            let c = CONDITIONS.iter().position(|c| c.key() == key).ok_or_else(|| {
+                format!(
+                    "unknown robustness condition `{key}` in `{s}`, expected one of {}",
+                    crate::experiment::robustness::Condition::keys().join(", ")
+                )
+            })?;
+            return Ok(if prefix == SUCCESS_AT {
+                Quantity::SuccessAt(c)
+            } else {
+                Quantity::RewardAt(c)
+            });
+        }
         Quantity::ALL.into_iter().find(|q| q.name() == s).ok_or_else(|| {
             let names: Vec<&str> = Quantity::ALL.iter().map(|q| q.name()).collect();
-            format!("unknown metric `{s}`, expected one of {}", names.join(", "))
+            format!(
+                "unknown metric `{s}`, expected one of {}, {SUCCESS_AT}.<condition>, \
+                 {REWARD_AT}.<condition>",
+                names.join(", ")
+            )
         })
     }
 }
@@ -110,7 +160,13 @@ impl FromStr for Term {
             )
         })?;
         let experiment = experiment.parse().map_err(|e| format!("`{text}`: {e}"))?;
-        let quantity = quantity.parse().map_err(|e| format!("`{text}`: {e}"))?;
+        let quantity: Quantity = quantity.parse().map_err(|e| format!("`{text}`: {e}"))?;
+        if quantity.needs_robustness() && Method::of_kind(experiment).is_none() {
+            return Err(format!(
+                "`{text}`: the robustness table has sarsa, ddpg, fuzzy and constant (the \
+                 sweep's best), not {experiment}"
+            ));
+        }
         Ok(Term { experiment, quantity })
     }
 }
@@ -131,7 +187,7 @@ impl From<Term> for String {
 
 impl fmt::Display for Term {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}.{}", self.experiment, self.quantity.name())
+        write!(f, "{}.{}", self.experiment, self.quantity)
     }
 }
 
@@ -151,6 +207,11 @@ impl Metric {
             Metric::Of(t) => vec![t],
             Metric::Difference(a, b) => vec![a, b],
         }
+    }
+
+    /// Whether the metric is read from the robustness table.
+    pub fn needs_robustness(&self) -> bool {
+        self.terms().iter().any(|t| t.quantity.needs_robustness())
     }
 
     /// Whether the metric needs a bound's `by_episode` (it involves `converged_fraction`).
@@ -267,6 +328,11 @@ impl Expectations {
         })?;
         e.validate(file)?;
         Ok(e)
+    }
+
+    /// Whether a bound reads the robustness table (so `pegrl check` must make it).
+    pub fn needs_robustness(&self) -> bool {
+        self.bounds.iter().any(|b| b.metric.needs_robustness())
     }
 
     /// Read and validate `path`.
@@ -425,13 +491,40 @@ impl fmt::Display for CheckLine {
     }
 }
 
+/// The value of a `success_at` or `reward_at` term from the robustness table.
+fn robustness_value(
+    robustness: Option<&[RobustnessRow]>,
+    t: Term,
+) -> std::result::Result<f64, String> {
+    let (Quantity::SuccessAt(c) | Quantity::RewardAt(c)) = t.quantity else {
+        return Err(format!("{t} is not read from the robustness table"));
+    };
+    let Some(rows) = robustness else {
+        return Err("no robustness table (robustness/robustness.csv, as pegrl reproduce or \
+                    pegrl robustness writes it)"
+            .to_string());
+    };
+    let key = CONDITIONS[c].key();
+    let row = find(rows, t.experiment.name(), &key)
+        .ok_or_else(|| format!("the robustness table has no {} row at {key}", t.experiment))?;
+    Ok(match t.quantity {
+        Quantity::SuccessAt(_) => row.success_rate,
+        _ => row.mean_reward,
+    })
+}
+
 /// The value of one quantity of one experiment over its runs; `Err` says why it is missing.
 fn term_value(
     runs: &BTreeMap<ExperimentKind, Vec<RunSummary>>,
     baseline: Option<&Baseline>,
+    robustness: Option<&[RobustnessRow]>,
     t: Term,
     by_episode: Option<usize>,
 ) -> std::result::Result<f64, String> {
+    // The robustness table has its own rows; it needs no run summaries.
+    if t.quantity.needs_robustness() {
+        return robustness_value(robustness, t);
+    }
     let Some(rs) = runs.get(&t.experiment).filter(|r| !r.is_empty()) else {
         return Err(format!("no finished {} runs", t.experiment));
     };
@@ -490,6 +583,7 @@ fn term_value(
             }
         }
         Quantity::PolicySuccess => evaluated(|r| r.policy_success)?,
+        Quantity::SuccessAt(_) | Quantity::RewardAt(_) => robustness_value(robustness, t)?,
         Quantity::MemoryFullEpisode => {
             if t.experiment != ExperimentKind::Ddpg {
                 return Err(format!("only ddpg has a replay memory, not {}", t.experiment));
@@ -520,15 +614,20 @@ fn term_value(
 ///   reward of the best constant of the sweep on the same starts (SARSA: the best single
 ///   stiffness; DDPG: the best of the grid), missing without a finished sweep;
 /// - `memory_full_episode` (ddpg only): median over seeds of the episode by which the
-///   replay memory was full, a memory that never filled counting as ∞.
+///   replay memory was full, a memory that never filled counting as ∞;
+/// - `success_at.<condition>`, `reward_at.<condition>` (sarsa, ddpg, fuzzy, constant):
+///   the success rate and mean reward of the method's row of the robustness table
+///   ([`crate::report::robustness`]) at the condition, e.g. `tilt_10_15`, missing
+///   without a table.
 ///
 /// `Err` holds why the value is missing.
 pub fn metric_value(
     runs: &BTreeMap<ExperimentKind, Vec<RunSummary>>,
     baseline: Option<&Baseline>,
+    robustness: Option<&[RobustnessRow]>,
     bound: &Bound,
 ) -> std::result::Result<f64, String> {
-    let value = |t| term_value(runs, baseline, t, bound.by_episode);
+    let value = |t| term_value(runs, baseline, robustness, t, bound.by_episode);
     match bound.metric {
         Metric::Of(t) => value(t),
         Metric::Difference(a, b) => Ok(value(a)? - value(b)?),
@@ -539,20 +638,27 @@ pub fn metric_value(
 /// of the file. A metric that cannot be computed (no runs of its experiment, no converged
 /// seed) fails.
 pub fn check(dir: &Path, expectations: &Expectations) -> Result<Vec<CheckLine>> {
-    Ok(check_summaries(&collect(dir)?, Baseline::read(dir)?.as_ref(), expectations))
+    let robustness = crate::report::robustness::read(dir)?;
+    Ok(check_summaries(
+        &collect(dir)?,
+        Baseline::read(dir)?.as_ref(),
+        robustness.as_deref(),
+        expectations,
+    ))
 }
 
 /// [`check`] on summaries already collected.
 pub fn check_summaries(
     runs: &BTreeMap<ExperimentKind, Vec<RunSummary>>,
     baseline: Option<&Baseline>,
+    robustness: Option<&[RobustnessRow]>,
     expectations: &Expectations,
 ) -> Vec<CheckLine> {
     expectations
         .bounds
         .iter()
         .map(|b| {
-            let (value, missing) = match metric_value(runs, baseline, b) {
+            let (value, missing) = match metric_value(runs, baseline, robustness, b) {
                 Ok(v) => (v, None),
                 Err(why) => (f64::NAN, Some(why)),
             };
@@ -663,7 +769,7 @@ mod tests {
             why: None,
         };
         let value = |full: &[Option<usize>]| {
-            metric_value(&ddpg(full), None, &bound("ddpg.memory_full_episode"))
+            metric_value(&ddpg(full), None, None, &bound("ddpg.memory_full_episode"))
         };
         assert_eq!(value(&[Some(12), Some(16), Some(40)]), Ok(16.0));
         assert_eq!(value(&[Some(12), None, None]), Ok(f64::INFINITY));
@@ -671,7 +777,7 @@ mod tests {
             ExperimentKind::Sarsa,
             vec![RunSummary::of(1, &rs, 3.0, &ConvergenceRule::default())],
         )]);
-        let e = metric_value(&sarsa, None, &bound("sarsa.memory_full_episode")).unwrap_err();
+        let e = metric_value(&sarsa, None, None, &bound("sarsa.memory_full_episode")).unwrap_err();
         assert!(e.contains("only ddpg has a replay memory"), "{e}");
     }
 

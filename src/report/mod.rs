@@ -3,6 +3,7 @@
 
 pub mod check;
 pub mod plot;
+pub mod robustness;
 pub mod stats;
 pub mod table3;
 

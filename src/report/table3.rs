@@ -643,6 +643,17 @@ impl Baseline {
     }
 }
 
+/// The line `pegrl compare` prints after Table 3 when `dir` holds a robustness table.
+pub fn robustness_pointer(dir: &Path) -> Option<String> {
+    let md = crate::report::robustness::md_path(dir);
+    md.is_file().then(|| {
+        format!(
+            "Robustness under shifted starts and physics, with the paper's claims: {}",
+            md.display()
+        )
+    })
+}
+
 /// Table 3 from the finished run folders under `dir` (all seeds found, shards merged).
 pub fn table3(dir: &Path) -> Result<Table3> {
     let runs = read_runs(dir)?;

@@ -30,6 +30,12 @@ pub struct SensorConfig {
     pub bias_force_n: [f64; 3],
     /// Constant offset of the torque channels, N·m.
     pub bias_torque_nm: [f64; 3],
+    /// Force bias left in every compensated reading, N, sensor frame: a drift of the bias
+    /// after the calibration (strain-gauge offsets drift with temperature), which the
+    /// calibrated compensation therefore does not remove. 0 by default: the bias is what
+    /// the calibration identified, up to its identification error. Absent from older files.
+    #[serde(default)]
+    pub residual_bias_force_n: [f64; 3],
     /// Standard deviation of the noise on each force channel, N.
     pub noise_force_n: f64,
     /// Standard deviation of the noise on each torque channel, N·m.
@@ -48,6 +54,7 @@ impl Default for SensorConfig {
             payload_com_mm: [0.3, -0.2, -20.0],
             bias_force_n: [1.2, -0.8, 2.5],
             bias_torque_nm: [0.03, -0.02, 0.01],
+            residual_bias_force_n: [0.0; 3],
             noise_force_n: 0.004,
             noise_torque_nm: 0.0002,
             gravity_m_s2: 9.81,
@@ -70,6 +77,8 @@ impl SensorConfig {
             require_within(file, &name("payload_com_mm"), self.payload_com_mm[i], -500.0, 500.0)?;
             require_within(file, &name("bias_force_n"), self.bias_force_n[i], -1000.0, 1000.0)?;
             require_within(file, &name("bias_torque_nm"), self.bias_torque_nm[i], -100.0, 100.0)?;
+            let residual = self.residual_bias_force_n[i];
+            require_within(file, &name("residual_bias_force_n"), residual, -100.0, 100.0)?;
         }
         require_within(file, &f("noise_force_n"), self.noise_force_n, 0.0, 10.0)?;
         require_within(file, &f("noise_torque_nm"), self.noise_torque_nm, 0.0, 1.0)?;

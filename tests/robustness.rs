@@ -1,0 +1,253 @@
+//! `pegrl robustness` end to end on a tiny reproduction (1 seed, 2 training episodes, a
+//! one-constant sweep, 3 episodes per evaluation): the conditions reach the simulator,
+//! every method starts from the same poses, a broken policy fails `check`, bad input is
+//! refused with a message naming it.
+
+use pegrl::agents::sarsa::QTable;
+use pegrl::experiment::ExperimentConfig;
+use pegrl::experiment::robustness::CONDITIONS;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn pegrl(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pegrl"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("the pegrl binary starts")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[track_caller]
+fn ok(out: Output, what: &str) -> String {
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        text(&out.stdout),
+        text(&out.stderr)
+    );
+    text(&out.stdout)
+}
+
+/// A non-zero exit with a message and without a panic; stderr.
+#[track_caller]
+fn fails(out: Output, what: &str) -> String {
+    let err = text(&out.stderr);
+    assert!(!out.status.success() && out.status.code().is_some(), "{what}: {out:?}");
+    assert!(!err.contains("panicked") && !err.trim().is_empty(), "{what}: {err}");
+    err
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A reproduction without its robustness table: every experiment, seed 1, 2 episodes, and
+/// a sweep of the single constant K = 1, which is then the best constant.
+fn tiny_reproduction(root: &Path) -> PathBuf {
+    let dir = root.join("rep");
+    ok(
+        pegrl(
+            root,
+            &[
+                "reproduce",
+                "--seeds",
+                "1",
+                "--episodes",
+                "2",
+                "--sweep-grid",
+                "1",
+                "--no-robustness",
+                "--out",
+                s(&dir),
+            ],
+        ),
+        "reproduce",
+    );
+    assert!(!dir.join("robustness").exists(), "--no-robustness made a table");
+    dir
+}
+
+/// Replace the SARSA run's saved policy by one whose only action is the stiffness `k` on
+/// every axis.
+fn force_sarsa(dir: &Path, k: &str) {
+    let bins = ["5", "10", "15", "22", "26", "28", "30"].map(String::from).to_vec();
+    let mut table = QTable::with_labels(bins, vec![k.to_string()]).unwrap();
+    table.set_meta("experiment", "sarsa").unwrap();
+    table.save(&dir.join("sarsa").join("seed-1").join("policy.qtable")).unwrap();
+}
+
+fn robustness(root: &Path, dir: &Path) -> String {
+    ok(pegrl(root, &["robustness", s(dir), "--episodes", "3"]), "robustness")
+}
+
+fn eval_dir(dir: &Path, key: &str, method: &str) -> PathBuf {
+    let d = dir.join("robustness").join(key).join(method);
+    if matches!(method, "sarsa" | "ddpg") { d.join("seed-1") } else { d }
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tiny_reproduction(tmp.path());
+    // SARSA forced to K = 1 on every axis is the best constant (1, 1, 1): at every level
+    // its episodes must be the constant's, bit for bit, which they are only if both start
+    // from the same poses with the same calibration under the same physics.
+    force_sarsa(&dir, "1");
+    let out = robustness(tmp.path(), &dir);
+    assert!(out.contains("robustness: 64 evaluations"), "{out}");
+    let root = dir.join("robustness");
+    for f in ["robustness.csv", "robustness.md", "robustness.png", "robustness.svg"] {
+        assert!(root.join(f).is_file(), "{f} missing");
+    }
+    let mut outcomes = std::collections::BTreeSet::new();
+    for c in &CONDITIONS {
+        let key = c.key();
+        let configs: Vec<ExperimentConfig> = ["sarsa", "ddpg", "fuzzy", "constant"]
+            .iter()
+            .map(|m| {
+                let d = eval_dir(&dir, &key, m);
+                assert!(d.join("DONE").is_file(), "{key} {m}: unfinished");
+                ExperimentConfig::load(&d.join("config.toml")).unwrap()
+            })
+            .collect();
+        for cfg in &configs {
+            assert_eq!(cfg.env_config(), configs[0].env_config(), "{key}: physics differ");
+            assert_eq!((cfg.run.seed, cfg.run.episodes), (1_000_000, 3), "{key}");
+        }
+        let cfg = &configs[0];
+        match key.as_str() {
+            "tilt_10_15" => assert_eq!(cfg.task.tilt_deg, [10.0, 15.0]),
+            "offset_1.5_2" => assert_eq!(cfg.task.offset_mm, [1.5, 2.0]),
+            "friction_0.5" => assert_eq!(cfg.contact.friction, 0.5),
+            "bias_0.5" => assert_eq!(cfg.sensor.residual_bias_force_n, [0.5; 3]),
+            "clearance_1" => {
+                assert_eq!(cfg.geometry.hole_diameter_mm, 11.0);
+                assert_eq!(cfg.task.offset_mm, [0.0, 0.5]);
+            }
+            _ => {}
+        }
+        let sarsa = read(&eval_dir(&dir, &key, "sarsa").join("episodes.csv"));
+        let constant = read(&eval_dir(&dir, &key, "constant").join("episodes.csv"));
+        assert_eq!(sarsa, constant, "{key}: SARSA at K = 1 is not the constant K = 1");
+        outcomes.insert(constant);
+    }
+    // The levels change what happens: 16 conditions, of which 4 training levels repeat the
+    // training condition, leave 12 distinct configurations.
+    assert!(outcomes.len() >= 10, "only {} distinct outcomes over the levels", outcomes.len());
+    let training = read(&eval_dir(&dir, "training", "constant").join("episodes.csv"));
+    for key in ["tilt_10_15", "bias_0.5", "friction_0.5", "clearance_1", "offset_1.5_2"] {
+        let shifted = read(&eval_dir(&dir, key, "constant").join("episodes.csv"));
+        assert_ne!(shifted, training, "{key} changed nothing");
+    }
+    let md = read(&root.join("robustness.md"));
+    for needle in ["§3.3", "§3.4", "§3.5", "Rule:", "best constant (1, 1, 1)"] {
+        assert!(md.contains(needle), "{needle} missing from robustness.md:\n{md}");
+    }
+    let header = read(&root.join("robustness.csv")).lines().next().unwrap().to_string();
+    assert!(
+        header.starts_with(
+            "method,factor,level,seeds,episodes,success_rate,mean_steps,mean_reward,success_ci_lo"
+        ),
+        "{header}"
+    );
+
+    // A second pass finds everything finished; a new policy is evaluated again.
+    let again = robustness(tmp.path(), &dir);
+    assert!(again.contains("(0 run now)"), "{again}");
+    force_sarsa(&dir, "2");
+    let redo = robustness(tmp.path(), &dir);
+    assert!(redo.contains("(12 run now)"), "only SARSA's 12 distinct conditions: {redo}");
+
+    // compare points at the table.
+    let table = ok(pegrl(tmp.path(), &["compare", s(&dir)]), "compare");
+    assert!(table.contains("robustness.md"), "{table}");
+}
+
+#[test]
+fn a_broken_policy_fails_the_check_and_a_good_one_passes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tiny_reproduction(tmp.path());
+    let expect = tmp.path().join("robust.toml");
+    std::fs::write(
+        &expect,
+        "seeds = 1\n\
+         [[bound]]\nmetric = \"sarsa.success_at.tilt_0_5\"\nmin = 0.5\n\
+         [[bound]]\nmetric = { difference = [\"sarsa.reward_at.clearance_2.5\", \
+         \"constant.reward_at.clearance_2.5\"] }\nmin = 0\nmax = 0\n",
+    )
+    .unwrap();
+    let check = |what: &str| {
+        pegrl(tmp.path(), &["check", "--reuse", "--dir", s(&dir), "--expect", s(&expect)]).tap(what)
+    };
+    // Without a table the bounds cannot be computed, and fail.
+    let missing = check("no table");
+    assert_eq!(missing.status.code(), Some(1), "{}", text(&missing.stdout));
+    assert!(text(&missing.stdout).contains("no robustness table"), "{}", text(&missing.stdout));
+
+    force_sarsa(&dir, "1");
+    robustness(tmp.path(), &dir);
+    let good = check("K = 1");
+    assert_eq!(good.status.code(), Some(0), "{}", text(&good.stdout));
+    assert!(text(&good.stdout).contains("PASS sarsa.success_at.tilt_0_5 = 1"));
+
+    // K = 1000 N/mm: the admittance moves the peg 5 µm per step, it never gets in.
+    force_sarsa(&dir, "1000");
+    robustness(tmp.path(), &dir);
+    let broken = check("K = 1000");
+    let out = text(&broken.stdout);
+    assert_eq!(broken.status.code(), Some(1), "{out}");
+    assert!(out.contains("FAIL sarsa.success_at.tilt_0_5 = 0"), "{out}");
+    assert!(out.contains("FAIL sarsa.reward_at.clearance_2.5 - constant.reward_at"), "{out}");
+}
+
+#[test]
+fn bad_arguments_and_metrics_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let err = fails(pegrl(tmp.path(), &["robustness", "nowhere"]), "missing folder");
+    assert!(err.contains("nowhere") && err.contains("reproduction folder"), "{err}");
+    assert!(!tmp.path().join("nowhere").exists(), "a folder was created");
+    let err = fails(pegrl(tmp.path(), &["robustness", ".", "--episodes", "0"]), "zero episodes");
+    assert!(err.contains("--episodes"), "{err}");
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let err = fails(pegrl(tmp.path(), &["robustness", s(&empty)]), "empty folder");
+    assert!(err.contains("nothing to evaluate"), "{err}");
+    assert!(!empty.join("robustness").exists(), "an empty folder got a robustness folder");
+    for (metric, needles) in [
+        ("ddpg.success_at.tilt_20_30", ["tilt_20_30", "tilt_10_15"]),
+        ("position.success_at.tilt_0_5", ["position", "sarsa, ddpg, fuzzy and constant"]),
+        ("ddpg.success_at", ["success_at", "success_at.<condition>"]),
+    ] {
+        let file = tmp.path().join("bad.toml");
+        std::fs::write(&file, format!("seeds = 1\n[[bound]]\nmetric = \"{metric}\"\nmin = 0\n"))
+            .unwrap();
+        let err = fails(
+            pegrl(tmp.path(), &["check", "--reuse", "--dir", ".", "--expect", s(&file)]),
+            metric,
+        );
+        for n in needles {
+            assert!(err.contains(n), "{metric}: `{n}` missing from {err}");
+        }
+    }
+}
+
+trait Tap {
+    fn tap(self, what: &str) -> Self;
+}
+
+impl Tap for Output {
+    /// A check exits 0 or 1, never with an error of its own.
+    fn tap(self, what: &str) -> Self {
+        assert!(matches!(self.status.code(), Some(0 | 1)), "{what}: {}", text(&self.stderr));
+        self
+    }
+}
