@@ -840,7 +840,25 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/expectations.toml");
         let e = Expectations::load(&path).unwrap();
         assert_eq!(e.seeds, 10);
-        assert_eq!(e.bounds.len(), 17);
+        assert_eq!(e.bounds.len(), 23);
+        assert!(e.needs_robustness());
+    }
+
+    /// A robustness metric names its condition; it prints as it is written.
+    #[test]
+    fn robustness_metrics_parse_and_print() {
+        for text in [
+            "ddpg.success_at.tilt_10_15",
+            "fuzzy.reward_at.offset_1.5_2",
+            "constant.success_at.training",
+        ] {
+            let term: Term = text.parse().unwrap();
+            assert!(term.quantity.needs_robustness());
+            assert_eq!(term.to_string(), text);
+        }
+        assert!(!"ddpg.policy_success".parse::<Term>().unwrap().quantity.needs_robustness());
+        let e = "sarsa.success_at.tilt_1_2".parse::<Term>().unwrap_err();
+        assert!(e.contains("tilt_1_2") && e.contains("clearance_2.5"), "{e}");
     }
 
     #[test]
