@@ -169,7 +169,8 @@ struct ReproduceArgs {
     #[arg(long, value_name = "I/N")]
     shard: Option<Shard>,
     /// Episodes of every training run (default: each experiment's own); the evaluations and
-    /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1).
+    /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1, and
+    /// --no-robustness).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     episodes: Option<u64>,
     /// Experiment file laid over every experiment's defaults (it must not set
