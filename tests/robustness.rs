@@ -163,6 +163,8 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     // A second pass finds everything finished; a new policy is evaluated again.
     let again = robustness(tmp.path(), &dir);
     assert!(again.contains("(0 run now)"), "{again}");
+    let relative = ok(pegrl(tmp.path(), &["robustness", "rep", "--episodes", "3"]), "rep");
+    assert!(relative.contains("(0 run now)"), "another spelling of the folder: {relative}");
     force_sarsa(&dir, "2");
     let redo = robustness(tmp.path(), &dir);
     assert!(redo.contains("(12 run now)"), "only SARSA's 12 distinct conditions: {redo}");

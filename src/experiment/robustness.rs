@@ -385,12 +385,15 @@ fn run_config(dir: &Path, kind: ExperimentKind) -> Result<ExperimentConfig> {
 }
 
 /// A stable-enough fingerprint of a policy file, to tell a retrained policy from the one
-/// an evaluation folder holds (a changed hash only means evaluating again).
-fn fingerprint(path: &Path) -> Result<String> {
+/// an evaluation folder holds (a changed hash only means evaluating again): its path
+/// inside the reproduction folder `dir`, so that another spelling of `dir` changes
+/// nothing, its hash and its size.
+fn fingerprint(dir: &Path, path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let mut h = std::hash::DefaultHasher::new();
     bytes.hash(&mut h);
-    Ok(format!("{} {:016x} {} bytes", path.display(), h.finish(), bytes.len()))
+    let inside = path.strip_prefix(dir).unwrap_or(path);
+    Ok(format!("{} {:016x} {} bytes", inside.display(), h.finish(), bytes.len()))
 }
 
 /// The subjects of the reproduction folder `dir`: every finished SARSA and DDPG run with
@@ -423,7 +426,7 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
                 )));
             }
             let policy = experiment::load_policy(&path)?;
-            let source = fingerprint(&path)?;
+            let source = fingerprint(dir, &path)?;
             out.push(Subject {
                 method,
                 seed: Some(seed),
