@@ -166,8 +166,12 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     let relative = ok(pegrl(tmp.path(), &["robustness", "rep", "--episodes", "3"]), "rep");
     assert!(relative.contains("(0 run now)"), "another spelling of the folder: {relative}");
     force_sarsa(&dir, "2");
+    // What a killed pass would have left behind in a folder it then redoes.
+    let stale = eval_dir(&dir, "tilt_0_5", "sarsa").join(".episodes.csv.tmp-99999");
+    std::fs::write(&stale, "half").unwrap();
     let redo = robustness(tmp.path(), &dir);
     assert!(redo.contains("(12 run now)"), "only SARSA's 12 distinct conditions: {redo}");
+    assert!(!stale.exists(), "a stale temporary file survived the redo");
 
     // compare points at the table.
     let table = ok(pegrl(tmp.path(), &["compare", s(&dir)]), "compare");

@@ -532,6 +532,15 @@ fn write_evaluation(
 ) -> Result<()> {
     create_dir_all(dir)?;
     let _ = std::fs::remove_file(dir.join(files::DONE));
+    // Temporaries a killed pass left here (`.<name>.tmp-<pid>`, crate::io::temp_path).
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') && name.contains(".tmp-") {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
     write_atomic(&dir.join(files::CONFIG), cfg.to_toml().as_bytes())?;
     let path = dir.join(files::EPISODES);
     write_atomic(&path, &experiment::csv_bytes(episodes, &path)?)?;
