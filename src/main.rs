@@ -52,6 +52,9 @@ enum Command {
         #[arg(default_value = "runs/reproduce")]
         dir: PathBuf,
     },
+    /// Every saved policy, fuzzy and the sweep's best constant under shifted starts and
+    /// physics, one factor at a time: the robustness table, the paper's claims, a figure.
+    Robustness(RobustnessArgs),
     /// Table 3 from a reproduction folder, beside the paper's rows: printed (compact on a
     /// terminal, else Markdown), then written to table3.md (with all its notes) and
     /// table3.csv in the folder.
@@ -173,7 +176,8 @@ struct ReproduceArgs {
     #[arg(long, value_name = "I/N|slurm")]
     shard: Option<Shard>,
     /// Episodes of every training run (default: each experiment's own); the evaluations and
-    /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1).
+    /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1, and
+    /// --no-robustness).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     episodes: Option<u64>,
     /// Experiment file laid over every experiment's defaults (it must not set
@@ -187,6 +191,19 @@ struct ReproduceArgs {
     /// Table 3 its baseline rows).
     #[arg(long)]
     no_sweep: bool,
+    /// Run no robustness table after the sweep (`pegrl robustness DIR` makes it later).
+    #[arg(long)]
+    no_robustness: bool,
+}
+
+#[derive(Args)]
+struct RobustnessArgs {
+    /// Reproduction folder (its saved policies, fuzzy run and sweep).
+    #[arg(default_value = "runs/reproduce")]
+    dir: PathBuf,
+    /// Episodes per evaluation (every method, every level), from the evaluation seed.
+    #[arg(long, default_value_t = experiment::EVAL_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    episodes: u64,
 }
 
 #[derive(Args)]
@@ -486,6 +503,11 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
     for (dir, why) in &summary.damaged {
         tell!("warning: {} failed its manifest and was run again: {why}", dir.display());
     }
+    let robustness = if summary.aggregate.is_some() && !args.no_robustness {
+        Some(robustness_table(&opts.out, experiment::EVAL_EPISODES)?)
+    } else {
+        None
+    };
     let evaluated = match summary.evaluated {
         0 => String::new(),
         n => format!(", {n} of them with their saved policy evaluated again"),
@@ -503,14 +525,14 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         started.elapsed().as_secs_f64(),
         opts.out.display()
     )?;
+    if let Some(line) = robustness {
+        say!("{line}")?;
+    }
     if summary.aggregate.is_some() {
         say!("")?;
         show_table(&pegrl::report::table3(&opts.out)?, &opts.out)?;
     } else {
-        say!(
-            "shard done: run `pegrl merge {}` once every shard has finished",
-            opts.out.display()
-        )?;
+        say!("shard done: run `pegrl merge {}` once every shard has finished", opts.out.display())?;
     }
     Ok(())
 }
@@ -519,6 +541,38 @@ fn merge(dir: PathBuf) -> Result<()> {
     let aggregate = pegrl::experiment::reproduce::merge(&dir)?;
     show_table(&aggregate.table, &dir)?;
     say!("merge: {} figures and Table 3 in {}", aggregate.figures.len(), dir.display())?;
+    Ok(())
+}
+
+/// Evaluate the reproduction in `dir` under every robustness condition and write the
+/// table; the summary line to print.
+fn robustness_table(dir: &std::path::Path, episodes: usize) -> Result<String> {
+    use pegrl::experiment::robustness::{RobustnessOptions, count, robustness};
+    let opts = RobustnessOptions { dir: dir.to_path_buf(), episodes };
+    let started = std::time::Instant::now();
+    let bar = Progress::new(count(&opts)? as u64, "robustness");
+    let run = robustness(&opts, &|| bar.inc())?;
+    bar.finish();
+    let files = pegrl::report::robustness::write(dir, &run)?;
+    let mut text = format!(
+        "robustness: {} evaluations ({} run now) × {episodes} episodes in {:.1} s, table in {}",
+        run.evaluations.len(),
+        run.ran,
+        started.elapsed().as_secs_f64(),
+        files.md.display()
+    );
+    for claim in pegrl::report::robustness::claims(&files.rows) {
+        text.push_str(&format!("\n  {} claim: {}", claim.method.name(), claim.verdict));
+    }
+    for m in &run.missing {
+        text.push_str(&format!("\n  left out: {m}"));
+    }
+    Ok(text)
+}
+
+fn robustness(args: RobustnessArgs) -> Result<()> {
+    let line = robustness_table(&args.dir, args.episodes as usize)?;
+    say!("{line}")?;
     Ok(())
 }
 
@@ -540,7 +594,11 @@ fn compare(dir: PathBuf) -> Result<()> {
     // The table is shown before the files are written, so that a folder that cannot be
     // written (read-only, full) still shows it; the files are written even when stdout
     // fails, and the first error is the one reported.
-    let shown = show_table(&table, &dir);
+    let shown =
+        show_table(&table, &dir).and_then(|()| match pegrl::report::robustness_pointer(&dir) {
+            Some(pointer) => say!("\n{pointer}"),
+            None => Ok(()),
+        });
     let written = table.write(&dir).map_err(|e| {
         Error::Other(format!(
             "cannot write Table 3 into {} ({e}); the table was printed before the attempt",
@@ -579,6 +637,7 @@ fn check(args: CheckArgs) -> Result<ExitCode> {
             config: args.config,
             sweep_grid: None,
             no_sweep: false,
+            no_robustness: !expectations.needs_robustness(),
         })?;
         opts.out.clone()
     };
@@ -660,6 +719,7 @@ fn main() -> ExitCode {
             Command::Calibrate(args) => calibrate(args).map(|_| ExitCode::SUCCESS),
             Command::Sweep(args) => sweep(args).map(|_| ExitCode::SUCCESS),
             Command::Reproduce(args) => reproduce(args).map(|_| ExitCode::SUCCESS),
+            Command::Robustness(args) => robustness(args).map(|_| ExitCode::SUCCESS),
             Command::Merge { dir } => merge(dir).map(|_| ExitCode::SUCCESS),
             Command::Compare { dir } => compare(dir).map(|_| ExitCode::SUCCESS),
             Command::Check(args) => check(args),

@@ -7,6 +7,7 @@ pub mod config_file;
 pub mod manifest;
 pub mod record;
 pub mod reproduce;
+pub mod robustness;
 pub mod run;
 pub mod sweep;
 

@@ -643,6 +643,17 @@ impl Baseline {
     }
 }
 
+/// The line `pegrl compare` prints after Table 3 when `dir` holds a robustness table.
+pub fn robustness_pointer(dir: &Path) -> Option<String> {
+    let md = crate::report::robustness::md_path(dir);
+    md.is_file().then(|| {
+        format!(
+            "Robustness under shifted starts and physics, with the paper's claims: {}",
+            md.display()
+        )
+    })
+}
+
 /// Refuse a reproduction folder `dir` in which `found` finished runs were found (none).
 pub fn require_runs(dir: &Path, found: usize) -> Result<()> {
     if found > 0 {
