@@ -5,6 +5,7 @@
 
 use pegrl::agents::sarsa::QTable;
 use pegrl::experiment::ExperimentConfig;
+use pegrl::experiment::manifest;
 use pegrl::experiment::robustness::CONDITIONS;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -78,7 +79,13 @@ fn force_sarsa(dir: &Path, k: &str) {
     let bins = ["5", "10", "15", "22", "26", "28", "30"].map(String::from).to_vec();
     let mut table = QTable::with_labels(bins, vec![k.to_string()]).unwrap();
     table.set_meta("experiment", "sarsa").unwrap();
-    table.save(&dir.join("sarsa").join("seed-1").join("policy.qtable")).unwrap();
+    let run = dir.join("sarsa").join("seed-1");
+    let policy = run.join("policy.qtable");
+    table.save(&policy).unwrap();
+    // The run's manifest is written again for the new policy, as if it had been trained so:
+    // an edited file under the old manifest is a damaged run, which compare and check refuse.
+    let sha = manifest::sha256_hex(&std::fs::read(&policy).unwrap());
+    manifest::write(&run, manifest::FolderKind::Run, Some(sha)).unwrap();
 }
 
 fn robustness(root: &Path, dir: &Path) -> String {

@@ -648,7 +648,8 @@ pub fn robustness_pointer(dir: &Path) -> Option<String> {
     let md = crate::report::robustness::md_path(dir);
     md.is_file().then(|| {
         format!(
-            "Robustness under shifted starts and physics, with the paper's claims: {}",
+            // The path on its own line: a compact table on a terminal keeps to its width.
+            "Robustness under shifted starts and physics, with the paper's claims:\n{}",
             md.display()
         )
     })
