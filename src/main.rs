@@ -541,6 +541,10 @@ fn merge(dir: PathBuf) -> Result<()> {
     let aggregate = pegrl::experiment::reproduce::merge(&dir)?;
     show_table(&aggregate.table, &dir)?;
     say!("merge: {} figures and Table 3 in {}", aggregate.figures.len(), dir.display())?;
+    say!(
+        "the robustness table is evaluation work merge does not run: `pegrl robustness {}` makes it",
+        dir.display()
+    )?;
     Ok(())
 }
 

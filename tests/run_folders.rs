@@ -291,7 +291,9 @@ fn shards_in_separate_processes_then_merge_give_the_unsharded_table_and_figures(
     // 8 constants in the sweep, split over the 3 shards like the jobs.
     let common = ["--seeds", "2", "--episodes", "2", "--sweep-grid", "1,2"];
     let whole = root.path().join("whole");
-    let mut args = vec!["reproduce", "--out", s(&whole)];
+    // The robustness table is evaluation work of its own, which merge never runs
+    // (`pegrl robustness DIR` after it does), so the unsharded pass leaves it out too.
+    let mut args = vec!["reproduce", "--no-robustness", "--out", s(&whole)];
     args.extend_from_slice(&common);
     ok(pegrl(root.path(), &args), "unsharded reproduce");
 
