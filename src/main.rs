@@ -80,7 +80,7 @@ struct RunArgs {
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     episodes: Option<u64>,
     /// Seed of every random stream.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=experiment::MAX_SEED))]
     seed: Option<u64>,
     /// Experiment file laid over the built-in defaults.
     #[arg(long)]
@@ -105,7 +105,7 @@ struct SweepArgs {
     episodes: u64,
     /// Seed of the start poses and the sensor: that of `pegrl eval`'s default evaluation,
     /// so the sweep and every saved policy's evaluation see the same starts.
-    #[arg(long, default_value_t = experiment::EVAL_SEED)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=experiment::MAX_SEED), default_value_t = experiment::EVAL_SEED)]
     seed: u64,
     /// Experiment file laid over the built-in defaults (its physics and task are used).
     #[arg(long)]
@@ -125,7 +125,7 @@ struct EvalArgs {
     episodes: u64,
     /// Seed of the evaluation's random streams (default: 1 000 000, the held-out start set
     /// that every default evaluation and `pegrl sweep` share; no training seed reaches it).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=experiment::MAX_SEED))]
     seed: Option<u64>,
     /// Experiment file (default: config.toml beside the policy, else built-in defaults).
     #[arg(long)]
@@ -144,7 +144,7 @@ struct EvalArgs {
 #[derive(Args)]
 struct CalibrateArgs {
     /// Seed of the calibration poses and the sensor noise.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=experiment::MAX_SEED), default_value_t = 1)]
     seed: u64,
     /// Experiment file whose [sensor] and [calibration] sections are used.
     #[arg(long)]

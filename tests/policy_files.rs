@@ -17,14 +17,22 @@ fn empty_files_are_named_and_called_empty() {
     let dir = tempfile::tempdir().unwrap();
     let empty = dir.path().join("policy.qtable");
     std::fs::write(&empty, "").unwrap();
-    for path in [empty.as_path(), Path::new("/dev/null")] {
+    let actor = dir.path().join("actor.txt");
+    std::fs::write(&actor, "\n").unwrap();
+    // What the file should have been is what its name says, not every format.
+    for (path, want) in [
+        (empty.as_path(), "the file is empty (0 bytes); expected a pegrl-qtable file"),
+        (actor.as_path(), "the file is empty (1 bytes); expected a pegrl-ddpg-actor file"),
+        (
+            Path::new("/dev/null"),
+            "the file is empty (0 bytes); expected a saved policy: a pegrl-qtable file",
+        ),
+    ] {
         let m = refusal(path);
-        let want = format!(
-            "{}: the file is empty, not a pegrl-qtable or pegrl-ddpg-actor file",
-            path.display()
-        );
-        assert_eq!(m, want);
+        assert!(m.starts_with(&format!("{}: {want}", path.display())), "{m}");
     }
+    let m = refusal(&empty);
+    assert!(!m.contains("pegrl-ddpg-actor"), "a .qtable is not expected to be an actor: {m}");
 }
 
 #[test]

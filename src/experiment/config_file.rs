@@ -104,7 +104,11 @@ pub fn resolve_value(
             return Err(Error::config(
                 file,
                 "run.experiment",
-                format!("is `{f}`, but the command asks for `{k}`"),
+                format!(
+                    "is `{f}`, but this command uses the file for the `{k}` experiment; an \
+                     overlay used for another experiment must not set run.experiment (remove the \
+                     field, or give the file to the `{f}` experiment)"
+                ),
             ));
         }
         (Some(k), _) => k,

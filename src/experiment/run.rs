@@ -114,6 +114,10 @@ impl FromStr for ExperimentKind {
     }
 }
 
+/// The largest seed a configuration holds: `i64::MAX`, the largest integer TOML stores
+/// (every `--seed` flag is limited to it too).
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
 /// Which experiment, how long, which seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -280,7 +284,38 @@ impl ExperimentConfig {
     /// Check every section, naming `file`, the field and the allowed range.
     pub fn validate(&self, file: &str) -> Result<()> {
         require_count(file, "run.episodes", self.run.episodes, 1, 1_000_000)?;
+        // A TOML integer is an i64: a larger seed would write a config.toml that no reader
+        // (this one included) accepts, so the run could be neither repeated nor evaluated.
+        require(
+            file,
+            "run.seed",
+            self.run.seed <= MAX_SEED,
+            format!(
+                "must be in [0, {MAX_SEED}] (what a TOML file can hold), got {}",
+                self.run.seed
+            ),
+        )?;
         self.env_config().validate(file)?;
+        let k_env = self.contact.stiffness_n_per_mm;
+        crate::sim::admittance::check_contact_stability(
+            file,
+            "control.translation",
+            &self.control.translation,
+            "contact.stiffness_n_per_mm",
+            k_env,
+        )?;
+        // The rotation axes meet the contact through lever arms the geometry sets, so only
+        // their damping's sign is a rule of the configuration alone.
+        let b_rot = self.control.rotation.damping;
+        require(
+            file,
+            "control.rotation.damping",
+            b_rot.is_finite() && b_rot > 0.0,
+            format!(
+                "must be > 0 N·m·s/rad (an undamped admittance is unstable against any contact), \
+                 got {b_rot}"
+            ),
+        )?;
         let d = &self.discrete;
         let bins = &d.depth_bins_mm;
         require(
@@ -526,17 +561,10 @@ pub fn evaluate(
     policy: &Policy,
     progress: Progress<'_>,
 ) -> Result<RunResult> {
+    check_policy(policy, config)?;
     let seed = config.run.seed;
-    match policy {
+    let result = match policy {
         Policy::QTable(table) => {
-            if let Some(saved) = table.meta_value("experiment")
-                && saved.parse::<ExperimentKind>().ok() != Some(config.run.experiment)
-            {
-                return Err(Error::Other(format!(
-                    "a Q-table of the {saved} experiment cannot be evaluated as {}",
-                    config.run.experiment
-                )));
-            }
             let parse = |labels: &[String], what: &str| -> Result<Vec<f64>> {
                 labels
                     .iter()
@@ -553,23 +581,37 @@ pub fn evaluate(
             let mut agent = Sarsa::from_table(table.clone(), config.sarsa.clone(), seed);
             let (episodes, steps) =
                 drive(&mut env, &mut agent, config.run.episodes, seed, false, progress)?;
-            Ok(RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())) })
+            RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())) }
         }
         Policy::Actor(actor) => {
             let mut env = continuous_env(config)?;
             let mut agent = (**actor).clone();
             let (episodes, steps) =
                 drive(&mut env, &mut agent, config.run.episodes, seed, false, progress)?;
-            Ok(RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent))) })
+            RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent))) }
         }
+    };
+    // A finite policy can still overflow (an actor with weights near f32::MAX gives NaN
+    // actions): such an evaluation is refused rather than written as a finished run.
+    if let Some(e) = result
+        .episodes
+        .iter()
+        .find(|e| !e.reward.is_finite() || !e.max_force_n.is_finite() || !e.depth_mm.is_finite())
+    {
+        return Err(Error::Other(format!(
+            "the policy gave a non-finite result in episode {} (reward {}, depth {} mm, \
+             largest force {} N): it is not a usable policy",
+            e.episode, e.reward, e.depth_mm, e.max_force_n
+        )));
     }
+    Ok(result)
 }
 
 /// File name of a saved SARSA Q-table in a run folder.
 pub const QTABLE_FILE: &str = "policy.qtable";
 
 /// Load a policy: a Q-table file, a DDPG actor file, or a run folder holding either
-/// (`policy.qtable` or `actor.txt`).
+/// (`policy.qtable` or `actor.txt`), checked as [`parse_policy`] checks it.
 pub fn load_policy(path: &Path) -> Result<Policy> {
     let file = if path.is_dir() {
         let found =
@@ -593,11 +635,192 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
         ));
     }
     let text = std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?;
-    if crate::agents::policy_format(&text, &file)? == crate::agents::sarsa::QTABLE_FORMAT {
-        Ok(Policy::QTable(QTable::parse(&text, &file)?))
-    } else {
-        Ok(Policy::Actor(Box::new(Actor::from_text(&text, &file)?)))
+    parse_policy(&text, &file)
+}
+
+/// Parse a saved policy (a Q-table or an actor file) from its text; `path` only names the
+/// file in errors.
+///
+/// Beyond each format's own checks (`agents::sarsa::qtable`, `agents::ddpg`), a Q-table
+/// must be one of an experiment that saves one: `meta.experiment`, when present, is
+/// `position` or `sarsa`; its state labels are depth edges in mm, finite and strictly
+/// increasing (the rule of `discrete.depth_bins_mm`); its action labels are finite numbers,
+/// and stiffnesses (sarsa, the default) are > 0. An actor's action bounds are finite.
+/// Whether the policy fits a configuration is [`check_policy`]'s question.
+///
+/// # Errors
+/// [`Error::Format`] naming `path` and the field.
+pub fn parse_policy(text: &str, path: &Path) -> Result<Policy> {
+    if text.trim().is_empty() {
+        // Named after what the file's name says it should be, not after every format.
+        let qtable = "a pegrl-qtable file (the Q-table SARSA saves as policy.qtable)";
+        let actor = "a pegrl-ddpg-actor file (the actor DDPG saves as actor.txt)";
+        let wanted = match path.file_name().and_then(|n| n.to_str()) {
+            Some(n) if n.ends_with(".qtable") => qtable.to_string(),
+            Some(ACTOR_FILE) => actor.to_string(),
+            _ => format!("a saved policy: {qtable} or {actor}"),
+        };
+        return Err(Error::format(
+            path,
+            format!("the file is empty ({} bytes); expected {wanted}", text.len()),
+        ));
     }
+    let format = crate::agents::policy_format(text, path)?;
+    if format == crate::agents::ddpg::ACTOR_FORMAT {
+        let actor = Actor::from_text(text, path)?;
+        for (name, bounds) in
+            [("action_low", actor.action_low()), ("action_high", actor.action_high())]
+        {
+            if let Some(i) = bounds.iter().position(|b| !b.is_finite()) {
+                return Err(Error::format(
+                    path,
+                    format!("field `{name}[{i}]`: {} is not a finite stiffness", bounds[i]),
+                ));
+            }
+        }
+        return Ok(Policy::Actor(Box::new(actor)));
+    }
+    let table = QTable::parse(text, path)?;
+    let kind = match table.meta_value("experiment") {
+        None => ExperimentKind::Sarsa,
+        Some(name) => match name.parse::<ExperimentKind>() {
+            Ok(kind @ (ExperimentKind::Sarsa | ExperimentKind::Position)) => kind,
+            _ => {
+                return Err(Error::format(
+                    path,
+                    format!(
+                        "field `meta.experiment`: `{name}` does not save a Q-table; a Q-table is \
+                         the policy of position or sarsa"
+                    ),
+                ));
+            }
+        },
+    };
+    let numbers = |name: &str, labels: &[String]| -> Result<Vec<f64>> {
+        labels
+            .iter()
+            .enumerate()
+            .map(|(i, l)| match l.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(Error::format(
+                    path,
+                    format!("field `{name}[{i}]`: `{l}` is not a finite number"),
+                )),
+            })
+            .collect()
+    };
+    let bins = numbers("state_labels", table.state_labels())?;
+    if let Some(i) = bins.windows(2).position(|w| w[0] >= w[1]) {
+        return Err(Error::format(
+            path,
+            format!(
+                "field `state_labels[{}]`: the depth edges (mm) must be strictly increasing, \
+                 got {} after {}",
+                i + 1,
+                bins[i + 1],
+                bins[i]
+            ),
+        ));
+    }
+    let values = numbers("action_labels", table.action_labels())?;
+    if kind == ExperimentKind::Sarsa
+        && let Some(i) = values.iter().position(|&k| k <= 0.0)
+    {
+        return Err(Error::format(
+            path,
+            format!(
+                "field `action_labels[{i}]`: a sarsa action is a stiffness in N/mm and must be \
+                 > 0, got {}",
+                values[i]
+            ),
+        ));
+    }
+    Ok(Policy::QTable(table))
+}
+
+/// Check that `policy` (as [`parse_policy`] returns it) fits the environment of `config`,
+/// before any episode runs: a Q-table's state labels are `discrete.depth_bins_mm` and its
+/// action labels the experiment's action set (`discrete.stiffness_actions`, or
+/// `discrete.position_actions_mm`), value for value; an actor reads the 8-dimensional
+/// observation, outputs K1, K2, K3, and its action bounds lie inside
+/// `continuous.stiffness_range`.
+///
+/// # Errors
+/// [`Error::Other`] naming the policy's field and the configuration's.
+pub fn check_policy(policy: &Policy, config: &ExperimentConfig) -> Result<()> {
+    let kind = config.run.experiment;
+    match policy {
+        Policy::QTable(table) => {
+            if let Some(saved) = table.meta_value("experiment")
+                && saved.parse::<ExperimentKind>().ok() != Some(kind)
+            {
+                return Err(Error::Other(format!(
+                    "a Q-table of the {saved} experiment cannot be evaluated as {kind}"
+                )));
+            }
+            if !matches!(kind, ExperimentKind::Sarsa | ExperimentKind::Position) {
+                return Err(Error::Other(format!(
+                    "a Q-table is the policy of position or sarsa, not of the {kind} experiment"
+                )));
+            }
+            let same = |labels: &[String], values: &[f64]| {
+                labels.len() == values.len()
+                    && labels.iter().zip(values).all(|(l, v)| l.parse::<f64>().ok() == Some(*v))
+            };
+            let bins = &config.discrete.depth_bins_mm;
+            if !same(table.state_labels(), bins) {
+                return Err(Error::Other(format!(
+                    "the Q-table's {} states (state_labels {:?}) are not the configuration's \
+                     discrete.depth_bins_mm {bins:?} ({} states): evaluate it with the \
+                     configuration it was trained with (--config <run>/config.toml)",
+                    table.n_states(),
+                    table.state_labels(),
+                    bins.len()
+                )));
+            }
+            let values = discrete_values(config);
+            let field = match kind {
+                ExperimentKind::Position => "discrete.position_actions_mm",
+                _ => "discrete.stiffness_actions",
+            };
+            if !same(table.action_labels(), values) {
+                return Err(Error::Other(format!(
+                    "the Q-table's {} actions (action_labels {:?}) are not the configuration's \
+                     {field} {values:?}: evaluate it with the configuration it was trained with \
+                     (--config <run>/config.toml)",
+                    table.n_actions(),
+                    table.action_labels()
+                )));
+            }
+        }
+        Policy::Actor(actor) => {
+            let env = continuous_env(config)?;
+            let crate::env::Space::Box { low, .. } = env.observation_space() else {
+                return Err(Error::Other("the ddpg observation is a box".into()));
+            };
+            let observations = low.len();
+            let net = actor.network();
+            if net.input_dim() != observations || net.output_dim() != 3 {
+                return Err(Error::Other(format!(
+                    "the actor's network maps {} inputs to {} outputs, but the ddpg experiment's \
+                     observation has {observations} components and its action 3 (K1, K2, K3)",
+                    net.input_dim(),
+                    net.output_dim()
+                )));
+            }
+            let [lo, hi] = config.continuous.stiffness_range;
+            let inside = |v: &f64| lo <= *v && *v <= hi;
+            if !actor.action_low().iter().chain(actor.action_high()).all(inside) {
+                return Err(Error::Other(format!(
+                    "the actor's action bounds action_low {:?}, action_high {:?} leave the \
+                     configuration's continuous.stiffness_range [{lo}, {hi}]",
+                    actor.action_low(),
+                    actor.action_high()
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Serialise rows to CSV bytes.
@@ -609,16 +832,218 @@ pub fn csv_bytes<T: Serialize>(rows: &[T], path: &Path) -> Result<Vec<u8>> {
     w.into_inner().map_err(|e| Error::format(path, e.to_string()))
 }
 
-/// Read `episodes.csv`.
+/// Read `episodes.csv` ([`parse_episodes`]), and when the run folder holding it has its
+/// `config.toml`, check that it holds exactly that configuration's `run.episodes` rows: a
+/// file cut at a line boundary is refused, not read as a shorter run.
+///
+/// # Errors
+/// [`Error::Io`] or [`Error::Format`] naming the file: what [`parse_episodes`] refuses, an
+/// invalid `config.toml` beside it, or another row count than the configuration's.
 pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRecord>> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| Error::format(path, e.to_string()))?;
-    r.deserialize().map(|row| row.map_err(|e| Error::format(path, e.to_string()))).collect()
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let rows = parse_episodes(&bytes, path)?;
+    let config_path = path.with_file_name(files::CONFIG);
+    if config_path.is_file() {
+        let expected = ExperimentConfig::load(&config_path)?.run.episodes;
+        if rows.len() != expected {
+            return Err(Error::format(
+                path,
+                format!(
+                    "{} episode rows, but {} says run.episodes = {expected}: the file is \
+                     incomplete or not this run's",
+                    rows.len(),
+                    config_path.display()
+                ),
+            ));
+        }
+    }
+    Ok(rows)
 }
 
-/// Read `steps.csv`.
+/// Parse the bytes of an `episodes.csv`; `path` only names the file in errors.
+///
+/// The header is the one pegrl writes, and there is at least one row. Row i (from 1) is
+/// episode i, with a finite reward, depth and largest force (≥ 0), at least one step, and
+/// `success` true exactly when the outcome is `success`.
+///
+/// # Errors
+/// [`Error::Format`] naming the file, the row and the field.
+pub fn parse_episodes(bytes: &[u8], path: &Path) -> Result<Vec<EpisodeRecord>> {
+    let rows: Vec<EpisodeRecord> = parse_csv(bytes, path, EPISODES_HEADER, "episode")?;
+    for (i, e) in rows.iter().enumerate() {
+        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+        if e.episode != i + 1 {
+            return Err(row(format!("field `episode` is {}, expected {}", e.episode, i + 1)));
+        }
+        for (name, v) in
+            [("reward", e.reward), ("depth_mm", e.depth_mm), ("max_force_n", e.max_force_n)]
+        {
+            if !v.is_finite() {
+                return Err(row(format!("field `{name}` is {v}, not a finite number")));
+            }
+        }
+        if e.max_force_n < 0.0 {
+            return Err(row(format!("field `max_force_n` is {}, must be ≥ 0", e.max_force_n)));
+        }
+        if e.steps == 0 {
+            return Err(row("field `steps` is 0: an episode has at least one step".into()));
+        }
+        if e.success != (e.outcome == Outcome::Success) {
+            return Err(row(format!(
+                "field `success` is {} but `outcome` is {}",
+                e.success,
+                e.outcome.as_str()
+            )));
+        }
+    }
+    Ok(rows)
+}
+
+/// Read `steps.csv` ([`parse_steps`]), and when the run folder holding it has its
+/// `episodes.csv`, check that every episode has exactly the steps that file gives it: a
+/// file cut short is refused, not drawn as a shorter trajectory.
+///
+/// # Errors
+/// [`Error::Io`] or [`Error::Format`] naming the file: what [`parse_steps`] refuses, what
+/// [`read_episodes`] refuses for the `episodes.csv` beside it, or steps that disagree with
+/// it.
 pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| Error::format(path, e.to_string()))?;
-    r.deserialize().map(|row| row.map_err(|e| Error::format(path, e.to_string()))).collect()
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let rows = parse_steps(&bytes, path)?;
+    let episodes_path = path.with_file_name(files::EPISODES);
+    if episodes_path.is_file() {
+        let episodes = read_episodes(&episodes_path)?;
+        let expected: usize = episodes.iter().map(|e| e.steps).sum();
+        let mismatch = episodes
+            .iter()
+            .find(|e| rows.iter().filter(|s| s.episode == e.episode).count() != e.steps);
+        if rows.len() != expected || mismatch.is_some() {
+            let which = mismatch.map_or(String::new(), |e| {
+                format!(" (episode {} should have {} steps)", e.episode, e.steps)
+            });
+            return Err(Error::format(
+                path,
+                format!(
+                    "{} step rows, but {} gives {expected}{which}: the file is incomplete or \
+                     not this run's",
+                    rows.len(),
+                    episodes_path.display()
+                ),
+            ));
+        }
+    }
+    Ok(rows)
+}
+
+/// Parse the bytes of a `steps.csv`; `path` only names the file in errors.
+///
+/// The header is the one pegrl writes, and there is at least one row. Episodes start at 1
+/// and never decrease; within an episode the steps count 1, 2, 3 …; every number is
+/// finite.
+///
+/// # Errors
+/// [`Error::Format`] naming the file, the row and the field.
+pub fn parse_steps(bytes: &[u8], path: &Path) -> Result<Vec<StepRecord>> {
+    let rows: Vec<StepRecord> = parse_csv(bytes, path, STEPS_HEADER, "step")?;
+    let mut previous: Option<&StepRecord> = None;
+    for (i, s) in rows.iter().enumerate() {
+        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+        let expected = match previous {
+            Some(p) if p.episode == s.episode => (p.episode, p.step + 1),
+            Some(p) if s.episode > p.episode => (s.episode, 1),
+            Some(p) => {
+                return Err(row(format!(
+                    "field `episode` is {} after {}: episodes never decrease",
+                    s.episode, p.episode
+                )));
+            }
+            None => (s.episode.max(1), 1),
+        };
+        if (s.episode, s.step) != expected {
+            return Err(row(format!(
+                "episode {} step {}, expected episode {} step {} (episodes from 1, steps 1, 2, \
+                 3 … within each)",
+                s.episode, s.step, expected.0, expected.1
+            )));
+        }
+        let values = [
+            ("depth_mm", s.depth_mm),
+            ("fx", s.fx),
+            ("fy", s.fy),
+            ("fz", s.fz),
+            ("mx", s.mx),
+            ("my", s.my),
+            ("theta_x_deg", s.theta_x_deg),
+            ("theta_y_deg", s.theta_y_deg),
+            ("reward", s.reward),
+        ];
+        if let Some((name, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(row(format!("field `{name}` is {v}, not a finite number")));
+        }
+        previous = Some(s);
+    }
+    Ok(rows)
+}
+
+/// The header of `episodes.csv`: the fields of [`EpisodeRecord`].
+const EPISODES_HEADER: &[&str] =
+    &["episode", "reward", "steps", "depth_mm", "success", "max_force_n", "outcome"];
+/// The header of `steps.csv`: the fields of [`StepRecord`].
+const STEPS_HEADER: &[&str] = &[
+    "episode",
+    "step",
+    "depth_mm",
+    "fx",
+    "fy",
+    "fz",
+    "mx",
+    "my",
+    "theta_x_deg",
+    "theta_y_deg",
+    "action",
+    "reward",
+];
+
+/// The rows of a CSV file with exactly `header`, at least one; `what` names a row in
+/// messages.
+fn parse_csv<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    path: &Path,
+    header: &[&str],
+    what: &str,
+) -> Result<Vec<T>> {
+    let expected = header.join(",");
+    if bytes.is_empty() {
+        return Err(Error::format(
+            path,
+            format!(
+                "the file is empty (0 bytes); expected the header `{expected}` and one row per {what}"
+            ),
+        ));
+    }
+    let mut r = csv::Reader::from_reader(bytes);
+    let found = r.headers().map_err(|e| Error::format(path, e.to_string()))?.clone();
+    if found.iter().ne(header.iter().copied()) {
+        return Err(Error::format(
+            path,
+            format!(
+                "the header must be `{expected}`, got `{}`",
+                found.iter().collect::<Vec<_>>().join(",")
+            ),
+        ));
+    }
+    let rows: Vec<T> = r
+        .deserialize()
+        .enumerate()
+        .map(|(i, row)| row.map_err(|e| Error::format(path, format!("row {}: {e}", i + 1))))
+        .collect::<Result<_>>()?;
+    if rows.is_empty() {
+        return Err(Error::format(
+            path,
+            format!("the header `{expected}` and no {what} rows: expected at least one"),
+        ));
+    }
+    Ok(rows)
 }
 
 /// Names of the files in a run folder.
@@ -802,6 +1227,10 @@ mod tests {
         assert!(evaluate(&ddpg, &policy, &mut |_, _| {}).is_err());
         let mut position = ExperimentConfig::defaults(ExperimentKind::Position);
         position.run.episodes = 1;
+        // The table's states and actions must be the configuration's (check_policy).
+        assert!(evaluate(&position, &policy, &mut |_, _| {}).is_err());
+        position.discrete.depth_bins_mm = vec![5.0, 30.0];
+        position.discrete.position_actions_mm = vec![-1.0, 1.0];
         let result = evaluate(&position, &policy, &mut |_, _| {}).unwrap();
         assert_eq!(result.episodes.len(), 1);
         assert!(result.steps.iter().all(|s| s.action.starts_with('x')), "{:?}", result.steps[0]);

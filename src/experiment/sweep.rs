@@ -230,11 +230,51 @@ pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
     let mut rows = Vec::new();
     for (i, row) in reader.deserialize::<SweepRow>().enumerate() {
         let row = row.map_err(|e| Error::format(path, format!("row {}: {e}", i + 1)))?;
-        let values = [row.k1, row.k2, row.k3, row.success_rate, row.mean_steps, row.mean_reward];
+        let values = [
+            row.k1,
+            row.k2,
+            row.k3,
+            row.success_rate,
+            row.mean_steps,
+            row.mean_reward,
+            row.max_force_n,
+        ];
         if values.iter().any(|v| !v.is_finite()) || row.episodes == 0 {
             return Err(Error::format(
                 path,
                 format!("row {}: values must be finite, episodes > 0", i + 1),
+            ));
+        }
+        let outcomes = row.force_limit + row.bottomed + row.step_limit;
+        let successes = row.success_rate * row.episodes as f64;
+        if !(0.0..=1.0).contains(&row.success_rate)
+            || outcomes > row.episodes
+            || (successes + outcomes as f64 - row.episodes as f64).abs()
+                > 1e-6 * row.episodes as f64
+            || row.mean_steps < 1.0
+            || row.max_force_n < 0.0
+        {
+            return Err(Error::format(
+                path,
+                format!(
+                    "row {}: success_rate in [0, 1], and successes plus force_limit, bottomed \
+                     and step_limit must add up to episodes ({}), mean_steps ≥ 1, max_force_n \
+                     ≥ 0",
+                    i + 1,
+                    row.episodes
+                ),
+            ));
+        }
+        if let Some(first) = rows.first().map(|r: &SweepRow| r.episodes)
+            && row.episodes != first
+        {
+            return Err(Error::format(
+                path,
+                format!(
+                    "row {}: {} episodes, row 1 has {first}: one sweep, one episode count",
+                    i + 1,
+                    row.episodes
+                ),
             ));
         }
         rows.push(row);
@@ -245,6 +285,33 @@ pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
             path,
             format!("{} rows do not form a full K1 × K2 × K3 grid", rows.len()),
         ));
+    }
+    // Every cell of the grid once: as many rows as cells can still repeat one and miss
+    // another.
+    let index = |k: f64| grid.binary_search_by(|g| g.total_cmp(&k));
+    let mut seen = vec![false; rows.len()];
+    for (i, row) in rows.iter().enumerate() {
+        let cell = match (index(row.k1), index(row.k2), index(row.k3)) {
+            (Ok(a), Ok(b), Ok(c)) => (a * grid.len() + b) * grid.len() + c,
+            _ => {
+                return Err(Error::format(
+                    path,
+                    format!("row {}: K2 or K3 is not a K1 value of the grid {grid:?}", i + 1),
+                ));
+            }
+        };
+        if std::mem::replace(&mut seen[cell], true) {
+            return Err(Error::format(
+                path,
+                format!(
+                    "row {}: the cell ({}, {}, {}) appears twice",
+                    i + 1,
+                    row.k1,
+                    row.k2,
+                    row.k3
+                ),
+            ));
+        }
     }
     Ok(rows)
 }

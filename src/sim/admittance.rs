@@ -122,6 +122,40 @@ pub fn loop_gain(k_env: f64, params: &AdmittanceParams) -> f64 {
     k_env * params.period_s * params.period_s / a
 }
 
+/// Check the contact loop's stability rule k_env·T < B (see [`loop_gain`]) for an axis of
+/// `params` named `section` (e.g. `control.translation`) against the environment stiffness
+/// `k_env` of the field `k_field`; the message gives the formula and the numbers.
+///
+/// # Errors
+/// [`crate::error::Error::Config`] for `section.damping` when the rule fails (B = 0
+/// included: an undamped admittance is unstable against any contact).
+pub(crate) fn check_contact_stability(
+    file: &str,
+    section: &str,
+    params: &AdmittanceParams,
+    k_field: &str,
+    k_env: f64,
+) -> Result<()> {
+    let (t, b) = (params.period_s, params.damping);
+    let delay = k_env * t;
+    let stable = delay.is_finite() && delay < b;
+    // Scientific notation past a million, so that 1e300 is not printed with 300 digits.
+    let num = |v: f64| if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v}") };
+    let (k_env, delay) = (num(k_env), num(delay));
+    crate::error::require(
+        file,
+        &format!("{section}.damping"),
+        stable,
+        format!(
+            "the contact loop is unstable: it needs k_env·T < B, but {k_field} × \
+             {section}.period_s = {k_env} N/mm × {t} s = {delay} N·s/mm is not below \
+             {section}.damping = {b} N·s/mm (the force is measured one cycle late, which acts \
+             as a negative damping k_env·T; lower the contact stiffness or the period, or \
+             raise the damping)"
+        ),
+    )
+}
+
 /// The spectral radius of the linearised contact loop: the admittance of `params`
 /// pressed against a spring of stiffness `k_env`, with the force measured at the
 /// position commanded in the previous cycle (the sensor cannot see the new position
