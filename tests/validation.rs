@@ -158,6 +158,17 @@ fn a_qtable_of_ddpg_or_with_descending_states_is_named_with_its_field() {
     let m = eval_refused(tmp.path(), &bad, "meta ddpg");
     contains_all(&m, &["bad.qtable: field `meta.experiment`: `ddpg`", "position or sarsa"]);
 
+    // A million labels of each with no rows is refused before a 10^12-value table is
+    // allocated.
+    let mut t = table.clone();
+    t["state_labels"] =
+        serde_json::json!((1..=1_000_000).map(|i| i.to_string()).collect::<Vec<_>>());
+    t["action_labels"] = serde_json::json!(vec!["1"; 1_000_000]);
+    t["q"] = serde_json::json!([]);
+    std::fs::write(&bad, t.to_string()).unwrap();
+    let m = eval_refused(tmp.path(), &bad, "a million labels");
+    contains_all(&m, &["bad.qtable: field `q`: 0 rows for 1000000 state labels"]);
+
     let mut t = table;
     t["state_labels"][1] = "4".into();
     std::fs::write(&bad, t.to_string()).unwrap();
@@ -183,6 +194,14 @@ fn actors_that_do_not_fit_the_experiment_are_refused_without_a_panic() {
     std::fs::write(&bad, a.to_string()).unwrap();
     let m = eval_refused(tmp.path(), &bad, "input 5");
     contains_all(&m, &["5 inputs", "observation has 8 components"]);
+
+    // A size far beyond the matrices given (found by the fuzzer: it asked for 10^17
+    // floats before looking at the weights, and aborted).
+    let mut a = actor.clone();
+    a["network"]["input"] = serde_json::json!(55_555_555_000_000_008u64);
+    std::fs::write(&bad, a.to_string()).unwrap();
+    let m = eval_refused(tmp.path(), &bad, "input 5.6e16");
+    contains_all(&m, &["actor.txt: field `network.layers[0].weights[0]`: 8 numbers for"]);
 
     // Bounds outside the configuration's stiffness range.
     let mut a = actor.clone();

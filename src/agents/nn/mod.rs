@@ -484,23 +484,31 @@ impl Mlp {
                 ));
             }
         }
+        // Every matrix is checked against the sizes before the network is allocated: the
+        // sizes alone (`input` = 10^16, say) must not decide how much memory is asked for.
+        let mut inputs = data.input;
+        for (n, d) in data.layers.iter().enumerate() {
+            if d.weights.len() != d.outputs {
+                return Err(bad(
+                    format!("layers[{n}].weights"),
+                    format!("{} rows for {} outputs", d.weights.len(), d.outputs),
+                ));
+            }
+            for (o, row) in d.weights.iter().enumerate() {
+                if row.len() != inputs {
+                    return Err(bad(
+                        format!("layers[{n}].weights[{o}]"),
+                        format!("{} numbers for {inputs} inputs", row.len()),
+                    ));
+                }
+            }
+            inputs = d.outputs;
+        }
         let spec: Vec<(usize, Activation)> =
             data.layers.iter().map(|l| (l.outputs, l.activation)).collect();
         let mut net = Mlp::zeros(data.input, &spec);
         for (n, (l, d)) in net.layers.clone().iter().zip(&data.layers).enumerate() {
-            if d.weights.len() != l.outputs {
-                return Err(bad(
-                    format!("layers[{n}].weights"),
-                    format!("{} rows for {} outputs", d.weights.len(), l.outputs),
-                ));
-            }
             for (o, row) in d.weights.iter().enumerate() {
-                if row.len() != l.inputs {
-                    return Err(bad(
-                        format!("layers[{n}].weights[{o}]"),
-                        format!("{} numbers for {} inputs", row.len(), l.inputs),
-                    ));
-                }
                 for (i, &w) in row.iter().enumerate() {
                     // serde_json refuses a number beyond `f32`, but `NetworkData` is public and
                     // may come from code.

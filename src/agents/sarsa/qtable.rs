@@ -304,29 +304,30 @@ impl QTable {
                 check_word("label", label).map_err(|e| field(&format!("{name}[{i}]"), e))?;
             }
         }
-        let mut table = QTable::with_labels(f.state_labels, f.action_labels)?;
-        if f.q.len() != table.n_states {
+        // The rows are checked before the table is allocated, so that the labels alone
+        // (a million of each, say) do not decide how much memory is asked for.
+        let (n_states, n_actions) = (f.state_labels.len(), f.action_labels.len());
+        if f.q.len() != n_states {
             return Err(field(
                 "q",
                 Error::Other(format!(
-                    "{} rows for {} state labels (one row per state)",
-                    f.q.len(),
-                    table.n_states
+                    "{} rows for {n_states} state labels (one row per state)",
+                    f.q.len()
                 )),
             ));
         }
         for (s, row) in f.q.iter().enumerate() {
-            if row.len() != table.n_actions {
+            if row.len() != n_actions {
                 return Err(field(
                     &format!("q[{s}]"),
                     Error::Other(format!(
-                        "{} values for {} action labels (one value per action)",
-                        row.len(),
-                        table.n_actions
+                        "{} values for {n_actions} action labels (one value per action)",
+                        row.len()
                     )),
                 ));
             }
         }
+        let mut table = QTable::with_labels(f.state_labels, f.action_labels)?;
         table.values = f.q.concat();
         for (key, value) in f.meta {
             table.set_meta(&key, value).map_err(|e| field(&format!("meta.{key}"), e))?;
