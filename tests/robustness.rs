@@ -47,10 +47,19 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// A reproduction without its robustness table: every experiment, seed 1, 2 episodes, and
-/// a sweep of the single constant K = 1, which is then the best constant.
+/// The discrete action set of the tiny reproduction: Table 1's K = 1 and a stiffness so
+/// high that the admittance hardly moves the peg, so that a saved policy forced to it is a
+/// broken one that the configuration still accepts.
+const ACTIONS: [&str; 2] = ["1", "1000"];
+
+/// A reproduction without its robustness table: every experiment, seed 1, 2 episodes,
+/// SARSA's actions [`ACTIONS`], and a sweep of the single constant K = 1, which is then the
+/// best constant.
 fn tiny_reproduction(root: &Path) -> PathBuf {
     let dir = root.join("rep");
+    let overlay = root.join("actions.toml");
+    std::fs::write(&overlay, format!("[discrete]\nstiffness_actions = [{}]\n", ACTIONS.join(", ")))
+        .unwrap();
     ok(
         pegrl(
             root,
@@ -63,6 +72,8 @@ fn tiny_reproduction(root: &Path) -> PathBuf {
                 "--sweep-grid",
                 "1",
                 "--no-robustness",
+                "--config",
+                s(&overlay),
                 "--out",
                 s(&dir),
             ],
@@ -73,11 +84,16 @@ fn tiny_reproduction(root: &Path) -> PathBuf {
     dir
 }
 
-/// Replace the SARSA run's saved policy by one whose only action is the stiffness `k` on
-/// every axis.
+/// Replace the SARSA run's saved policy by one whose greedy action is the stiffness `k` (one
+/// of [`ACTIONS`]) on every axis in every state.
 fn force_sarsa(dir: &Path, k: &str) {
     let bins = ["5", "10", "15", "22", "26", "28", "30"].map(String::from).to_vec();
-    let mut table = QTable::with_labels(bins, vec![k.to_string()]).unwrap();
+    let actions = ACTIONS.map(String::from).to_vec();
+    let mut table = QTable::with_labels(bins, actions).unwrap();
+    let chosen = ACTIONS.iter().position(|a| *a == k).expect("k is one of ACTIONS");
+    for state in 0..table.n_states() {
+        table.set(state, chosen, 1.0);
+    }
     table.set_meta("experiment", "sarsa").unwrap();
     let run = dir.join("sarsa").join("seed-1");
     let policy = run.join("policy.qtable");
@@ -172,7 +188,7 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     assert!(again.contains("(0 run now)"), "{again}");
     let relative = ok(pegrl(tmp.path(), &["robustness", "rep", "--episodes", "3"]), "rep");
     assert!(relative.contains("(0 run now)"), "another spelling of the folder: {relative}");
-    force_sarsa(&dir, "2");
+    force_sarsa(&dir, "1000");
     // What a killed pass would have left behind in a folder it then redoes.
     let stale = eval_dir(&dir, "tilt_0_5", "sarsa").join(".episodes.csv.tmp-99999");
     std::fs::write(&stale, "half").unwrap();
