@@ -318,9 +318,12 @@ fn reproduction() -> (TempDir, PathBuf, PathBuf) {
     let repro = tmp.path().join("repro");
     let dir = repro.join("sarsa").join("seed-1");
     std::fs::create_dir_all(&dir).unwrap();
-    for f in ["config.toml", "episodes.csv", "steps.csv", "policy.qtable", "DONE"] {
+    for f in ["config.toml", "episodes.csv", "steps.csv", "policy.qtable"] {
         std::fs::copy(run.join(f), dir.join(f)).unwrap();
     }
+    // An empty DONE, as pegrl.RunRecorder or a pegrl before manifests writes it: no manifest
+    // to check the files against, so their contents are all that the readers can check.
+    std::fs::write(dir.join("DONE"), "").unwrap();
     (tmp, repro, dir)
 }
 
