@@ -113,7 +113,8 @@ impl Shard {
         let max = get("SLURM_ARRAY_TASK_MAX").ok();
         if id < min || max.is_some_and(|max| max + 1 - min != count) {
             return Err(format!(
-                "`slurm` needs an array of consecutive task ids (e.g. --array=1-8), got                  SLURM_ARRAY_TASK_ID {id}, MIN {min}, MAX {max:?}, COUNT {count}"
+                "`slurm` needs an array of consecutive task ids (e.g. --array=1-8), got \
+                 SLURM_ARRAY_TASK_ID {id}, MIN {min}, MAX {max:?}, COUNT {count}"
             ));
         }
         if count == 1 && id != 1 {
@@ -502,7 +503,7 @@ pub struct Reproduction {
 }
 
 /// SHA-256 of `cfg` with its seed set to 0: the same for every job of one experiment.
-fn config_hash(cfg: &ExperimentConfig) -> String {
+pub(crate) fn config_hash(cfg: &ExperimentConfig) -> String {
     let mut c = cfg.clone();
     c.run.seed = 0;
     manifest::sha256_hex(c.to_toml().as_bytes())
@@ -995,6 +996,9 @@ mod tests {
         assert_eq!(Shard::from_slurm(env(&last)), Ok(Shard { index: 8, count: 8 }));
         let beyond = [("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_COUNT", "8")];
         assert!(Shard::from_slurm(env(&beyond)).is_err());
+        let below = [("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_COUNT", "8")];
+        let e = Shard::from_slurm(env(&below)).unwrap_err();
+        assert!(e.contains("got SLURM_ARRAY_TASK_ID 0, MIN 1"), "one space, no indentation: {e}");
         let alone = [
             ("SLURM_ARRAY_TASK_ID", "3"),
             ("SLURM_ARRAY_TASK_MIN", "3"),
