@@ -23,11 +23,13 @@ use std::str::FromStr;
 struct Cli {
     #[command(subcommand)]
     command: Command,
-    /// Worker threads of the parallel work (default: SLURM_CPUS_PER_TASK if set, else the
-    /// CPUs this process may use).
+    /// Worker threads of the parallel work of sweep, reproduce, robustness and check
+    /// (default: SLURM_CPUS_PER_TASK if set, else the CPUs this process may use); the
+    /// other commands run on one thread and read neither.
     #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=4096))]
     threads: Option<u64>,
-    /// Say on stderr how many worker threads run, and where that number came from.
+    /// Say on stderr how many worker threads a parallel command runs, and where that
+    /// number came from.
     #[arg(long, short, global = true)]
     verbose: bool,
 }
@@ -145,6 +147,10 @@ struct EvalArgs {
     /// Output folder (default: eval/ beside the policy).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace the evaluation already in the folder (only the files pegrl wrote there);
+    /// without it only an evaluation of the same policy and configuration is replaced.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Args)]
@@ -379,9 +385,15 @@ fn eval(args: EvalArgs) -> Result<()> {
     cfg.validate("<command line>")?;
     let out = args.out.unwrap_or_else(|| policy_dir.join(experiment::files::EVAL_DIR));
     let bar = Progress::new(cfg.run.episodes as u64, "eval");
-    let result = experiment::write_evaluation(&out, &cfg, &loaded, &mut |done, ok| {
-        bar.set_with(done as u64, format!("success {ok}/{done}"));
-    })?;
+    let result = experiment::write_evaluation_into(
+        &out,
+        &cfg,
+        &loaded,
+        &mut |done, ok| {
+            bar.set_with(done as u64, format!("success {ok}/{done}"));
+        },
+        args.force,
+    )?;
     bar.finish();
     let n = result.episodes.len();
     let ok = result.episodes.iter().filter(|e| e.success).count();
@@ -711,10 +723,23 @@ fn show_config(args: ConfigArgs) -> Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let outcome = cli::threads::configure(cli.threads.map(|n| n as usize)).and_then(|threads| {
-        let long = !matches!(cli.command, Command::Compare { .. } | Command::Config(_));
+    // Only the commands that run work in parallel read the thread count (and
+    // SLURM_CPUS_PER_TASK), so that a bad value never stops `config`, `compare` and the
+    // other commands, which run on the main thread.
+    let parallel = matches!(
+        cli.command,
+        Command::Sweep(_) | Command::Reproduce(_) | Command::Robustness(_) | Command::Check(_)
+    );
+    let threads = if parallel {
+        cli::threads::configure(cli.threads.map(|n| n as usize)).map(Some)
+    } else {
+        Ok(None)
+    };
+    let outcome = threads.and_then(|threads| {
         // A log (stderr not a terminal) says what the allocation gave, as --verbose does.
-        if cli.verbose || (long && !std::io::stderr().is_terminal()) {
+        if let Some(threads) = threads
+            && (cli.verbose || !std::io::stderr().is_terminal())
+        {
             tell!("pegrl: {threads}");
         }
         match cli.command {

@@ -211,7 +211,9 @@ fn progress_is_a_line_every_tenth_when_stderr_is_a_file() {
 fn threads_follow_the_flag_then_slurm_and_a_bad_slurm_value_is_refused() {
     let tmp = TempDir::new().unwrap();
     let threads = |env: Option<&str>, flag: &[&str]| {
-        let mut args = vec!["--verbose", "config"];
+        let out = tmp.path().join("t");
+        let mut args = vec!["--verbose", "sweep", "--grid", "1", "--episodes", "1", "--force"];
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
         args.extend_from_slice(flag);
         let mut c = pegrl_cmd(tmp.path(), &args);
         if let Some(v) = env {
@@ -235,6 +237,10 @@ fn threads_follow_the_flag_then_slurm_and_a_bad_slurm_value_is_refused() {
         let err = fails_with(&out, 2, &format!("SLURM_CPUS_PER_TASK={bad}"));
         assert!(err.contains("SLURM_CPUS_PER_TASK") && err.contains(&format!("`{bad}`")), "{err}");
         assert!(err.contains("--threads"), "{err}");
+        // The commands without parallel work neither read the variable nor fail on it.
+        let mut c = pegrl_cmd(tmp.path(), &["--verbose", "config"]);
+        let out = c.env("SLURM_CPUS_PER_TASK", bad).output().unwrap();
+        ok(out, &format!("config under SLURM_CPUS_PER_TASK={bad}"));
     }
     // A sweep on the allocation's one thread gives the bytes of one on the machine's.
     let sweep = |env: &str, out: &str| {
@@ -248,7 +254,7 @@ fn threads_follow_the_flag_then_slurm_and_a_bad_slurm_value_is_refused() {
 }
 
 #[test]
-fn check_states_the_seeds_per_method_of_a_one_shard_folder() {
+fn compare_and_check_of_a_partial_sharded_reproduction_name_the_missing_jobs() {
     let tmp = TempDir::new().unwrap();
     let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "2", "--shard", "1/3"]);
     let expect = write(
@@ -256,19 +262,23 @@ fn check_states_the_seeds_per_method_of_a_one_shard_folder() {
         "e.toml",
         "seeds = 2\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0\n",
     );
-    let out = pegrl(
-        tmp.path(),
-        &["check", "--reuse", "--dir", dir.to_str().unwrap(), "--expect", expect.to_str().unwrap()],
-    );
-    let text = stdout(&out);
-    let line = text
-        .lines()
-        .find(|l| l.contains("finished runs per method"))
-        .unwrap_or_else(|| panic!("{text}"));
-    // Shard 1/3 of the 10 jobs: positions 0, 3, 6, 9, each an experiment's seed 1 or 2.
-    assert!(line.contains("constant 1, position 1, fuzzy 0, sarsa 1, ddpg 1"), "{line}");
-    assert!(line.contains("(the check asks for 2 each)"), "{line}");
-    assert!(text.contains("(mean over 1 sarsa seed)"), "{text}");
+    let d = dir.to_str().unwrap();
+    for args in [
+        vec!["compare", d],
+        vec!["check", "--reuse", "--dir", d, "--expect", expect.to_str().unwrap()],
+    ] {
+        let out = pegrl(tmp.path(), &args);
+        let err = fails_with(&out, 1, args[0]);
+        // Shard 1/3 of the 10 jobs ran positions 0, 3, 6, 9; fuzzy (positions 4, 5) none.
+        for job in ["fuzzy/seed-1", "fuzzy/seed-2", "constant/seed-2"] {
+            assert!(err.contains(&format!("{job}: a job of reproduction.toml missing")), "{err}");
+        }
+        assert!(err.contains("(shard 2/3)") && err.contains("(shard 3/3)"), "{err}");
+        assert!(!err.contains("(shard 1/3)"), "shard 1 is whole: {err}");
+        assert!(err.contains("sweep") && err.contains("pegrl merge"), "{err}");
+        assert!(!stdout(&out).contains("Episodes to converge"), "a table was printed");
+    }
+    assert!(!dir.join("table3.md").exists(), "no Table 3 of a partial reproduction");
 }
 
 #[test]

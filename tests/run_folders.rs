@@ -393,3 +393,116 @@ fn shard_from_slurm_needs_the_array_environment() {
     assert!(err.contains("consecutive"), "{err}");
     assert!(!root.path().join("runs").exists(), "nothing written");
 }
+
+#[test]
+fn eval_replaces_only_its_own_evaluation_of_the_same_configuration_without_force() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    // Files of pegrl's names without a manifest: the user's, never replaced silently.
+    let d = root.path().join("d");
+    std::fs::create_dir(&d).unwrap();
+    let config = ok(pegrl(root.path(), &["config", "sarsa"]), "config");
+    std::fs::write(d.join("config.toml"), &config).unwrap();
+    std::fs::write(d.join("episodes.csv"), b"mine\n").unwrap();
+    let before = tree(&d);
+    let args = ["eval", "--policy", s(&r), "--episodes", "2", "--out", s(&d), "--config"];
+    let cfg = d.join("config.toml");
+    let err = fails(pegrl(root.path(), &[&args[..], &[s(&cfg)]].concat()), "eval over user files");
+    assert!(err.contains("no DONE") && err.contains("--force"), "{err}");
+    assert_same_tree(&before, &tree(&d), "the user's files after the refused eval");
+    ok(pegrl(root.path(), &[&args[..], &[s(&cfg), "--force"]].concat()), "eval --force");
+    assert!(d.join("DONE").is_file());
+
+    // The same policy under another configuration is not replaced without --force.
+    ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]), "eval into r/eval");
+    let eval = r.join("eval");
+    let before = tree(&eval);
+    let other = ["eval", "--policy", s(&r), "--episodes", "2", "--tilt-deg", "2..4"];
+    let err = fails(pegrl(root.path(), &other), "eval of other starts into r/eval");
+    assert!(err.contains("another configuration") && err.contains("--force"), "{err}");
+    assert!(err.contains("default evaluation"), "{err}");
+    assert_same_tree(&before, &tree(&eval), "r/eval after the refused eval");
+    ok(pegrl(root.path(), &[&other[..], &["--force"]].concat()), "eval --force");
+    assert!(std::fs::read_to_string(eval.join("config.toml")).unwrap().contains("2.0, 4.0"));
+}
+
+#[test]
+fn compare_and_check_refuse_what_reproduction_toml_does_not_record() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("rep");
+    let reproduce = [
+        "reproduce",
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--sweep-grid",
+        "1",
+        "--no-robustness",
+        "--out",
+        s(&d),
+    ];
+    ok(pegrl(root.path(), &reproduce), "reproduce");
+    let expect = root.path().join("easy.toml");
+    std::fs::write(
+        &expect,
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0.0\nwhy = \"holds\"\n",
+    )
+    .unwrap();
+    let check = ["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)];
+    ok(pegrl(root.path(), &["compare", s(&d)]), "compare of the intact folder");
+    // More seeds than recorded: read as it is, and said.
+    let said = ok(pegrl(root.path(), &[&check[..], &["--seeds", "2"]].concat()), "check");
+    assert!(said.contains("(the check asks for 2 each)"), "{said}");
+
+    // A forced `eval` replaced a saved policy's default evaluation: named, not dropped.
+    let sarsa = d.join("sarsa/seed-1");
+    let other = ["eval", "--policy", s(&sarsa), "--episodes", "2", "--tilt-deg", "2..4"];
+    ok(pegrl(root.path(), &[&other[..], &["--force"]].concat()), "eval --force");
+    for (what, out) in [
+        ("compare", pegrl(root.path(), &["compare", s(&d)])),
+        ("check", pegrl(root.path(), &check)),
+    ] {
+        let err = fails(out, what);
+        assert!(err.contains("sarsa/seed-1/eval") && err.contains("default evaluation"), "{err}");
+    }
+    ok(pegrl(root.path(), &reproduce), "reproduce evaluates it again");
+
+    // A run of another configuration, each file matching its own manifest.
+    let constant = d.join("constant/seed-1");
+    let forced = [
+        "run",
+        "constant",
+        "--episodes",
+        "5",
+        "--stiffness",
+        "4,4,4",
+        "--out",
+        s(&constant),
+        "--force",
+    ];
+    ok(pegrl(root.path(), &forced), "run constant --force into the reproduction");
+    let table = std::fs::read(d.join("table3.csv")).unwrap();
+    for (what, out) in [
+        ("compare", pegrl(root.path(), &["compare", s(&d)])),
+        ("check", pegrl(root.path(), &check)),
+    ] {
+        let err = fails(out, what);
+        assert!(err.contains("constant/seed-1") && err.contains("another configuration"), "{err}");
+    }
+    assert_eq!(std::fs::read(d.join("table3.csv")).unwrap(), table, "Table 3 left as it was");
+
+    // A job missing, and a finished run outside the job list.
+    std::fs::remove_dir_all(&constant).unwrap();
+    let extra = d.join("fuzzy/seed-2");
+    ok(run(root.path(), "fuzzy", 2, &extra, &[]), "a run outside the job list");
+    for (what, out) in [
+        ("compare", pegrl(root.path(), &["compare", s(&d)])),
+        ("check", pegrl(root.path(), &check)),
+    ] {
+        let err = fails(out, what);
+        assert!(err.contains("constant/seed-1: a job of reproduction.toml missing"), "{err}");
+        assert!(err.contains("fuzzy/seed-2: a finished run outside the job list"), "{err}");
+    }
+}

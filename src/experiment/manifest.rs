@@ -340,39 +340,118 @@ pub fn manifest(dir: &Path) -> Option<Manifest> {
     }
 }
 
-/// Refuse a reproduction folder whose finished folders do not match their manifests, or
-/// whose manifests record different [`Depends`]: the list names every such folder and
-/// what differs. Folders with an empty `DONE` (other tools) are read as before. What
-/// `compare`, `check` and `merge` run before reading the results.
+/// Refuse a reproduction folder whose results cannot be read as its reproduction, naming
+/// every problem: finished folders that do not match their manifests or whose manifests
+/// record different [`Depends`]; a finished learning run whose `eval/` is not the default
+/// evaluation of its policy (another `pegrl eval` replaced it), which Table 3 would
+/// otherwise leave out; and, when `dir/reproduction.toml` exists, what [`merge`]
+/// refuses: a job of the record missing or unfinished (a shard not run, or still
+/// running), a run of another configuration than the record's `config_sha256`, a
+/// learning job without its default evaluation, a finished run outside the job list, and
+/// a sweep the record has but `sweep/` does not hold. Folders with an empty `DONE` (other
+/// tools) are read as before. What `compare` and `check` run before reading the results.
+///
+/// [`merge`]: crate::experiment::reproduce::merge
 pub fn verify_reproduction(dir: &Path) -> Result<()> {
+    use crate::experiment::ExperimentConfig;
+    use crate::experiment::reproduce::{self, Reproduction};
     if !dir.is_dir() {
         return Ok(());
     }
+    let record = Reproduction::read(dir)?;
     let mut folders = Vec::new();
+    let mut lines = Vec::new();
+    let mut finished = std::collections::BTreeSet::new();
     for kind in crate::experiment::ExperimentKind::ALL {
         let Ok(entries) = std::fs::read_dir(dir.join(kind.name())) else { continue };
-        let mut runs: Vec<PathBuf> = entries
+        let mut runs: Vec<(u64, PathBuf)> = entries
             .flatten()
-            .map(|e| e.path())
-            .filter(|p| {
-                p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("seed-"))
-                    && p.join(files::DONE).is_file()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let seed = name.strip_prefix("seed-")?.parse::<u64>().ok()?;
+                e.path().join(files::DONE).is_file().then(|| (seed, e.path()))
             })
             .collect();
         runs.sort();
-        for run in runs {
+        for (seed, run) in runs {
+            finished.insert((kind, seed));
             let eval = run.join(files::EVAL_DIR);
+            // The default evaluation is what Table 3 reads; a record needs it for every
+            // learning job, a folder without one only when an eval/ is there at all.
+            let config = ExperimentConfig::load(&run.join(files::CONFIG));
+            if kind.learns()
+                && (record.is_some() || eval.join(files::DONE).is_file())
+                && let Ok(config) = &config
+                && crate::report::evaluation_of(&eval, config).is_none()
+            {
+                lines.push(format!(
+                    "{}: not the default evaluation of the run's saved policy (missing, \
+                     unfinished, or replaced by a `pegrl eval` with other options), which \
+                     Table 3 reads",
+                    eval.display()
+                ));
+            }
+            if let Some(record) = &record
+                && let Ok(config) = &config
+                && (record.config_sha256.get(kind.name()) != Some(&reproduce::config_hash(config))
+                    || config.run.seed != seed)
+            {
+                lines.push(format!(
+                    "{}: a run of another configuration than {} records",
+                    run.display(),
+                    reproduce::RECORD_FILE
+                ));
+            }
             folders.push(run);
             if eval.join(files::DONE).is_file() {
                 folders.push(eval);
             }
         }
     }
-    let sweep = dir.join(crate::experiment::reproduce::SWEEP_DIR);
+    let sweep = dir.join(reproduce::SWEEP_DIR);
     if sweep.join(files::DONE).is_file() {
-        folders.push(sweep);
+        folders.push(sweep.clone());
     }
-    let mut lines = Vec::new();
+    if let Some(record) = &record {
+        let jobs = record.jobs();
+        for (position, job) in jobs.iter().enumerate() {
+            if finished.contains(&(job.kind, job.seed)) {
+                continue;
+            }
+            let run = crate::report::run_dir(dir, job.kind, job.seed);
+            let state = if run.is_dir() { "unfinished (no DONE)" } else { "missing" };
+            let shard = match record.shards {
+                0 | 1 => String::new(),
+                n => format!(" (shard {}/{n})", position % n + 1),
+            };
+            lines.push(format!(
+                "{}: a job of {} {state}{shard}",
+                run.display(),
+                reproduce::RECORD_FILE
+            ));
+        }
+        for (kind, seed) in &finished {
+            if !jobs.iter().any(|j| j.kind == *kind && j.seed == *seed) {
+                lines.push(format!(
+                    "{}: a finished run outside the job list of {}, which Table 3 would count",
+                    crate::report::run_dir(dir, *kind, *seed).display(),
+                    reproduce::RECORD_FILE
+                ));
+            }
+        }
+        let recorded = record.config_sha256.get(reproduce::SWEEP_DIR);
+        let whole = sweep.join(files::DONE).is_file()
+            && ExperimentConfig::load(&sweep.join(files::CONFIG))
+                .is_ok_and(|c| recorded == Some(&sha256_hex(c.to_toml().as_bytes())));
+        if !record.sweep_grid.is_empty() && !whole {
+            lines.push(format!(
+                "{}: the sweep of {} is missing, unfinished or of another configuration \
+                 (a sharded reproduction's sweep is assembled by `pegrl merge`)",
+                sweep.display(),
+                reproduce::RECORD_FILE
+            ));
+        }
+    }
     let mut depends: Vec<(Depends, PathBuf)> = Vec::new();
     for folder in &folders {
         match read(folder) {
@@ -401,10 +480,17 @@ pub fn verify_reproduction(dir: &Path) -> Result<()> {
     if lines.is_empty() {
         return Ok(());
     }
+    let options = if record.is_some() {
+        format!("the options of its {}", reproduce::RECORD_FILE)
+    } else {
+        "its options".to_string()
+    };
     Err(Error::Other(format!(
-        "{} holds finished folders that fail their manifest (DONE), so its results cannot be \
-         trusted:\n  - {}\nRun `pegrl reproduce` on the folder with its options to run the \
-         damaged ones again",
+        "{} holds results that cannot be trusted as one reproduction (missing or unfinished \
+         jobs, folders that fail their manifest (DONE), or runs of another configuration):\n  \
+         - {}\nRun `pegrl reproduce` on the folder with {options} (`--shard I/N` for a shard \
+         named, then `pegrl merge`) to run the missing or damaged jobs and evaluate the saved \
+         policies again; move runs of other configurations elsewhere",
         dir.display(),
         lines.join("\n  - ")
     )))
@@ -412,11 +498,11 @@ pub fn verify_reproduction(dir: &Path) -> Result<()> {
 
 /// Make `dir` ready for a `kind` folder, written once. Refused, with the folder untouched:
 /// - files or folders pegrl does not write in such a folder, named (never removed);
-/// - for an evaluation, a training run, or the finished evaluation of another policy
-///   than the one of SHA-256 `policy_sha256` (an evaluation of the same policy is
-///   replaced);
-/// - otherwise, unless `replace`, any file pegrl writes there (a finished or an
-///   interrupted folder): `replace` is `--force`, or a reproduction rerunning its own job.
+/// - for an evaluation, a training run (even when `replace`);
+/// - unless `replace`, any file pegrl writes there (a finished or an interrupted folder),
+///   but for an evaluation of the same policy under the same configuration
+///   ([`claim_evaluation`]): `replace` is `--force`, or a reproduction rerunning its own
+///   job.
 ///
 /// Then the files pegrl writes there are removed (sub-folder included), with the stale
 /// temporary files of killed processes, and `dir` is created if missing.
@@ -425,6 +511,29 @@ pub fn claim(
     kind: FolderKind,
     replace: bool,
     policy_sha256: Option<&str>,
+) -> Result<()> {
+    claim_with(dir, kind, replace, policy_sha256.map(|p| (p, None)))
+}
+
+/// [`claim`] for the evaluation of the policy of SHA-256 `policy_sha256` under `config`:
+/// without `replace`, a finished evaluation there is replaced only when it is intact and
+/// of the same policy and configuration (the same bytes again); one of another policy or
+/// configuration, an unfinished one, and files of those names without a manifest (written
+/// by hand, or by another tool) need `replace` (`pegrl eval --force`).
+pub fn claim_evaluation(
+    dir: &Path,
+    replace: bool,
+    policy_sha256: &str,
+    config: &crate::experiment::ExperimentConfig,
+) -> Result<()> {
+    claim_with(dir, FolderKind::Evaluation, replace, Some((policy_sha256, Some(config))))
+}
+
+fn claim_with(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    evaluation: Option<(&str, Option<&crate::experiment::ExperimentConfig>)>,
 ) -> Result<()> {
     if !dir.exists() {
         return create_dir_all(dir);
@@ -438,6 +547,7 @@ pub fn claim(
     let mut owned = Vec::new();
     let mut foreign = Vec::new();
     classify(dir, kind, &mut owned, &mut foreign)?;
+    let mut same_evaluation = false;
     if kind == FolderKind::Evaluation {
         let policy_file = [QTABLE_FILE, crate::agents::ddpg::ACTOR_FILE]
             .into_iter()
@@ -452,15 +562,49 @@ pub fn claim(
                 policy_file.map(|f| format!(" (its policy {f})")).unwrap_or_default()
             )));
         }
-        let other = match &done {
-            Ok(Done::Missing) => false,
-            Ok(Done::Manifest(m)) => m.policy_sha256.as_deref() != policy_sha256,
-            Ok(Done::Unrecorded) | Err(_) => true,
+        let policy_sha256 = evaluation.map(|(p, _)| p);
+        let config = evaluation.and_then(|(_, c)| c);
+        let why = match &done {
+            Ok(Done::Missing) => None,
+            Ok(Done::Manifest(m)) if m.policy_sha256.as_deref() != policy_sha256 => {
+                Some("the evaluation of another policy".to_string())
+            }
+            Ok(Done::Manifest(m)) if !problems(dir, m).is_empty() => {
+                Some("an evaluation whose files no longer match its manifest (DONE)".to_string())
+            }
+            Ok(Done::Manifest(_)) => {
+                let written = crate::experiment::ExperimentConfig::load(&dir.join(files::CONFIG));
+                match (config, written) {
+                    (Some(c), Ok(w)) if w == *c => {
+                        same_evaluation = true;
+                        None
+                    }
+                    _ => {
+                        let default = dir.ends_with(files::EVAL_DIR)
+                            && dir.parent().is_some_and(|p| p.join(files::DONE).is_file());
+                        Some(format!(
+                            "an evaluation of the same policy under another configuration \
+                             (episodes, seed, start ranges or physics){}",
+                            if default {
+                                ", the run's default evaluation that Table 3 and `pegrl \
+                                 check` read"
+                            } else {
+                                ""
+                            }
+                        ))
+                    }
+                }
+            }
+            Ok(Done::Unrecorded) | Err(_) => {
+                Some("an evaluation whose DONE names no policy".to_string())
+            }
         };
-        if other && !replace {
+        if let Some(why) = why
+            && !replace
+        {
             return Err(Error::Usage(format!(
-                "{} holds the evaluation of another policy (or one that its DONE does not \
-                 name): choose another --out",
+                "{} holds {why}: choose another --out, or pass --force to replace it (pegrl \
+                 then removes the files it wrote there, and only those)",
                 dir.display()
             )));
         }
@@ -474,10 +618,15 @@ pub fn claim(
             foreign.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
         )));
     }
-    if !owned.is_empty() && !replace && kind != FolderKind::Evaluation {
+    if !owned.is_empty() && !replace && !same_evaluation {
         let state = if dir.join(files::DONE).is_file() { "a finished" } else { "an unfinished" };
+        let how = if dir.join(files::DONE).is_file() {
+            ""
+        } else {
+            " (no DONE: interrupted, or files written by hand)"
+        };
         return Err(Error::Usage(format!(
-            "{} holds {state} {} (its files: {}): pass --force to replace it (pegrl then \
+            "{} holds {state} {}{how} (its files: {}): pass --force to replace it (pegrl then \
              removes the files it wrote there, and only those), or choose another folder",
             dir.display(),
             kind.what(),

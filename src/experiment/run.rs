@@ -1103,8 +1103,9 @@ pub fn policy_path(dir: &Path, kind: ExperimentKind) -> Option<PathBuf> {
 
 /// [`evaluate`] `policy` under `config` and write the result to the run folder `out`
 /// without a policy file: the evaluated policy is the loaded one, unchanged. `out` is
-/// claimed first ([`manifest::claim`]): a folder holding a training run, another policy's
-/// evaluation or files pegrl does not write there is refused before any episode runs.
+/// claimed first ([`manifest::claim_evaluation`]): a folder holding a training run, files
+/// pegrl does not write there, or any evaluation but an intact one of the same policy and
+/// configuration is refused before any episode runs.
 pub fn write_evaluation(
     out: &Path,
     config: &ExperimentConfig,
@@ -1114,9 +1115,10 @@ pub fn write_evaluation(
     write_evaluation_into(out, config, policy, progress, false)
 }
 
-/// [`write_evaluation`]; `replace` lets a reproduction replace whatever evaluation its own
-/// run folder holds.
-pub(crate) fn write_evaluation_into(
+/// [`write_evaluation`]; `replace` (`pegrl eval --force`, or a reproduction rerunning
+/// its own job) replaces whatever evaluation `out` holds, and only the files pegrl writes
+/// there.
+pub fn write_evaluation_into(
     out: &Path,
     config: &ExperimentConfig,
     policy: &Policy,
@@ -1124,7 +1126,7 @@ pub(crate) fn write_evaluation_into(
     replace: bool,
 ) -> Result<RunResult> {
     let hash = policy_sha256(policy)?;
-    manifest::claim(out, FolderKind::Evaluation, replace, Some(&hash))?;
+    manifest::claim_evaluation(out, replace, &hash, config)?;
     prepare_out_dir(out)?;
     let result = RunResult { policy: None, ..evaluate(config, policy, progress)? };
     write_schedule(out, config, policy, &result)?;
