@@ -203,7 +203,8 @@ fn progress_is_a_line_every_tenth_when_stderr_is_a_file() {
         assert!(line.starts_with(&format!("constant: {k}/10 ({} %), success ", 10 * k)), "{line}");
         assert!(line.ends_with(" s"), "{line}");
     }
-    assert!(text.contains("worker thread"), "a log says the thread count:\n{text}");
+    // `run` has no parallel work, so no thread count (sweep's is tested below).
+    assert!(!text.contains("worker thread"), "a thread count for a serial command:\n{text}");
     assert!(!text.contains('\r') && !text.contains('\u{1b}'), "no terminal control in a log");
 }
 
