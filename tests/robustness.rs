@@ -108,6 +108,21 @@ fn robustness(root: &Path, dir: &Path) -> String {
     ok(pegrl(root, &["robustness", s(dir), "--episodes", "3"]), "robustness")
 }
 
+/// `pegrl robustness` with the default evaluation's episodes, what `check` holds to bounds.
+fn robustness_default(root: &Path, dir: &Path) -> String {
+    ok(pegrl(root, &["robustness", s(dir)]), "robustness")
+}
+
+/// The options of [`tiny_reproduction`], for `unfinished_reproduction`.
+fn tiny_options(root: &Path) -> pegrl::experiment::reproduce::ReproduceOptions {
+    let mut opts = pegrl::experiment::reproduce::ReproduceOptions::new(root.join("rep"));
+    opts.seeds = 1;
+    opts.episodes = Some(2);
+    opts.sweep_grid = Some(vec![1.0]);
+    opts.overlay = Some(root.join("actions.toml"));
+    opts
+}
+
 fn eval_dir(dir: &Path, key: &str, method: &str) -> PathBuf {
     let d = dir.join("robustness").join(key).join(method);
     if matches!(method, "sarsa" | "ddpg") { d.join("seed-1") } else { d }
@@ -138,7 +153,16 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
             .iter()
             .map(|m| {
                 let d = eval_dir(&dir, &key, m);
-                assert!(d.join("DONE").is_file(), "{key} {m}: unfinished");
+                // A real manifest, naming the evaluated policy for the learners.
+                let done =
+                    manifest::manifest(&d).unwrap_or_else(|| panic!("{key} {m}: no manifest"));
+                assert_eq!(done.kind, manifest::FolderKind::Evaluation, "{key} {m}");
+                assert_eq!(
+                    done.policy_sha256.is_some(),
+                    matches!(*m, "sarsa" | "ddpg"),
+                    "{key} {m}"
+                );
+                assert!(done.files.iter().any(|f| f.path == "episodes.csv"), "{key} {m}");
                 ExperimentConfig::load(&d.join("config.toml")).unwrap()
             })
             .collect();
@@ -175,6 +199,18 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     for needle in ["§3.3", "§3.4", "§3.5", "Rule:", "best constant (1, 1, 1)"] {
         assert!(md.contains(needle), "{needle} missing from robustness.md:\n{md}");
     }
+    // 1 seed × 3 episodes: no verdict, and the intervals are over episodes for everyone.
+    assert_eq!(md.matches("**cannot be judged (").count(), 3, "{md}");
+    assert!(!out.contains("claim: holds") && !out.contains("claim: does not hold"), "{out}");
+    assert!(
+        md.contains("over the episodes of one evaluation for sarsa, ddpg, fuzzy, constant")
+            && !md.contains("over the seeds"),
+        "{md}"
+    );
+    let table = manifest::manifest(&root).expect("robustness/ has its manifest");
+    let mut listed: Vec<&str> = table.files.iter().map(|f| f.path.as_str()).collect();
+    listed.sort();
+    assert_eq!(listed, ["robustness.csv", "robustness.md", "robustness.png", "robustness.svg"]);
     let header = read(&root.join("robustness.csv")).lines().next().unwrap().to_string();
     assert!(
         header.starts_with(
@@ -189,16 +225,37 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     let relative = ok(pegrl(tmp.path(), &["robustness", "rep", "--episodes", "3"]), "rep");
     assert!(relative.contains("(0 run now)"), "another spelling of the folder: {relative}");
     force_sarsa(&dir, "1000");
-    // What a killed pass would have left behind in a folder it then redoes.
-    let stale = eval_dir(&dir, "tilt_0_5", "sarsa").join(".episodes.csv.tmp-99999");
+    // What a killed pass would have left behind in a folder it then redoes (pid 4194305 is
+    // above Linux's largest), beside a user's file that only looks like one.
+    let redone = eval_dir(&dir, "tilt_0_5", "sarsa");
+    let stale = redone.join(".pegrl-tmp-4194305-abc123-episodes.csv");
+    let mine = redone.join(".notes.tmp-mine");
     std::fs::write(&stale, "half").unwrap();
+    std::fs::write(&mine, "mine").unwrap();
     let redo = robustness(tmp.path(), &dir);
     assert!(redo.contains("(12 run now)"), "only SARSA's 12 distinct conditions: {redo}");
     assert!(!stale.exists(), "a stale temporary file survived the redo");
+    assert_eq!(read(&mine), "mine", "a user's file was removed");
+    std::fs::remove_file(&mine).unwrap();
+
+    // An evaluation folder whose files fail its manifest is evaluated again.
+    let edited = eval_dir(&dir, "friction_0.5", "fuzzy").join("episodes.csv");
+    let before = read(&edited);
+    std::fs::write(&edited, before.replacen('0', "1", 1)).unwrap();
+    let again = robustness(tmp.path(), &dir);
+    assert!(again.contains("(1 run now)"), "{again}");
+    assert_eq!(read(&edited), before);
 
     // compare points at the table.
     let table = ok(pegrl(tmp.path(), &["compare", s(&dir)]), "compare");
     assert!(table.contains("robustness.md"), "{table}");
+
+    // A run whose files fail its manifest is refused, not evaluated.
+    let run = dir.join("ddpg").join("seed-1").join("episodes.csv");
+    let text = read(&run);
+    std::fs::write(&run, format!("{text}\n")).unwrap();
+    let err = fails(pegrl(tmp.path(), &["robustness", s(&dir), "--episodes", "3"]), "damaged");
+    assert!(err.contains("ddpg/seed-1") && err.contains("manifest"), "{err}");
 }
 
 #[test]
@@ -217,20 +274,48 @@ fn a_broken_policy_fails_the_check_and_a_good_one_passes() {
     let check = |what: &str| {
         pegrl(tmp.path(), &["check", "--reuse", "--dir", s(&dir), "--expect", s(&expect)]).tap(what)
     };
-    // Without a table the bounds cannot be computed, and fail.
+    // Without a table the bounds cannot be computed, and fail; the folder is no finished
+    // reproduction for check to reuse.
     let missing = check("no table");
     assert_eq!(missing.status.code(), Some(1), "{}", text(&missing.stdout));
     assert!(text(&missing.stdout).contains("no robustness table"), "{}", text(&missing.stdout));
+    let opts = tiny_options(tmp.path());
+    let why = pegrl::report::unfinished_reproduction(&opts).unwrap();
+    assert!(why.as_deref().is_some_and(|w| w.contains("no robustness table")), "{why:?}");
 
     force_sarsa(&dir, "1");
+    // A table shorter than the default evaluation is not held to the bounds, nor reused.
     robustness(tmp.path(), &dir);
+    let short = check("3 episodes");
+    let out = text(&short.stdout);
+    assert_eq!(short.status.code(), Some(1), "{out}");
+    assert!(out.contains("3 episodes per evaluation, fewer than the default evaluation's 100"));
+    let why = pegrl::report::unfinished_reproduction(&opts).unwrap();
+    assert!(why.as_deref().is_some_and(|w| w.contains("3 episodes per evaluation")), "{why:?}");
+
+    robustness_default(tmp.path(), &dir);
+    assert_eq!(pegrl::report::unfinished_reproduction(&opts).unwrap(), None);
     let good = check("K = 1");
     assert_eq!(good.status.code(), Some(0), "{}", text(&good.stdout));
     assert!(text(&good.stdout).contains("PASS sarsa.success_at.tilt_0_5 = 1"));
 
-    // K = 1000 N/mm: the admittance moves the peg 5 µm per step, it never gets in.
+    // An edited table is refused, naming it.
+    let csv = dir.join("robustness").join("robustness.csv");
+    let table = read(&csv);
+    std::fs::write(&csv, table.replacen(",1,", ",0,", 1)).unwrap();
+    let err = fails(
+        pegrl(tmp.path(), &["check", "--reuse", "--dir", s(&dir), "--expect", s(&expect)]),
+        "edited table",
+    );
+    assert!(err.contains("robustness.csv") && err.contains("cannot be trusted"), "{err}");
+    std::fs::write(&csv, table).unwrap();
+
+    // K = 1000 N/mm: the admittance moves the peg 5 µm per step, it never gets in; the
+    // SARSA run's new policy makes the table stale.
     force_sarsa(&dir, "1000");
-    robustness(tmp.path(), &dir);
+    let why = pegrl::report::unfinished_reproduction(&opts).unwrap();
+    assert!(why.as_deref().is_some_and(|w| w.contains("stale")), "{why:?}");
+    robustness_default(tmp.path(), &dir);
     let broken = check("K = 1000");
     let out = text(&broken.stdout);
     assert_eq!(broken.status.code(), Some(1), "{out}");

@@ -29,20 +29,21 @@
 //! Layout of `DIR/robustness/`: `<condition>/<method>/seed-<k>/` for a learner's seed,
 //! `<condition>/<method>/` for fuzzy and the constant; each holds the evaluation's resolved
 //! `config.toml` (the condition shows there), its `episodes.csv`, a `policy.txt` naming the
-//! policy file and its content hash (learners), and `DONE` last. `pegrl eval --policy <run>
-//! --config <that config.toml>` repeats a learner's evaluation with its steps. A folder with
-//! `DONE`, the same configuration and the same policy is skipped, so an interrupted
+//! policy file and its SHA-256 (learners), and last `DONE`, the folder's manifest
+//! ([`crate::experiment::manifest`], the evaluated policy's SHA-256 in it). `pegrl eval --policy <run>
+//! --config <that config.toml>` repeats a learner's evaluation with its steps. A folder whose
+//! manifest holds, with the same configuration and the same policy, is skipped, so an interrupted
 //! `pegrl robustness` resumes. The table, the verdicts and the figure are
 //! [`crate::report::robustness`].
 
 use crate::error::{Error, Result};
+use crate::experiment::manifest::{self, FolderKind};
 use crate::experiment::record::EpisodeRecord;
 use crate::experiment::{
     self, EVAL_EPISODES, EVAL_SEED, ExperimentConfig, ExperimentKind, Policy, files, sweep,
 };
-use crate::io::{create_dir_all, write_atomic};
+use crate::io::{create_dir_all, remove_stale_temporaries, write_atomic};
 use rayon::prelude::*;
-use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -296,6 +297,8 @@ pub struct Subject {
     pub config: ExperimentConfig,
     /// The saved policy (learners) and the line of [`POLICY_SOURCE`] that names it.
     pub policy: Option<(Policy, String)>,
+    /// SHA-256 of the saved policy's file (learners), as the evaluation's manifest records it.
+    pub policy_sha256: Option<String>,
 }
 
 impl Subject {
@@ -352,7 +355,9 @@ pub struct RobustnessRun {
     pub missing: Vec<String>,
 }
 
-/// The finished run folders `dir/<kind>/seed-<k>/` (with `DONE`), by seed.
+/// The finished run folders `dir/<kind>/seed-<k>/` (with `DONE`), by seed. A finished run
+/// whose files fail its manifest (or that has none) is refused: its numbers are not
+/// pegrl's own.
 fn finished_runs(dir: &Path, kind: ExperimentKind) -> Result<Vec<(u64, PathBuf)>> {
     let kind_dir = dir.join(kind.name());
     let Ok(entries) = std::fs::read_dir(&kind_dir) else { return Ok(Vec::new()) };
@@ -364,6 +369,14 @@ fn finished_runs(dir: &Path, kind: ExperimentKind) -> Result<Vec<(u64, PathBuf)>
             continue;
         };
         if entry.path().join(files::DONE).is_file() {
+            if let Some(why) = manifest::damage(&entry.path()) {
+                return Err(Error::Usage(format!(
+                    "{} fails its manifest ({why}): the robustness table evaluates only runs \
+                     whose files are pegrl's own; run `pegrl reproduce` on {} again",
+                    entry.path().display(),
+                    dir.display()
+                )));
+            }
             runs.push((seed, entry.path()));
         }
     }
@@ -384,16 +397,15 @@ fn run_config(dir: &Path, kind: ExperimentKind) -> Result<ExperimentConfig> {
     Ok(cfg)
 }
 
-/// A stable-enough fingerprint of a policy file, to tell a retrained policy from the one
-/// an evaluation folder holds (a changed hash only means evaluating again): its path
-/// inside the reproduction folder `dir`, so that another spelling of `dir` changes
-/// nothing, its hash and its size.
-fn fingerprint(dir: &Path, path: &Path) -> Result<String> {
+/// The fingerprint of a policy file, to tell a retrained policy from the one an
+/// evaluation folder holds: its path inside the reproduction folder `dir` (so that another
+/// spelling of `dir` changes nothing), its SHA-256, stable across Rust releases unlike
+/// `std`'s hasher, and its size; and the SHA-256 alone, for the manifest.
+fn fingerprint(dir: &Path, path: &Path) -> Result<(String, String)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let mut h = std::hash::DefaultHasher::new();
-    bytes.hash(&mut h);
+    let sha = manifest::sha256_hex(&bytes);
     let inside = path.strip_prefix(dir).unwrap_or(path);
-    Ok(format!("{} {:016x} {} bytes", inside.display(), h.finish(), bytes.len()))
+    Ok((format!("{} sha256 {sha} {} bytes", inside.display(), bytes.len()), sha))
 }
 
 /// The subjects of the reproduction folder `dir`: every finished SARSA and DDPG run with
@@ -426,12 +438,13 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
                 )));
             }
             let policy = experiment::load_policy(&path)?;
-            let source = fingerprint(dir, &path)?;
+            let (source, sha) = fingerprint(dir, &path)?;
             out.push(Subject {
                 method,
                 seed: Some(seed),
                 config: eval(&cfg),
                 policy: Some((policy, source)),
+                policy_sha256: Some(sha),
             });
         }
     }
@@ -443,6 +456,7 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
                 seed: None,
                 config: eval(&cfg),
                 policy: None,
+                policy_sha256: None,
             });
         }
         None => missing.push(format!("fuzzy: no finished run in {}", dir.join("fuzzy").display())),
@@ -450,6 +464,13 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
     let sweep_dir = dir.join(experiment::reproduce::SWEEP_DIR);
     let mut constant = None;
     if sweep_dir.join(files::DONE).is_file() {
+        if let Some(why) = manifest::damage(&sweep_dir) {
+            return Err(Error::Usage(format!(
+                "{} fails its manifest ({why}): run `pegrl reproduce` on {} again",
+                sweep_dir.display(),
+                dir.display()
+            )));
+        }
         let rows = sweep::read_csv(&sweep_dir.join(sweep::SWEEP_CSV))?;
         let base = ExperimentConfig::load(&sweep_dir.join(files::CONFIG))?;
         let best = sweep::best(&rows)
@@ -457,7 +478,13 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
         let k = best.stiffness();
         constant = Some(k);
         let cfg = sweep::constant_config(&base, k, episodes, EVAL_SEED);
-        out.push(Subject { method: Method::Constant, seed: None, config: cfg, policy: None });
+        out.push(Subject {
+            method: Method::Constant,
+            seed: None,
+            config: cfg,
+            policy: None,
+            policy_sha256: None,
+        });
     } else {
         missing.push(format!(
             "constant: no finished sweep in {} (pegrl reproduce without --no-sweep)",
@@ -501,8 +528,15 @@ fn check_same_physics(subjects: &[Subject]) -> Result<()> {
     Ok(())
 }
 
-/// Whether `dir` holds the finished evaluation of `cfg` and `source`.
-fn evaluation_finished(dir: &Path, cfg: &ExperimentConfig, source: Option<&str>) -> bool {
+/// Whether `dir` holds the finished evaluation of `cfg` and `subject`'s policy: an intact
+/// manifest of an evaluation of that policy, the same configuration and the same
+/// [`POLICY_SOURCE`].
+fn evaluation_finished(dir: &Path, cfg: &ExperimentConfig, subject: &Subject) -> bool {
+    let source = subject.policy.as_ref().map(|(_, s)| s.as_str());
+    let intact = manifest::damage(dir).is_none()
+        && manifest::manifest(dir).is_some_and(|m| {
+            m.kind == FolderKind::Evaluation && m.policy_sha256 == subject.policy_sha256
+        });
     let same_config = std::fs::read_to_string(dir.join(files::CONFIG))
         .ok()
         .and_then(|t| toml::from_str::<ExperimentConfig>(&t).ok())
@@ -511,7 +545,7 @@ fn evaluation_finished(dir: &Path, cfg: &ExperimentConfig, source: Option<&str>)
         Some(s) => std::fs::read_to_string(dir.join(POLICY_SOURCE)).is_ok_and(|t| t.trim() == s),
         None => true,
     };
-    dir.join(files::DONE).is_file() && same_config && same_policy
+    intact && same_config && same_policy
 }
 
 /// Run one evaluation of `subject` under `cfg`.
@@ -523,7 +557,8 @@ fn evaluate(cfg: &ExperimentConfig, subject: &Subject) -> Result<Vec<EpisodeReco
     Ok(result.episodes)
 }
 
-/// Write one evaluation folder: `config.toml`, `episodes.csv`, `policy.txt`, then `DONE`.
+/// Write one evaluation folder: `config.toml`, `episodes.csv`, `policy.txt`, then the
+/// `DONE` manifest.
 fn write_evaluation(
     dir: &Path,
     cfg: &ExperimentConfig,
@@ -532,22 +567,16 @@ fn write_evaluation(
 ) -> Result<()> {
     create_dir_all(dir)?;
     let _ = std::fs::remove_file(dir.join(files::DONE));
-    // Temporaries a killed pass left here (`.<name>.tmp-<pid>`, crate::io::temp_path).
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for entry in entries.flatten() {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if name.starts_with('.') && name.contains(".tmp-") {
-                let _ = std::fs::remove_file(entry.path());
-            }
-        }
-    }
+    // Only the temporaries of a killed pass: anything else here is left alone.
+    remove_stale_temporaries(dir);
     write_atomic(&dir.join(files::CONFIG), cfg.to_toml().as_bytes())?;
     let path = dir.join(files::EPISODES);
     write_atomic(&path, &experiment::csv_bytes(episodes, &path)?)?;
     if let Some((_, source)) = &subject.policy {
         write_atomic(&dir.join(POLICY_SOURCE), format!("{source}\n").as_bytes())?;
     }
-    write_atomic(&dir.join(files::DONE), b"")
+    manifest::write(dir, FolderKind::Evaluation, subject.policy_sha256.clone())?;
+    Ok(())
 }
 
 /// The number of evaluations a pass over `dir` involves (finished ones included), for a
@@ -597,10 +626,7 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
     experiment::prepare_out_dir(&out)?;
     let ran = AtomicUsize::new(0);
     let dir_of = |w: &Work| subjects[w.subject].dir(&out, &CONDITIONS[w.condition]);
-    let finished = |w: &Work| {
-        let source = subjects[w.subject].policy.as_ref().map(|(_, s)| s.as_str());
-        evaluation_finished(&dir_of(w), &w.config, source)
-    };
+    let finished = |w: &Work| evaluation_finished(&dir_of(w), &w.config, &subjects[w.subject]);
     let unique: Vec<Option<Vec<EpisodeRecord>>> = work
         .par_iter()
         .map(|w| {

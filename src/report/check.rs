@@ -533,6 +533,18 @@ fn robustness_value(
     let key = CONDITIONS[c].key();
     let row = find(rows, t.experiment.name(), &key)
         .ok_or_else(|| format!("the robustness table has no {} row at {key}", t.experiment))?;
+    // The bounds are meant for evaluations as long as the default one: a shorter table
+    // (`pegrl robustness --episodes`) is too noisy to be held to them.
+    let per = row.episodes / row.seeds.max(1);
+    if per < experiment::EVAL_EPISODES {
+        return Err(format!(
+            "the robustness table's {} row at {key} has {per} episodes per evaluation, fewer \
+             than the default evaluation's {} (made with pegrl robustness --episodes {per}; \
+             run pegrl robustness without --episodes)",
+            t.experiment,
+            experiment::EVAL_EPISODES
+        ));
+    }
     Ok(match t.quantity {
         Quantity::SuccessAt(_) => row.success_rate,
         _ => row.mean_reward,
@@ -671,7 +683,9 @@ pub fn metric_value(
 pub fn check(dir: &Path, expectations: &Expectations) -> Result<Vec<CheckLine>> {
     let runs = collect(dir)?;
     require_runs(dir, runs.values().map(Vec::len).sum())?;
-    let robustness = crate::report::robustness::read(dir)?;
+    // Read, and verified against its manifest, only when a bound needs it.
+    let robustness =
+        if expectations.needs_robustness() { crate::report::robustness::read(dir)? } else { None };
     Ok(check_summaries(&runs, Baseline::read(dir)?.as_ref(), robustness.as_deref(), expectations))
 }
 
@@ -766,6 +780,61 @@ pub fn unfinished_reproduction(opts: &ReproduceOptions) -> Result<Option<String>
     let sweep_dir = out.join(reproduce::SWEEP_DIR);
     if !reproduce::sweep_finished(&sweep_dir, &sweep_cfg, &grid) {
         return Ok(Some(format!("{} is not the finished sweep", sweep_dir.display())));
+    }
+    // `pegrl reproduce` with `opts` makes the robustness table too: one that is missing,
+    // fails its manifest, is shorter than the default evaluation or stale (its evaluations
+    // are not of these runs) would fail or mislead the robustness bounds.
+    if let Some(why) = robustness_not_current(out)? {
+        return Ok(Some(why));
+    }
+    Ok(None)
+}
+
+/// Why the robustness table of the reproduction `out` is not the one `pegrl robustness`
+/// would make of its runs now, `None` when it is: the table is there, its manifest holds,
+/// every evaluation ran the default evaluation's episodes, and every run's evaluation at
+/// the training condition is finished under the run's policy and configuration.
+fn robustness_not_current(out: &Path) -> Result<Option<String>> {
+    use crate::experiment::robustness::{self, ROBUSTNESS_DIR};
+    let rows = match crate::report::robustness::read(out) {
+        Ok(Some(rows)) => rows,
+        Ok(None) => {
+            return Ok(Some(format!(
+                "{} has no robustness table (made with --no-robustness?)",
+                out.display()
+            )));
+        }
+        Err(e) => return Ok(Some(e.to_string())),
+    };
+    match crate::report::robustness::episodes_per_evaluation(&rows) {
+        Some(n) if n >= experiment::EVAL_EPISODES => {}
+        n => {
+            return Ok(Some(format!(
+                "its robustness table has {} episodes per evaluation, not the default {}",
+                n.unwrap_or(0),
+                experiment::EVAL_EPISODES
+            )));
+        }
+    }
+    let subjects = match robustness::subjects(out, experiment::EVAL_EPISODES) {
+        Ok(s) => s,
+        Err(e) => return Ok(Some(e.to_string())),
+    };
+    let training = &CONDITIONS[0];
+    for s in &subjects.list {
+        let dir = s.dir(&out.join(ROBUSTNESS_DIR), training);
+        let cfg = ExperimentConfig::load(&dir.join(files::CONFIG)).ok();
+        let policy = crate::experiment::manifest::manifest(&dir).and_then(|m| m.policy_sha256);
+        if crate::experiment::manifest::damage(&dir).is_some()
+            || cfg.as_ref() != Some(&s.config)
+            || policy != s.policy_sha256
+        {
+            return Ok(Some(format!(
+                "its robustness table is stale: {} is not the evaluation of the run's policy \
+                 and configuration now",
+                dir.display()
+            )));
+        }
     }
     Ok(None)
 }

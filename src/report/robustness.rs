@@ -19,6 +19,8 @@
 //! reward per level, one panel per factor, one line per method.
 
 use crate::error::{Error, Result};
+use crate::experiment::files;
+use crate::experiment::manifest::{self, Depends, FileEntry, FolderKind, Manifest};
 use crate::experiment::robustness::{
     CONDITIONS, Condition, Evaluation, Factor, Method, ROBUSTNESS_DIR, RobustnessRun,
 };
@@ -72,7 +74,16 @@ pub const VERDICT_RULE: &str = "A method's loss on a factor is the share of its 
     SARSA's and DDPG's robustness claim holds when, on both tilt and offset, the loss \
     exceeds the best constant's loss by at most 0.10. The fuzzy claim (its effect \
     decreased) holds when, on tilt or offset, its loss exceeds 0.10 and the best constant's \
-    loss by more than 0.10. A method without training successes cannot be judged.";
+    loss by more than 0.10. A method without training successes cannot be judged, nor one \
+    measured on fewer than 3 learner seeds or fewer than 50 episodes per evaluation (its own \
+    or the best constant's): below that a difference of 0.10 is within the noise.";
+
+/// The fewest seeds of a learner whose claim is judged ([`VERDICT_RULE`]).
+pub const MIN_VERDICT_SEEDS: usize = 3;
+
+/// The fewest episodes per evaluation of a method, or of the best constant, whose claim is
+/// judged ([`VERDICT_RULE`]).
+pub const MIN_VERDICT_EPISODES: usize = 50;
 
 /// Bootstrap stream purposes: `ROBUSTNESS_STREAM + 8 × condition + 2 × method (+ 1 for the
 /// reward)`, clear of Table 3's cells (< 500) and the aggregate figures (10 000 + …).
@@ -212,13 +223,37 @@ pub fn read_csv(path: &Path) -> Result<Vec<RobustnessRow>> {
     Ok(rows)
 }
 
-/// The table of the reproduction folder `dir`, if `pegrl robustness` wrote one.
+/// The table of the reproduction folder `dir`, if `pegrl robustness` wrote one, once its
+/// manifest (`DIR/robustness/DONE`, [`write()`]) holds: a table without one, or whose files
+/// differ from it, is refused, naming what differs.
 pub fn read(dir: &Path) -> Result<Option<Vec<RobustnessRow>>> {
     let path = csv_path(dir);
     if !path.is_file() {
         return Ok(None);
     }
+    let folder = dir.join(ROBUSTNESS_DIR);
+    let listed = manifest::manifest(&folder)
+        .is_some_and(|m| m.files.iter().any(|f| f.path == ROBUSTNESS_CSV));
+    let why = match manifest::damage(&folder) {
+        None if listed => None,
+        None => Some(format!("its manifest does not list {ROBUSTNESS_CSV}")),
+        Some(why) => Some(why),
+    };
+    if let Some(why) = why {
+        return Err(Error::Other(format!(
+            "the robustness table {} cannot be trusted: {why}; run `pegrl robustness {}` \
+             to make it again",
+            path.display(),
+            dir.display()
+        )));
+    }
     read_csv(&path).map(Some)
+}
+
+/// Episodes per evaluation of the table's fewest: the row with the fewest episodes per
+/// seed (`None` for an empty table).
+pub fn episodes_per_evaluation(rows: &[RobustnessRow]) -> Option<usize> {
+    rows.iter().map(|r| r.episodes / r.seeds.max(1)).min()
 }
 
 /// `DIR/robustness/robustness.csv`.
@@ -319,7 +354,21 @@ pub fn claims(rows: &[RobustnessRow]) -> Vec<Claim> {
                     _ => judged = false,
                 }
             }
-            let verdict = if !judged {
+            let small = [method.name(), "constant"].into_iter().find_map(|m| {
+                let r = find(rows, m, "training")?;
+                let per = r.episodes / r.seeds.max(1);
+                let learner = matches!(m, "sarsa" | "ddpg");
+                let too_few =
+                    per < MIN_VERDICT_EPISODES || (learner && r.seeds < MIN_VERDICT_SEEDS);
+                too_few.then(|| format!("{m} {} × {per}", r.seeds))
+            });
+            let verdict = if let Some(small) = small {
+                format!(
+                    "cannot be judged ({small} evaluations × episodes; the rule needs at least \
+                     {MIN_VERDICT_SEEDS} learner seeds and {MIN_VERDICT_EPISODES} episodes per \
+                     evaluation)"
+                )
+            } else if !judged {
                 "cannot be judged (the method or the sweep's best constant is missing, or has \
                  no training success)"
                     .to_string()
@@ -396,11 +445,28 @@ pub fn markdown(rows: &[RobustnessRow], constant: Option<[f64; 3]>, missing: &[S
                 .map(|r| format!("{m} {} × {}", r.seeds, r.episodes / r.seeds.max(1)))
         })
         .collect();
+    // What each interval resamples, as `rows` chose it: one evaluation has only episodes.
+    let over = |what: &str| -> Vec<&str> {
+        methods
+            .iter()
+            .copied()
+            .filter(|m| find(rows, m, "training").is_some_and(|r| r.ci_over == what))
+            .collect()
+    };
+    let mut intervals = Vec::new();
+    for (what, text) in
+        [("seeds", "over the seeds"), ("episodes", "over the episodes of one evaluation")]
+    {
+        let ms = over(what);
+        if !ms.is_empty() {
+            intervals.push(format!("{text} for {}", ms.join(", ")));
+        }
+    }
     let _ = writeln!(
         out,
-        "\nEvaluations × episodes: {}. Intervals: over the seeds for the learners, over the \
-         episodes for fuzzy and the constant (one evaluation each).",
-        seeds.join(", ")
+        "\nEvaluations × episodes: {}. Intervals: {}.",
+        seeds.join(", "),
+        intervals.join("; ")
     );
     for m in missing {
         let _ = writeln!(out, "\nLeft out: {m}.");
@@ -437,6 +503,12 @@ pub struct RobustnessFiles {
 /// Write `robustness.csv`, `robustness.md` and the figure into `dir/robustness/`.
 pub fn write(dir: &Path, run: &RobustnessRun) -> Result<RobustnessFiles> {
     let out = dir.join(ROBUSTNESS_DIR);
+    // Gone before any file changes, so an interrupted write never leaves a manifest that
+    // vouches for an older table.
+    let done = out.join(files::DONE);
+    if done.exists() {
+        std::fs::remove_file(&done).map_err(|e| Error::io(&done, e))?;
+    }
     let rows = rows(&run.evaluations);
     let csv = out.join(ROBUSTNESS_CSV);
     write_atomic(&csv, &to_csv(&rows, &csv)?)?;
@@ -444,7 +516,40 @@ pub fn write(dir: &Path, run: &RobustnessRun) -> Result<RobustnessFiles> {
     write_atomic(&md, markdown(&rows, run.constant, &run.missing).as_bytes())?;
     let figure = out.join(ROBUSTNESS_FIGURE);
     write_figure(&rows, run.constant, &figure)?;
+    write_manifest(&out, &figure)?;
     Ok(RobustnessFiles { csv, md, figure, rows })
+}
+
+/// Write `DONE` in `out` (`DIR/robustness/`): the manifest of the table, its Markdown and
+/// its figure ([`manifest::Manifest`]; the evaluation folders below have their own), so
+/// that `check` reads only a table pegrl wrote.
+fn write_manifest(out: &Path, figure: &Path) -> Result<()> {
+    let (png, svg) = figure_paths(figure);
+    let mut entries = Vec::new();
+    for path in [out.join(ROBUSTNESS_CSV), out.join(ROBUSTNESS_MD), png, svg] {
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        entries.push(FileEntry {
+            path: name,
+            bytes: bytes.len() as u64,
+            sha256: manifest::sha256_hex(&bytes),
+        });
+    }
+    entries.sort_by(|a, b| a.path.cmp(&b.path));
+    let m = Manifest {
+        format: manifest::FORMAT.to_string(),
+        version: manifest::VERSION,
+        kind: FolderKind::Evaluation,
+        pegrl: env!("CARGO_PKG_VERSION").to_string(),
+        policy_sha256: None,
+        depends: Depends::current(),
+        files: entries,
+    };
+    let done = out.join(files::DONE);
+    let text = toml::to_string(&m).map_err(|e| Error::format(&done, e.to_string()))?;
+    let header = "# pegrl manifest: the robustness table and its figure are finished, and \
+                  these are their files (docs/run-folders.md).\n";
+    write_atomic(&done, format!("{header}{text}").as_bytes())
 }
 
 /// Pixel size of the figure: five factor columns, success above reward.
@@ -631,6 +736,10 @@ mod tests {
 
     fn table(method: &str, training: f64, tilt: [f64; 3], offset: [f64; 3]) -> Vec<RobustnessRow> {
         let mut rows = vec![row(method, "training", "default", training)];
+        if matches!(method, "sarsa" | "ddpg") {
+            rows[0].seeds = MIN_VERDICT_SEEDS;
+            rows[0].episodes = MIN_VERDICT_SEEDS * 100;
+        }
         for (l, s) in ["0-5", "5-10", "10-15"].iter().zip(tilt) {
             rows.push(row(method, "tilt", l, s));
         }
@@ -665,6 +774,13 @@ mod tests {
         let mut never = table("constant", 1.0, [1.0, 1.0, 0.8], [1.0, 1.0, 0.9]);
         never.extend(table("sarsa", 0.0, [0.0; 3], [0.0; 3]));
         assert!(claims(&never)[1].verdict.starts_with("cannot"), "{:?}", claims(&never)[1]);
+        // Too few seeds, or too few episodes, and nothing is judged.
+        let mut few = rows.clone();
+        few.iter_mut().filter(|r| r.method == "sarsa").for_each(|r| r.seeds = 2);
+        assert!(claims(&few)[1].verdict.contains("sarsa 2 × 150"), "{:?}", claims(&few)[1]);
+        let mut short = rows.clone();
+        short.iter_mut().filter(|r| r.method == "constant").for_each(|r| r.episodes = 49);
+        assert!(claims(&short).iter().all(|c| c.verdict.contains("constant 1 × 49")));
         let without_constant: Vec<_> =
             rows.into_iter().filter(|r| r.method != "constant").collect();
         assert!(claims(&without_constant).iter().all(|c| c.verdict.starts_with("cannot")));
