@@ -120,7 +120,8 @@ pub struct Condition {
     pub level: &'static str,
     /// What it sets.
     pub setting: Setting,
-    /// Whether this level is (inside) the training distribution.
+    /// Whether this level is (inside) the training distribution of the defaults; under an
+    /// overlay, [`Condition::inside_training`] says.
     pub training: bool,
 }
 
@@ -227,6 +228,26 @@ impl Condition {
     /// Every condition's key, for messages.
     pub fn keys() -> Vec<String> {
         CONDITIONS.iter().map(Condition::key).collect()
+    }
+
+    /// Whether this level is (inside) the training distribution of `base`, the evaluation
+    /// configuration of the training condition: a range inside `base`'s, or `base`'s value.
+    /// For the defaults, [`Condition::training`]; an overlay (`experiments/clearance-1mm.toml`)
+    /// moves it.
+    pub fn inside_training(&self, base: &ExperimentConfig) -> bool {
+        let inside = |r: [f64; 2], b: [f64; 2]| r[0] >= b[0] && r[1] <= b[1];
+        match (self.factor, self.setting) {
+            (Factor::Training, _) => true,
+            (Factor::Tilt, Setting::Range(r)) => inside(r, base.task.tilt_deg),
+            (Factor::Offset, Setting::Range(r)) => inside(r, base.task.offset_mm),
+            (Factor::Friction, Setting::Value(mu)) => mu == base.contact.friction,
+            (Factor::Bias, Setting::Value(b)) => [b; 3] == base.sensor.residual_bias_force_n,
+            (Factor::Clearance, Setting::Value(c)) => {
+                // 1e-9 mm: the difference of two diameters given to a few decimals.
+                (base.geometry.hole_diameter_mm - base.geometry.peg_diameter_mm - c).abs() < 1e-9
+            }
+            _ => false,
+        }
     }
 
     /// `cfg` under this condition. Only the factor's fields change.
@@ -340,6 +361,9 @@ pub struct Evaluation {
     pub seed: Option<u64>,
     /// Its episodes.
     pub episodes: Vec<EpisodeRecord>,
+    /// Whether the condition is inside the training distribution of the subject's runs
+    /// ([`Condition::inside_training`]).
+    pub training: bool,
 }
 
 /// What a robustness pass did.
@@ -355,9 +379,22 @@ pub struct RobustnessRun {
     pub missing: Vec<String>,
 }
 
+/// Why the finished folder `dir` is not to be evaluated: its `DONE` is unreadable, or its
+/// files fail its manifest. An empty `DONE` (another tool, or pegrl before manifests) is
+/// read as `compare` and `check` read it ([`manifest::verify_reproduction`]).
+fn fails_manifest(dir: &Path) -> Option<String> {
+    match manifest::read(dir) {
+        Ok(manifest::Done::Manifest(m)) => {
+            let p = manifest::problems(dir, &m);
+            (!p.is_empty()).then(|| p.join("; "))
+        }
+        Ok(_) => None,
+        Err(e) => Some(e.to_string()),
+    }
+}
+
 /// The finished run folders `dir/<kind>/seed-<k>/` (with `DONE`), by seed. A finished run
-/// whose files fail its manifest (or that has none) is refused: its numbers are not
-/// pegrl's own.
+/// whose files fail its manifest is refused: its numbers are not pegrl's own.
 fn finished_runs(dir: &Path, kind: ExperimentKind) -> Result<Vec<(u64, PathBuf)>> {
     let kind_dir = dir.join(kind.name());
     let Ok(entries) = std::fs::read_dir(&kind_dir) else { return Ok(Vec::new()) };
@@ -369,7 +406,7 @@ fn finished_runs(dir: &Path, kind: ExperimentKind) -> Result<Vec<(u64, PathBuf)>
             continue;
         };
         if entry.path().join(files::DONE).is_file() {
-            if let Some(why) = manifest::damage(&entry.path()) {
+            if let Some(why) = fails_manifest(&entry.path()) {
                 return Err(Error::Usage(format!(
                     "{} fails its manifest ({why}): the robustness table evaluates only runs \
                      whose files are pegrl's own; run `pegrl reproduce` on {} again",
@@ -464,7 +501,7 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
     let sweep_dir = dir.join(experiment::reproduce::SWEEP_DIR);
     let mut constant = None;
     if sweep_dir.join(files::DONE).is_file() {
-        if let Some(why) = manifest::damage(&sweep_dir) {
+        if let Some(why) = fails_manifest(&sweep_dir) {
             return Err(Error::Usage(format!(
                 "{} fails its manifest ({why}): run `pegrl reproduce` on {} again",
                 sweep_dir.display(),
@@ -671,6 +708,7 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
             method: subject.method,
             seed: subject.seed,
             episodes,
+            training: CONDITIONS[w.condition].inside_training(&subject.config),
         });
     }
     Ok(RobustnessRun { evaluations, ran: ran.into_inner(), constant, missing })
@@ -715,5 +753,23 @@ mod tests {
             assert_ne!(c.apply(&base), base, "{}", c.key());
             c.apply(&base).validate("<test>").unwrap();
         }
+        for c in &CONDITIONS {
+            assert_eq!(c.inside_training(&base), c.training, "{}", c.key());
+        }
+    }
+
+    /// Under the 1 mm overlay the training levels move: the 1 mm clearance is training, the
+    /// 3 mm one and the offsets past 0.5 mm are not.
+    #[test]
+    fn training_levels_follow_an_overlay() {
+        let mut base = ExperimentConfig::defaults(ExperimentKind::Sarsa);
+        base.geometry.hole_diameter_mm = 11.0;
+        base.task.offset_mm = [0.0, 0.5];
+        let training: Vec<String> = CONDITIONS
+            .iter()
+            .filter(|c| c.factor != Factor::Training && c.inside_training(&base))
+            .map(Condition::key)
+            .collect();
+        assert_eq!(training, ["tilt_5_10", "friction_0.3", "bias_0", "clearance_1"]);
     }
 }

@@ -68,8 +68,8 @@ pub const MARGIN: f64 = 0.10;
 
 /// The verdict rule, as `robustness.md` states it.
 pub const VERDICT_RULE: &str = "A method's loss on a factor is the share of its training \
-    success rate that it loses at its worst level outside the training distribution (tilt \
-    0–5° and 10–15°, offset 1.5–2 mm): (training − worst) / training, so that a method \
+    success rate that it loses at its worst level outside the training distribution (the \
+    tilt and offset levels not marked (T)): (training − worst) / training, so that a method \
     that succeeds less often to begin with cannot look robust by having less to lose. \
     SARSA's and DDPG's robustness claim holds when, on both tilt and offset, the loss \
     exceeds the best constant's loss by at most 0.10. The fuzzy claim (its effect \
@@ -118,9 +118,20 @@ pub struct RobustnessRow {
     pub reward_ci_hi: f64,
     /// What the intervals resample: `seeds` or `episodes`.
     pub ci_over: String,
+    /// Whether the level is inside the training distribution of the evaluated runs
+    /// ([`crate::experiment::robustness::Condition::inside_training`]); not a column of the
+    /// CSV: `None` for a row read from it, which then falls back on
+    /// [`Condition::training`], the defaults' mark.
+    #[serde(skip)]
+    pub training: Option<bool>,
 }
 
 impl RobustnessRow {
+    /// Whether the row's level is inside the training distribution.
+    pub fn is_training(&self) -> bool {
+        self.training.unwrap_or_else(|| Condition::of_key(&self.key()).is_some_and(|c| c.training))
+    }
+
     /// The metric key of its condition, `tilt_10_15` ([`Condition::key`]).
     pub fn key(&self) -> String {
         match self.factor.as_str() {
@@ -181,6 +192,7 @@ pub fn rows(evaluations: &[Evaluation]) -> Vec<RobustnessRow> {
                 reward_ci_lo: r_lo,
                 reward_ci_hi: r_hi,
                 ci_over: over.to_string(),
+                training: Some(group.iter().all(|e| e.training)),
             });
         }
     }
@@ -275,9 +287,7 @@ pub fn find<'a>(rows: &'a [RobustnessRow], method: &str, key: &str) -> Option<&'
 /// levels outside the training distribution, the level of that lowest success).
 pub fn drop_on(rows: &[RobustnessRow], method: &str, factor: Factor) -> Option<(f64, String)> {
     let training = find(rows, method, "training")?.success_rate;
-    let shifted = |r: &&RobustnessRow| {
-        Condition::of_key(&r.key()).is_some_and(|c| c.factor == factor && !c.training)
-    };
+    let shifted = |r: &&RobustnessRow| r.factor == factor.name() && !r.is_training();
     let worst = rows
         .iter()
         .filter(|r| r.method == method)
@@ -418,8 +428,14 @@ pub fn markdown(rows: &[RobustnessRow], constant: Option<[f64; 3]>, missing: &[S
     out.push('\n');
     for condition in &CONDITIONS {
         let key = condition.key();
-        let mark =
-            if condition.training && condition.factor != Factor::Training { " (T)" } else { "" };
+        let training = {
+            let mut at = rows.iter().filter(|r| r.key() == key);
+            match at.next() {
+                Some(first) => first.is_training() && at.all(RobustnessRow::is_training),
+                None => condition.training,
+            }
+        };
+        let mark = if training && condition.factor != Factor::Training { " (T)" } else { "" };
         let _ = write!(out, "| {} | {}{mark} |", condition.factor.describe(), condition.level);
         for m in &methods {
             match find(rows, m, &key) {
@@ -731,6 +747,7 @@ mod tests {
             reward_ci_lo: -2.0,
             reward_ci_hi: -2.0,
             ci_over: "episodes".into(),
+            training: None,
         }
     }
 
@@ -784,6 +801,22 @@ mod tests {
         let without_constant: Vec<_> =
             rows.into_iter().filter(|r| r.method != "constant").collect();
         assert!(claims(&without_constant).iter().all(|c| c.verdict.starts_with("cannot")));
+    }
+
+    /// The training marks the evaluations give (an overlay's) decide the worst level outside
+    /// training and the (T) marks, not the defaults'.
+    #[test]
+    fn training_marks_come_from_the_rows() {
+        let mut rows = table("constant", 1.0, [1.0, 1.0, 0.8], [1.0, 1.0, 0.9]);
+        assert_eq!(drop_on(&rows, "constant", Factor::Offset).unwrap().1, "1.5-2");
+        // As if the runs had trained on offsets 0–0.5 mm only.
+        for r in rows.iter_mut().filter(|r| r.factor == "offset") {
+            r.training = Some(false);
+        }
+        rows[4].success_rate = 0.5;
+        assert_eq!(drop_on(&rows, "constant", Factor::Offset).unwrap().1, "0-0.75");
+        let md = markdown(&rows, None, &[]);
+        assert!(md.contains("| 0-0.75 |") && md.contains("| 5-10 (T) |"), "{md}");
     }
 
     #[test]
