@@ -642,7 +642,7 @@ fn check(args: CheckArgs) -> Result<ExitCode> {
     opts.overlay = args.config.clone();
     let dir = if args.reuse {
         opts.out.clone()
-    } else if args.dir.is_none() && reusable(&opts)? {
+    } else if args.dir.is_none() && reusable(&opts, expectations.needs_robustness())? {
         PathBuf::from(REPRODUCE_DIR)
     } else {
         reproduce(ReproduceArgs {
@@ -687,12 +687,12 @@ const REPRODUCE_DIR: &str = "runs/reproduce";
 
 /// Whether [`REPRODUCE_DIR`] is a finished reproduction of `opts` (its folder aside), said
 /// on stdout either way, so the log shows which folder the check read.
-fn reusable(opts: &ReproduceOptions) -> Result<bool> {
+fn reusable(opts: &ReproduceOptions, needs_robustness: bool) -> Result<bool> {
     let candidate = ReproduceOptions { out: REPRODUCE_DIR.into(), ..opts.clone() };
     if !candidate.out.is_dir() {
         return Ok(false);
     }
-    match pegrl::report::unfinished_reproduction(&candidate)? {
+    match pegrl::report::unfinished_reproduction(&candidate, needs_robustness)? {
         None => {
             say!(
                 "check: reusing {REPRODUCE_DIR}, a finished reproduction of the same \
