@@ -8,68 +8,16 @@
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use tempfile::TempDir;
+
+mod cli_support;
+use cli_support::{fails, ok, pegrl, s, stderr, stdout};
 
 const EPISODES_HEADER: &str = "episode,reward,steps,depth_mm,success,max_force_n,outcome";
 const STEPS_HEADER: &str =
     "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,action,reward";
 const QTABLE_HEADER: &str = "{\n  \"format\": \"pegrl-qtable\",\n  \"version\": 2,\n";
-
-/// Run `pegrl args…` in `cwd`, with stdout and stderr captured (so neither is a terminal).
-fn pegrl(cwd: &Path, args: &[&str]) -> Output {
-    pegrl_with(cwd, args, &[])
-}
-
-/// [`pegrl`] with environment variables set.
-fn pegrl_with(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pegrl"))
-        .args(args)
-        .envs(env.iter().copied())
-        .current_dir(cwd)
-        .output()
-        .expect("the pegrl binary starts")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Assert success; return stdout.
-#[track_caller]
-fn ok(out: Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        out.status.code(),
-        stdout(&out),
-        stderr(&out)
-    );
-    stdout(&out)
-}
-
-/// Assert a non-zero exit that is not a crash (no panic message); return stderr.
-#[track_caller]
-fn fails(out: Output, what: &str) -> String {
-    let err = stderr(&out);
-    assert!(
-        !out.status.success() && out.status.code().is_some(),
-        "{what}: expected a non-zero exit, got {:?}\nstdout:\n{}\nstderr:\n{err}",
-        out.status.code(),
-        stdout(&out)
-    );
-    assert!(!err.contains("panicked"), "{what}: the binary panicked:\n{err}");
-    assert!(!err.trim().is_empty(), "{what}: failed without a message");
-    err
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("temporary paths are UTF-8")
-}
 
 /// File names directly in `dir`.
 fn names(dir: &Path) -> BTreeSet<String> {

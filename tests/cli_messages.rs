@@ -10,36 +10,8 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use tempfile::TempDir;
 
-fn pegrl_cmd(cwd: &Path, args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pegrl"));
-    c.args(args).current_dir(cwd).env_remove("SLURM_CPUS_PER_TASK");
-    c
-}
-
-/// Run `pegrl args…` in `cwd` with stdout and stderr captured (neither is a terminal).
-fn pegrl(cwd: &Path, args: &[&str]) -> Output {
-    pegrl_cmd(cwd, args).output().expect("the pegrl binary starts")
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-#[track_caller]
-fn ok(out: Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        out.status.code(),
-        stdout(&out),
-        stderr(&out)
-    );
-    stdout(&out)
-}
+mod cli_support;
+use cli_support::{ok, pegrl, pegrl_cmd, stderr, stdout};
 
 /// Assert exit status `code` without a panic and with a message on stderr; return stderr.
 #[track_caller]

@@ -11,6 +11,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+mod cli_support;
+use cli_support::tree;
+
 /// Write a finished run folder of `kind`, `seed` with the given episodes by hand.
 fn write_fixture_run(
     dir: &Path,
@@ -399,26 +402,6 @@ min = 1
     );
     assert!(lines[4].pass, "{}", shown[4]);
     assert_eq!(lines.iter().filter(|l| !l.pass).count(), 4);
-}
-
-/// Every file under `dir`, relative path → bytes.
-fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
-        for entry in std::fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                walk(root, &path, out);
-            } else {
-                out.insert(
-                    path.strip_prefix(root).unwrap().to_path_buf(),
-                    std::fs::read(&path).unwrap(),
-                );
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, dir, &mut out);
-    out
 }
 
 /// The run folders only (`<experiment>/seed-*/…`, their policy evaluations included).

@@ -8,44 +8,10 @@ use pegrl::experiment::ExperimentConfig;
 use pegrl::experiment::manifest;
 use pegrl::experiment::robustness::CONDITIONS;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn pegrl(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pegrl"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("the pegrl binary starts")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
-
-#[track_caller]
-fn ok(out: Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        out.status.code(),
-        text(&out.stdout),
-        text(&out.stderr)
-    );
-    text(&out.stdout)
-}
-
-/// A non-zero exit with a message and without a panic; stderr.
-#[track_caller]
-fn fails(out: Output, what: &str) -> String {
-    let err = text(&out.stderr);
-    assert!(!out.status.success() && out.status.code().is_some(), "{what}: {out:?}");
-    assert!(!err.contains("panicked") && !err.trim().is_empty(), "{what}: {err}");
-    err
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod cli_support;
+use cli_support::{fails, ok, pegrl, s, text};
 
 /// The discrete action set of the tiny reproduction: Table 1's K = 1 and a stiffness so
 /// high that the admittance hardly moves the peg, so that a saved policy forced to it is a

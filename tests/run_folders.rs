@@ -10,75 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use tempfile::TempDir;
 
-fn pegrl_with(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pegrl"))
-        .args(args)
-        .envs(env.iter().copied())
-        .current_dir(cwd)
-        .output()
-        .expect("the pegrl binary starts")
-}
-
-fn pegrl(cwd: &Path, args: &[&str]) -> Output {
-    pegrl_with(cwd, args, &[])
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
-
-#[track_caller]
-fn ok(out: Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what}: exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        out.status.code(),
-        text(&out.stdout),
-        text(&out.stderr)
-    );
-    text(&out.stdout)
-}
-
-/// A refusal: non-zero exit, no panic, a message; returns stderr.
-#[track_caller]
-fn fails(out: Output, what: &str) -> String {
-    let err = text(&out.stderr);
-    assert!(
-        !out.status.success() && out.status.code().is_some(),
-        "{what}: expected a refusal, got {:?}\nstdout:\n{}\nstderr:\n{err}",
-        out.status.code(),
-        text(&out.stdout)
-    );
-    assert!(!err.contains("panicked"), "{what}: panicked:\n{err}");
-    assert!(!err.trim().is_empty(), "{what}: failed without a message");
-    err
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("temporary paths are UTF-8")
-}
-
-/// Every file under `dir`, by path relative to it, with its bytes.
-fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
-        for entry in std::fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                walk(root, &path, out);
-            } else {
-                out.insert(
-                    path.strip_prefix(root).unwrap().to_path_buf(),
-                    std::fs::read(&path).unwrap(),
-                );
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    if dir.exists() {
-        walk(dir, dir, &mut out);
-    }
-    out
-}
+mod cli_support;
+use cli_support::{fails, ok, pegrl, pegrl_with, s, text, tree};
 
 #[track_caller]
 fn assert_same_tree(a: &BTreeMap<PathBuf, Vec<u8>>, b: &BTreeMap<PathBuf, Vec<u8>>, what: &str) {

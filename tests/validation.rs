@@ -8,45 +8,18 @@
 //! the file and the field (never 101, a panic) and leave no finished (`DONE`) run behind.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use tempfile::TempDir;
 
-fn pegrl(cwd: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pegrl"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("the pegrl binary starts")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
-
-#[track_caller]
-fn ok(out: Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what}: exit {:?}\n{}\n{}",
-        out.status.code(),
-        text(&out.stdout),
-        text(&out.stderr)
-    );
-    text(&out.stdout)
-}
+mod cli_support;
+use cli_support::{fails, ok, pegrl, s};
 
 /// A refusal: exit 1 or 2 (not 101, a panic, nor a signal), with a message; returns it.
 #[track_caller]
 fn refused(out: Output, what: &str) -> String {
-    let err = text(&out.stderr);
-    assert!(
-        matches!(out.status.code(), Some(1 | 2)),
-        "{what}: expected exit 1 or 2, got {:?}\nstdout:\n{}\nstderr:\n{err}",
-        out.status.code(),
-        text(&out.stdout)
-    );
-    assert!(!err.contains("panicked"), "{what}: panicked:\n{err}");
-    err
+    let code = out.status.code();
+    assert!(matches!(code, Some(1 | 2)), "{what}: expected exit 1 or 2, got {code:?}");
+    fails(out, what)
 }
 
 #[track_caller]
@@ -54,10 +27,6 @@ fn contains_all(message: &str, wants: &[&str]) {
     for want in wants {
         assert!(message.contains(want), "`{want}` not in: {message}");
     }
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// A temporary folder with a finished 2-episode run of `kind` in `<tmp>/<kind>` (DDPG with
