@@ -23,7 +23,7 @@ use crate::error::{
     Error, Result, require, require_above, require_count, require_positive, require_within,
 };
 use crate::seeding::{self, Stream};
-use crate::sim::admittance::{Admittance5, AdmittanceParams};
+use crate::sim::admittance::Admittance5;
 use crate::sim::calibrate::{CalibrationConfig, run_calibration};
 use crate::sim::contact::{ContactConfig, ContactModel};
 use crate::sim::geometry::{GeometryConfig, PegPose, Scene, to_rotation3};
@@ -34,6 +34,13 @@ use nalgebra::Vector3;
 use parry3d_f64::math::{Rot3, Vector};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
+
+mod closed_form;
+mod inner_loop;
+mod protocol;
+
+pub use inner_loop::CycleRecord;
+pub use protocol::{ContactSampling, ControlConfig, SettleConfig, StepEnd, StepReference};
 
 /// The task: start distribution, success and failure (paper §3.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,62 +79,6 @@ impl Default for TaskConfig {
             failure_force_n: 40.0,
             max_steps: 100,
             stop_when_bottomed: true,
-        }
-    }
-}
-
-/// The inner control loop of one adjustment step.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControlConfig {
-    /// Admittance of the translation axes x, y, z (Table 1; `stiffness` is the constant
-    /// stiffness of non-learning axes and of the `constant` baseline).
-    pub translation: AdmittanceParams,
-    /// Admittance of the rotation axes about x and y at the peg tip, with torque in N·m and
-    /// rotation in rad (Table 1's numbers in those units).
-    pub rotation: AdmittanceParams,
-    /// Desired insertion force along −z, N: the force error on z is F_z − this.
-    pub desired_force_n: f64,
-    /// Inner admittance cycles per adjustment step (80 × 0.5 ms = 40 ms: long enough for
-    /// the Table 1 admittance at K = 1 to settle within ~10 %, so one step moves about
-    /// desired force / K).
-    pub inner_cycles: usize,
-    /// Largest lateral motion of one adjustment step on x and on y, mm.
-    pub max_lateral_step_mm: f64,
-    /// Largest rotation of one adjustment step about x and about y, degrees.
-    pub max_rotation_step_deg: f64,
-    /// Where an adjustment step starts the admittance from.
-    pub step_reference: StepReference,
-}
-
-/// Where an adjustment step starts the admittance from (docs/model.md §3.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StepReference {
-    /// The spring's rest point moves to the current command; the admittance's velocity and
-    /// force history carry over, so the commanded motion goes on across steps, as the robot's
-    /// own motion does. The default: a robot does not stop at each step unless commanded to.
-    Command,
-    /// The admittance restarts from rest at the robot's measured pose: every step commands
-    /// a stop first, and the robot brakes towards it (stop-and-go).
-    Robot,
-}
-
-impl Default for ControlConfig {
-    fn default() -> Self {
-        // T = 0.5 ms (AdmittanceParams::default): the force is measured at the pose reached
-        // one cycle earlier, a negative damping k_env·T that must stay well below B (here
-        // 5 N/mm × 0.5 ms = 0.0025 against B = 0.02 N·s/mm). The robot's own lag
-        // (crate::sim::servo) comes on top of it.
-        let translation = AdmittanceParams::default();
-        ControlConfig {
-            translation,
-            rotation: translation,
-            desired_force_n: 5.0,
-            inner_cycles: 80,
-            max_lateral_step_mm: 1.0,
-            max_rotation_step_deg: 5.0,
-            step_reference: StepReference::Command,
         }
     }
 }
@@ -218,6 +169,8 @@ impl PegEnvConfig {
                 ),
             ));
         }
+        c.settle.validate(file, c.translation.period_s)?;
+        require_above(file, "control.contact_resolution_mm", c.contact_resolution_mm, 0.0, 1.0)?;
         self.robot.validate(file, c.translation.period_s)?;
         self.sensor.validate_section(file, "sensor")?;
         self.calibration.validate(file)?;
@@ -354,6 +307,11 @@ pub struct PegInfo {
     pub outcome: Option<Outcome>,
     /// The action applied, as text.
     pub action: String,
+    /// How long the step lasted, s (inner cycles × period).
+    pub duration_s: f64,
+    /// Whether the step came to rest by the settling rule (always true for fixed slices;
+    /// false for a settled step cut at its longest duration or by the failure force).
+    pub settled: bool,
 }
 
 /// The peg-in-hole environment.
@@ -371,13 +329,23 @@ pub struct PegInHole {
     /// The commanded displacement [x, y, z, rx, ry] from `origin` (mm, rad) at the last
     /// inner cycle.
     command: [f64; 5],
+    /// The noise of the readings the controller acts on: every reading of a fixed slice,
+    /// and the reading at rest that ends a settled step. (The readings taken while a settled
+    /// step moves serve only the failure-force monitor and the step's largest force; they
+    /// are taken without noise, σ = 4 mN being immaterial to either, so that how often the
+    /// contact is evaluated on the way leaves this stream alone.)
     noise: seeding::Rng,
     run_seed: u64,
+    /// The pose at which the contact was last evaluated: the friction springs have been
+    /// stretched up to there.
+    evaluated: PegPose,
     pose: PegPose,
     /// The pose one inner cycle earlier (friction's sliding speed).
     previous: PegPose,
     steps: usize,
     last: PegObservation,
+    /// The inner cycles recorded, when recording ([`PegInHole::record_cycles`]).
+    trace: Option<Vec<CycleRecord>>,
 }
 
 impl PegInHole {
@@ -403,6 +371,7 @@ impl PegInHole {
             origin: PegPose::upright(Vector::ZERO),
             command: [0.0; 5],
             noise: seeding::rng(run_seed, Stream::SensorNoise, 0),
+            evaluated: PegPose::upright(Vector::ZERO),
             run_seed,
             pose: PegPose::upright(Vector::ZERO),
             previous: PegPose::upright(Vector::ZERO),
@@ -413,6 +382,7 @@ impl PegInHole {
                 depth_mm: 0.0,
                 max_force_n: 0.0,
             },
+            trace: None,
             config,
         })
     }
@@ -437,6 +407,7 @@ impl PegInHole {
     pub fn set_pose(&mut self, pose: PegPose) {
         self.pose = pose;
         self.previous = pose;
+        self.evaluated = pose;
         self.origin = pose;
         self.robot.reset();
         self.admittance.reset();
@@ -459,11 +430,19 @@ impl PegInHole {
         to_hole_frame(&self.compensation.compensate(&reading, &rotation), &rotation)
     }
 
+    /// The compensated reading of `contact` at the current pose without sensor noise.
+    fn measure_noiseless(&self, contact: &Wrench) -> Wrench {
+        let rotation = to_rotation3(&self.pose.rotation);
+        let reading = self.sensor.read_noiseless(contact, &rotation);
+        to_hole_frame(&self.compensation.compensate(&reading, &rotation), &rotation)
+    }
+
     /// Read the sensor at the current pose: (observation, true contact, contact regions).
     /// The observation after a step, the raw contact wrench, the number of contact regions
     /// and whether the peg touches the hole's floor.
     fn observe(&mut self, max_force_n: f64) -> (PegObservation, Wrench, usize, bool) {
-        let state = self.contact.evaluate(&self.scene, &self.pose, &self.pose, 1.0);
+        let state = self.contact.evaluate_at_rest(&self.scene, &self.pose, &self.evaluated);
+        self.evaluated = self.pose;
         let floor = self.scene.floor_part;
         let on_floor = state.points.iter().any(|p| p.part == floor);
         let wrench = self.measure(&state.wrench);
@@ -475,94 +454,6 @@ impl PegInHole {
             max_force_n: max_force_n.max(wrench.force_norm()),
         };
         (obs, state.wrench, state.regions(0.5), on_floor)
-    }
-
-    /// Run one adjustment step of the inner admittance loop. Returns the largest
-    /// compensated force magnitude seen and whether the failure force was exceeded.
-    fn run_inner_loop(&mut self, action: &PegAction) -> (f64, bool) {
-        let c = &self.config.control;
-        let period = c.translation.period_s;
-        let k_const = c.translation.stiffness;
-        let k_rot_const = c.rotation.stiffness;
-        let position_dx = match *action {
-            PegAction::Stiffness { k_xy, k_z, k_rot } => {
-                self.admittance.set_stiffness_groups(k_xy, k_z, k_rot);
-                None
-            }
-            PegAction::PositionX { dx_mm } => {
-                self.admittance.set_stiffness_groups(k_const, k_const, k_rot_const);
-                Some(dx_mm)
-            }
-        };
-        // A new adjustment step: the spring's rest point moves to the current command; the
-        // commanded motion and the robot's own motion go on.
-        // `reference` is the rest point of the admittance's spring during this step.
-        let reference = match c.step_reference {
-            StepReference::Command => {
-                self.admittance.rebase();
-                self.command
-            }
-            StepReference::Robot => {
-                self.admittance.reset();
-                self.robot.position()
-            }
-        };
-        let lateral = c.max_lateral_step_mm;
-        let max_rot = c.max_rotation_step_deg.to_radians();
-        let length = self.config.geometry.peg_length_mm;
-        let failure = self.config.task.failure_force_n;
-        let desired = c.desired_force_n;
-        let mut max_force: f64 = 0.0;
-        for _ in 0..c.inner_cycles {
-            // The pose one cycle ago, across step boundaries too: the robot keeps moving, so
-            // friction sees its sliding speed from the first cycle of a step on.
-            let state = self.contact.evaluate(&self.scene, &self.pose, &self.previous, period);
-            let measured = self.measure(&state.wrench);
-            let force = measured.force_norm();
-            max_force = max_force.max(force);
-            if force > failure {
-                return (max_force, true);
-            }
-            // Torque about the compliance centre (the tip), from the torque at the sensor.
-            let sensor = crate::sim::geometry::to_vector3(self.pose.sensor_origin(length));
-            let tip = crate::sim::geometry::to_vector3(self.pose.tip);
-            let at_tip = measured.about(&(tip - sensor));
-            let error = [
-                measured.force.x,
-                measured.force.y,
-                measured.force.z - desired,
-                at_tip.torque.x,
-                at_tip.torque.y,
-            ];
-            let offset = self.admittance.update(error);
-            let mut command = reference;
-            for i in 0..5 {
-                let limit = if i < 2 {
-                    lateral
-                } else if i == 2 {
-                    f64::INFINITY
-                } else {
-                    max_rot
-                };
-                command[i] += offset[i].clamp(-limit, limit);
-                if offset[i].abs() > limit {
-                    // Anti-windup: the filter holds what is commanded, not a state past it.
-                    self.admittance.saturate(i, limit);
-                }
-            }
-            if let Some(dx) = position_dx {
-                // Position control: x is commanded rigidly to its displacement, whatever
-                // the force; the servo takes it there at the robot's pace.
-                command[0] = reference[0] + dx;
-            }
-            self.command = command;
-            self.robot.step(&command);
-            self.previous = self.pose;
-            let q = self.robot.position();
-            self.pose =
-                self.origin.displaced(Vector::new(q[0], q[1], q[2]), Vector::new(q[3], q[4], 0.0));
-        }
-        (max_force, false)
     }
 
     fn draw_start<R: Rng>(&self, rng: &mut R) -> PegPose {
@@ -635,7 +526,8 @@ impl Environment for PegInHole {
             return Err(ActionError::new(action, space));
         }
         let depth_before = self.pose.depth_mm();
-        let (max_force, overloaded) = self.run_inner_loop(action);
+        let inner = self.run_inner_loop(action);
+        let (max_force, overloaded) = (inner.max_force, inner.overloaded);
         self.steps += 1;
         let (obs, contact, regions, on_floor) = self.observe(max_force);
         let t = &self.config.task;
@@ -675,6 +567,8 @@ impl Environment for PegInHole {
                 contact_regions: regions,
                 outcome,
                 action: action.label(),
+                duration_s: inner.cycles as f64 * self.config.control.translation.period_s,
+                settled: inner.settled,
             },
         })
     }

@@ -33,28 +33,66 @@ pub struct ContactConfig {
     /// and the robot's own structure along the contact normal, which the softest member
     /// sets. That is the arm: a UR-class arm's joints (harmonic drives, order 10⁴ N·m/rad)
     /// at lever arms of about a metre give some 10 N/mm each, and several act in series,
-    /// so a few N/mm at the tool; 5 N/mm is taken (docs/model.md §2, where 2 and 20 N/mm are
-    /// measured too). The aluminium peg and block and the F/T sensor are orders stiffer.
+    /// so a few N/mm at the tool. The paper gives no number; 2 N/mm was identified within
+    /// 2–20 N/mm on the paper's fixed controllers only (docs/model.md §6). The aluminium peg
+    /// and block and the F/T sensor are orders stiffer.
     pub stiffness_n_per_mm: f64,
-    /// Coulomb friction coefficient μ between peg and hole.
+    /// Coulomb friction coefficient μ between peg and hole: 0.5, identified within 0.2–0.5
+    /// with the contact stiffness (docs/model.md §6; dry aluminium on steel is about 0.5).
     pub friction: f64,
-    /// Sliding speed below which friction is scaled down linearly, mm/s. A regularised
-    /// Coulomb law: it avoids chattering of the friction direction at rest.
+    /// How friction is modelled.
+    pub friction_model: FrictionModel,
+    /// Tangential stiffness of [`FrictionModel::Spring`] as a multiple of
+    /// `stiffness_n_per_mm`. 1: the compliance the penalty stands for is the arm's, and a
+    /// serial arm's compliance at the tool is of the same order in every direction, so the
+    /// tool yields as readily along the wall as into it.
+    pub tangential_stiffness_ratio: f64,
+    /// Sliding speed below which [`FrictionModel::Regularised`] scales friction down
+    /// linearly, mm/s (it avoids chattering of the friction direction at rest).
     pub friction_regularisation_mm_s: f64,
+}
+
+/// How the contact resists tangential motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionModel {
+    /// Stick and slip (Cundall & Strack, Géotechnique 29, 1979, the penalty friction of
+    /// discrete-element codes): each touched part of the hole holds a tangential spring that
+    /// the contact point's tangential motion stretches; its force is capped at μ·F_n, where
+    /// the contact slips. A contact at rest keeps the friction it had (stiction), so a peg
+    /// stopped against a wall holds its tangential load, as a real one does.
+    Spring,
+    /// Coulomb friction opposing the sliding velocity, scaled down linearly below
+    /// `friction_regularisation_mm_s`: no friction at rest (no stiction). The fast-arm overlay's
+    /// model, whose steps end in motion.
+    Regularised,
 }
 
 impl Default for ContactConfig {
     fn default() -> Self {
-        ContactConfig { stiffness_n_per_mm: 5.0, friction: 0.3, friction_regularisation_mm_s: 1.0 }
+        ContactConfig {
+            stiffness_n_per_mm: 2.0,
+            friction: 0.5,
+            friction_model: FrictionModel::Spring,
+            tangential_stiffness_ratio: 1.0,
+            friction_regularisation_mm_s: 1.0,
+        }
     }
 }
 
 impl ContactConfig {
     /// Check the ranges, naming the field.
     pub fn validate(&self, file: &str) -> crate::error::Result<()> {
-        use crate::error::{require_positive, require_within};
+        use crate::error::{require_above, require_positive, require_within};
         require_positive(file, "contact.stiffness_n_per_mm", self.stiffness_n_per_mm)?;
         require_within(file, "contact.friction", self.friction, 0.0, 2.0)?;
+        require_above(
+            file,
+            "contact.tangential_stiffness_ratio",
+            self.tangential_stiffness_ratio,
+            0.0,
+            10.0,
+        )?;
         let v = self.friction_regularisation_mm_s;
         require_positive(file, "contact.friction_regularisation_mm_s", v)
     }
@@ -120,6 +158,9 @@ pub struct ContactModel {
     /// parry's EPA buffers, kept between queries so that a penetrating pair does not
     /// allocate them anew (EPA clears them before every use).
     epa: EPA,
+    /// Per part of the hole: the stretch of its tangential friction spring (hole frame, mm)
+    /// under [`FrictionModel::Spring`], `None` while the part is not touched.
+    springs: Vec<Option<Vector>>,
 }
 
 /// A conservative bound on where the peg can be, for culling hole parts before parry sees
@@ -189,12 +230,19 @@ struct PegBound {
     min_z: f64,
     /// Whether the cylinder can be culled at all (axis within 60° of vertical).
     cullable: bool,
+    /// The distance within which a part counts as possibly touched, mm.
+    margin: f64,
 }
 
 impl PegBound {
     fn new(scene: &Scene, pose: &PegPose) -> Self {
+        Self::with_margin(scene, pose, CULL_MARGIN_MM)
+    }
+
+    /// The bound for proving every part farther than `margin` (mm) from the peg.
+    fn with_margin(scene: &Scene, pose: &PegPose, margin: f64) -> Self {
         let g = &scene.config;
-        let m = CULL_MARGIN_MM;
+        let m = margin;
         let radius = g.peg_diameter_mm / 2.0;
         let tip = pose.tip;
         let top = pose.sensor_origin(g.peg_length_mm);
@@ -215,6 +263,7 @@ impl PegBound {
             floor_reach: -g.hole_depth_mm + m,
             min_z: tip.z.min(top.z) - drop,
             cullable,
+            margin: m,
         }
     }
 
@@ -229,7 +278,7 @@ impl PegBound {
         if !self.cullable {
             return true;
         }
-        if self.min_z > CULL_MARGIN_MM {
+        if self.min_z > self.margin {
             return false;
         }
         // A coarser bound first, without square roots: most staves fail it already.
@@ -243,7 +292,7 @@ impl PegBound {
     /// An upper bound on u·p over the points p of the peg with z ≤ the margin, for a
     /// horizontal unit `u`; −∞ if there are none. The axis must be within 60° of vertical.
     fn stave_reach(&self, u: Vector) -> f64 {
-        let m = CULL_MARGIN_MM;
+        let m = self.margin;
         if self.min_z > m {
             return f64::NEG_INFINITY;
         }
@@ -268,6 +317,10 @@ impl PegBound {
     }
 }
 
+/// The distances [`ContactModel::clearance`] tries, mm: from the culling margin up to a tenth
+/// of the peg's length, each four times the last.
+pub const CLEARANCE_LADDER_MM: [f64; 8] = [1e-3, 4e-3, 0.016, 0.064, 0.256, 1.024, 2.048, 4.096];
+
 /// Points closer than this are the same point reported twice, mm.
 const DUPLICATE_MM: f64 = 1e-6;
 
@@ -279,7 +332,24 @@ const CULL_MARGIN_MM: f64 = 1e-3;
 impl ContactModel {
     /// A contact model with no contact history.
     pub fn new(config: ContactConfig) -> Self {
-        ContactModel { config, manifolds: Vec::new(), directions: Vec::new(), epa: EPA::new() }
+        ContactModel {
+            config,
+            manifolds: Vec::new(),
+            directions: Vec::new(),
+            epa: EPA::new(),
+            springs: Vec::new(),
+        }
+    }
+
+    /// The stretch of every part's friction spring, to put back with
+    /// [`set_springs`](Self::set_springs) (to evaluate a pose and then undo it).
+    pub fn springs(&self) -> Vec<Option<Vector>> {
+        self.springs.clone()
+    }
+
+    /// Restore the friction springs saved by [`springs`](Self::springs).
+    pub fn set_springs(&mut self, springs: Vec<Option<Vector>>) {
+        self.springs = springs;
     }
 
     /// The material parameters.
@@ -287,9 +357,37 @@ impl ContactModel {
         &self.config
     }
 
-    /// Forget the manifold history (at the start of an episode).
+    /// Forget the manifold history and the friction springs (at the start of an episode).
     pub fn reset(&mut self) {
         self.manifolds.clear();
+        self.springs.clear();
+    }
+
+    /// A distance (mm) within which no part of the hole comes near the peg at `pose`: the
+    /// largest of [`CLEARANCE_LADDER_MM`] that [`PegBound`] proves, 0 when it proves none. A
+    /// peg that moves less than this (every one of its points) cannot have touched the hole.
+    pub fn clearance(&self, scene: &Scene, pose: &PegPose) -> f64 {
+        self.clearance_of_others(scene, pose, &[])
+    }
+
+    /// [`clearance`](Self::clearance) to the parts of the hole other than `touched` (part
+    /// indices, as in [`ContactPoint::part`]): how far the peg may move before it can touch a
+    /// part it does not touch now.
+    pub fn clearance_of_others(&self, scene: &Scene, pose: &PegPose, touched: &[usize]) -> f64 {
+        let parts = scene.hole.shapes();
+        let free = |m: f64| {
+            let bound = PegBound::with_margin(scene, pose, m);
+            parts.iter().enumerate().all(|(part, (part_pose, _))| {
+                if touched.contains(&part) {
+                    true
+                } else if part == scene.floor_part {
+                    !bound.may_touch_floor()
+                } else {
+                    !bound.may_touch_stave(part_pose.rotation * Vector::X)
+                }
+            })
+        };
+        CLEARANCE_LADDER_MM.iter().rev().copied().find(|&m| free(m)).unwrap_or(0.0)
     }
 
     /// Contact points at `pose`, without forces.
@@ -339,8 +437,10 @@ impl ContactModel {
         out
     }
 
-    /// The contact wrench on the peg at `pose`, given the pose one control cycle of `dt_s`
-    /// seconds earlier (for the sliding velocity that friction opposes).
+    /// The contact wrench on the peg at `pose`, given its pose `previous` at the last
+    /// evaluation, `dt_s` seconds earlier: friction opposes the motion of the peg's material
+    /// points since then (as a velocity under [`FrictionModel::Regularised`], as a stretch of
+    /// the friction springs under [`FrictionModel::Spring`], which this call updates).
     pub fn evaluate(
         &mut self,
         scene: &Scene,
@@ -353,41 +453,132 @@ impl ContactModel {
         let sensor = pose.sensor_origin(length);
         let body_now = pose.body_pose(length);
         let body_before = previous.body_pose(length);
+        // How far the material point of the peg now at `p` has moved since `previous`.
+        let moved = |p: Vector| p - body_before * body_now.inverse_transform_point(p);
         let k = self.config.stiffness_n_per_mm;
-        let mu = self.config.friction;
-        let v_reg = self.config.friction_regularisation_mm_s;
         let mut force = Vector::ZERO;
         let mut torque = Vector::ZERO;
-        for p in &points {
-            let fn_mag = k * p.penetration_mm * p.weight;
-            let mut f = -p.normal * fn_mag;
-            // Velocity of the material point of the peg now at the contact.
-            let local = body_now.inverse_transform_point(p.point);
-            let v = (p.point - body_before * local) / dt_s;
-            let v_t = v - p.normal * v.dot(p.normal);
-            let speed = v_t.length();
-            if speed > 0.0 {
-                f -= v_t * (mu * fn_mag / (speed * speed + v_reg * v_reg).sqrt());
-            }
+        let mut apply = |f: Vector, at: Vector| {
             force += f;
-            torque += (p.point - sensor).cross(f);
+            torque += (at - sensor).cross(f);
+        };
+        match self.config.friction_model {
+            FrictionModel::Regularised => {
+                let mu = self.config.friction;
+                let v_reg = self.config.friction_regularisation_mm_s;
+                for p in &points {
+                    let fn_mag = k * p.penetration_mm * p.weight;
+                    let mut f = -p.normal * fn_mag;
+                    let v = moved(p.point) / dt_s;
+                    let v_t = v - p.normal * v.dot(p.normal);
+                    let speed = v_t.length();
+                    if speed > 0.0 {
+                        f -= v_t * (mu * fn_mag / (speed * speed + v_reg * v_reg).sqrt());
+                    }
+                    apply(f, p.point);
+                }
+            }
+            FrictionModel::Spring => {
+                let parts = scene.hole.shapes().len();
+                let mut springs = vec![None; parts];
+                let old = std::mem::take(&mut self.springs);
+                // The points of one part are contiguous: they come from its manifold.
+                for group in points.chunk_by(|a, b| a.part == b.part) {
+                    let part = group[0].part;
+                    // A part touched anew starts its spring unstretched: the motion before
+                    // the touch, which an evaluation some cycles apart would count, is not
+                    // friction.
+                    let spring = match old.get(part).copied().flatten() {
+                        Some(stretch) => self.friction_spring(group, stretch, &moved),
+                        None => self.friction_spring(group, Vector::ZERO, &|_| Vector::ZERO),
+                    };
+                    for (p, f) in group.iter().zip(spring.forces) {
+                        apply(f, p.point);
+                    }
+                    springs[part] = Some(spring.stretch);
+                }
+                self.springs = springs;
+            }
         }
         ContactState {
             wrench: Wrench { force: to_vector3(force), torque: to_vector3(torque) * 1e-3 },
             points,
         }
     }
+
+    /// The contact wrench on the peg at rest at `pose`, last evaluated at `previous`: no
+    /// sliding velocity for [`FrictionModel::Regularised`] (so no friction), the springs
+    /// stretched by the motion since `previous` for [`FrictionModel::Spring`].
+    pub fn evaluate_at_rest(
+        &mut self,
+        scene: &Scene,
+        pose: &PegPose,
+        previous: &PegPose,
+    ) -> ContactState {
+        match self.config.friction_model {
+            FrictionModel::Regularised => self.evaluate(scene, pose, pose, 1.0),
+            FrictionModel::Spring => self.evaluate(scene, pose, previous, 1.0),
+        }
+    }
+
+    /// The forces on the peg at the points of one touched part (all with the part's normal):
+    /// each point's normal force and its share of the part's friction spring, whose stretch
+    /// was `stretch` and whose contact has moved by `moved` since.
+    ///
+    /// The spring sits at the points' centroid weighted by normal force. Its old stretch is
+    /// turned into the current tangent plane (length kept), the centroid's tangential motion
+    /// added; beyond μ·F_n / k_t it is cut back to that length (the contact slips). Its force
+    /// −k_t·stretch is shared among the points in proportion to their normal force.
+    fn friction_spring(
+        &self,
+        group: &[ContactPoint],
+        stretch: Vector,
+        moved: &dyn Fn(Vector) -> Vector,
+    ) -> FrictionSpring {
+        let k = self.config.stiffness_n_per_mm;
+        let k_t = k * self.config.tangential_stiffness_ratio;
+        let normal = group[0].normal;
+        let normals: Vec<f64> = group.iter().map(|p| k * p.penetration_mm * p.weight).collect();
+        let total: f64 = normals.iter().sum();
+        let centroid =
+            group.iter().zip(&normals).fold(Vector::ZERO, |c, (p, f)| c + p.point * (f / total));
+        let tangential = |v: Vector| v - normal * v.dot(normal);
+        let turned = tangential(stretch);
+        let turned = match turned.try_normalize() {
+            Some(unit) => unit * stretch.length(),
+            None => Vector::ZERO,
+        };
+        let mut stretch = turned + tangential(moved(centroid));
+        let slip = self.config.friction * total / k_t;
+        if stretch.length() > slip {
+            stretch *= slip / stretch.length();
+        }
+        let friction = -stretch * k_t;
+        let forces =
+            normals.iter().map(|f| -normal * *f + friction * (f / total)).collect::<Vec<_>>();
+        FrictionSpring { stretch, forces }
+    }
+}
+
+/// A part's friction spring after one evaluation: its stretch and the force at each point.
+struct FrictionSpring {
+    stretch: Vector,
+    forces: Vec<Vector>,
 }
 
 /// parry's `contact_manifold_pfm_pfm` (0.31), the function its default dispatcher runs for
 /// a cylinder against a cuboid, step for step with zero prediction, no normal constraints
-/// and no border radii, so that it computes the same bits: the manifold's coherence update,
-/// GJK from the cached normal, EPA for a penetrating pair, the support features' contacts
-/// and the extra GJK/EPA point. Two differences, neither seen in the manifold's points or
-/// normals: the shapes are called statically instead of through `dyn` (the same support
-/// functions), and the EPA buffers are reused instead of allocated per query. The
-/// impulse transfer (`match_contacts`) is left out: with `()` contact data it copies
-/// nothing.
+/// and no border radii: GJK from the cached normal, EPA for a penetrating pair, the support
+/// features' contacts and the extra GJK/EPA point. Two differences, neither seen in the
+/// manifold's points or normals: the shapes are called statically instead of through `dyn`
+/// (the same support functions), and the EPA buffers are reused instead of allocated per
+/// query. The impulse transfer (`match_contacts`) is left out: with `()` contact data it
+/// copies nothing. So is parry's coherence update (`try_update_contacts_eps`), which keeps
+/// the old points of a pair that moved less than 1 µm and 1° and only refreshes their
+/// distances: with it the contact at a pose depends on how often, and from where, it was
+/// asked before, so that evaluating the contact every cycle or every few cycles gave
+/// different penetrations at the same pose. Without it the manifold is a function of the
+/// pose (the cached normal only seeds GJK).
 fn manifold_cylinder_cuboid(
     pos12: &Pose,
     cylinder: &Cylinder,
@@ -395,11 +586,6 @@ fn manifold_cylinder_cuboid(
     manifold: &mut ContactManifold<(), ()>,
     epa: &mut EPA,
 ) {
-    /// parry's `COS_1_DEGREES` (crate-private there).
-    const COS_1_DEGREES: f64 = 0.99984769515;
-    if manifold.try_update_contacts_eps(pos12, COS_1_DEGREES, 1.0e-6) {
-        return;
-    }
     // contact_support_map_support_map_with_params, prediction 0.
     let dir = manifold
         .local_n1
@@ -704,6 +890,94 @@ mod tests {
         touched.dedup();
         assert_eq!(touched, vec![0, 12]);
         assert_eq!(passing_parts(&scene, &pose), touched);
+    }
+
+    /// The clearance is a true lower bound on the distance to the hole: no pose reached by
+    /// moving every point of the peg by less than it touches anything. Random small motions
+    /// (translations and rotations about the tip whose largest point displacement stays
+    /// below the clearance) of random poses all stay contact-free, checked against the
+    /// unculled reference.
+    #[test]
+    fn clearance_bounds_the_distance_to_the_hole() {
+        let g = GeometryConfig::default();
+        let scene = Scene::new(&g);
+        let model = ContactModel::new(ContactConfig::default());
+        let reach = g.peg_length_mm.hypot(g.peg_diameter_mm / 2.0);
+        let (mut cleared, mut large) = (0, 0);
+        for i in 0..3000 {
+            let mut rng = seeding::rng(13, Stream::InitialPose, i);
+            let pose = random_pose(&mut rng);
+            let m = model.clearance(&scene, &pose);
+            if m == 0.0 {
+                continue;
+            }
+            assert!(unculled_points(&scene, &pose).is_empty(), "pose {i} touches at clearance {m}");
+            cleared += 1;
+            large += usize::from(m >= 1.0);
+            for _ in 0..4 {
+                // A motion whose largest point displacement is just below m.
+                let dir = Vector::new(
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                );
+                let rot = Vector::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, 0.0);
+                let share: f64 = rng.random();
+                let t = dir.normalize() * (0.999 * m * share);
+                let r = rot.normalize() * (0.999 * m * (1.0 - share) / reach);
+                let moved = pose.displaced(t, r);
+                assert!(
+                    unculled_points(&scene, &moved).is_empty(),
+                    "pose {i}: a motion below the clearance {m} mm touches the hole"
+                );
+            }
+        }
+        // Not vacuous: many poses are cleared, some by a millimetre or more.
+        assert!(cleared > 500 && large > 100, "{cleared} cleared, {large} by ≥ 1 mm");
+    }
+
+    /// The friction spring sticks, slips at μ·F_n and keeps its force at rest: a peg pressed
+    /// on the floor and dragged sideways is held back by k_t times the drag until μ·F_n, no
+    /// more; standing still it keeps that friction (stiction); pulled back a little it
+    /// unloads by k_t times the return.
+    #[test]
+    fn friction_spring_sticks_slips_and_holds_at_rest() {
+        let g = GeometryConfig::default();
+        let scene = Scene::new(&g);
+        let config = ContactConfig::default();
+        let (k, mu) = (config.stiffness_n_per_mm, config.friction);
+        let k_t = k * config.tangential_stiffness_ratio;
+        let mut model = ContactModel::new(config);
+        let at = |x: f64| PegPose::upright(Vector::new(x, 0.0, -g.hole_depth_mm - 0.2));
+        let mut before = at(0.0);
+        let start = model.evaluate(&scene, &before, &before, 1e-3);
+        let normal = start.wrench.force.z;
+        assert!((normal - k * 0.2).abs() < 1e-6 * normal, "normal force {normal}");
+        assert!(start.wrench.force.x.abs() < 1e-12, "no friction before moving");
+        let slip = mu * normal;
+        // Drag in 1 µm steps to +0.1 mm: stick, then slip.
+        let mut last = 0.0;
+        for i in 1..=100 {
+            let pose = at(i as f64 * 1e-3);
+            let fx = model.evaluate(&scene, &pose, &before, 1e-3).wrench.force.x;
+            let expected = -(k_t * i as f64 * 1e-3).min(slip);
+            assert!((fx - expected).abs() < 1e-6, "drag {i} µm: {fx} N, expected {expected}");
+            before = pose;
+            last = fx;
+        }
+        assert!((last + slip).abs() < 1e-9, "slipping at μ·F_n");
+        // At rest the friction stays.
+        let rest = model.evaluate_at_rest(&scene, &before, &before).wrench.force.x;
+        assert!((rest - last).abs() < 1e-12, "stiction lost at rest: {rest} against {last}");
+        // 10 µm back: the spring unloads by k_t × 10 µm.
+        let back = at(0.09);
+        let fx = model.evaluate(&scene, &back, &before, 1e-3).wrench.force.x;
+        assert!((fx - (last + k_t * 0.01)).abs() < 1e-6, "unloading: {fx}");
+        // Lifted off, the spring is gone: touching again starts unstretched.
+        let lifted = PegPose::upright(Vector::new(0.09, 0.0, -g.hole_depth_mm + 1.0));
+        assert!(model.evaluate(&scene, &lifted, &back, 1e-3).points.is_empty());
+        let again = model.evaluate(&scene, &at(0.2), &lifted, 1e-3).wrench.force.x;
+        assert!(again.abs() < 1e-12, "a new touch starts with no friction, got {again}");
     }
 
     #[test]

@@ -42,21 +42,20 @@ pub struct RobotConfig {
     /// the 4–10 ms that force loops on such arms achieve in practice; it is also why the
     /// robot "follows behind its target" (a ramp at speed v is tracked v·τ behind).
     pub servo_time_constant_s: f64,
-    /// Translation speed limit, mm/s. 250 mm/s is ISO 10218-1's "reduced speed" for a robot
-    /// working beside people, the kind of limit the paper sets "to ensure the assembly's
-    /// safety" (§3.1).
+    /// Translation speed limit, mm/s. The paper limits "the velocity and acceleration of the
+    /// robot … (0.001 m/s²)" for safety (§3.1): one number for both, read in SI as 1 mm/s
+    /// (docs/model.md §3.3). A settled step's outcome hardly depends on it (the robot's path
+    /// does not depend on the contact; docs/model.md §6 measures 1, 5 and 20 mm/s); it sets
+    /// how long a step lasts.
     pub max_speed_mm_s: f64,
-    /// Translation acceleration limit, mm/s². The paper limits the acceleration too (§3.1)
-    /// but prints "0.001 m/s²", which would take 10 s to reach 10 mm/s and cannot be what a
-    /// 7-step insertion ran at; 1200 mm/s² is URScript's default tool acceleration
-    /// (`movel`, `speedl`: a = 1.2 m/s²).
+    /// Translation acceleration limit, mm/s²: the paper's 0.001 m/s², read as 1 mm/s².
     pub max_acceleration_mm_s2: f64,
-    /// Rotation speed limit about the peg tip, degrees/s (well below the UR10 wrist
-    /// joints' 180 °/s).
+    /// Rotation speed limit about the peg tip, degrees/s: the linear limit at the sensor end of
+    /// the 40 mm peg, (1 mm/s) / (40 mm) = 0.025 rad/s ≈ 1.432 °/s, so that turning the peg
+    /// about its tip moves the flange no faster than translating it.
     pub max_angular_speed_deg_s: f64,
-    /// Rotation acceleration limit about the peg tip, degrees/s². The linear limit at the
-    /// sensor end of the 40 mm peg: 1200 mm/s² / 40 mm = 30 rad/s² ≈ 1719 °/s², so that
-    /// turning the peg about its tip moves the robot's flange no harder than translating it.
+    /// Rotation acceleration limit about the peg tip, degrees/s²: likewise (1 mm/s²) / (40 mm)
+    /// ≈ 1.432 °/s².
     pub max_angular_acceleration_deg_s2: f64,
 }
 
@@ -65,10 +64,10 @@ impl Default for RobotConfig {
         RobotConfig {
             command_period_s: 0.008,
             servo_time_constant_s: 0.005,
-            max_speed_mm_s: 250.0,
-            max_acceleration_mm_s2: 1200.0,
-            max_angular_speed_deg_s: 100.0,
-            max_angular_acceleration_deg_s2: 1719.0,
+            max_speed_mm_s: 1.0,
+            max_acceleration_mm_s2: 1.0,
+            max_angular_speed_deg_s: PAPER_ANGULAR_LIMIT_DEG,
+            max_angular_acceleration_deg_s2: PAPER_ANGULAR_LIMIT_DEG,
         }
     }
 }
@@ -116,6 +115,10 @@ impl RobotConfig {
     }
 }
 
+/// The paper's linear limit (1 mm/s, 1 mm/s²) at the far end of the 40 mm peg, in degrees:
+/// 0.025 rad/s (and rad/s²) ≈ 1.432°.
+const PAPER_ANGULAR_LIMIT_DEG: f64 = 1.432_394_487_827_058;
+
 /// One servo-driven axis: position, velocity and the target it holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoAxis {
@@ -153,6 +156,108 @@ impl ServoAxis {
         let dv = self.max_acceleration * dt;
         self.velocity += (wanted - self.velocity).clamp(-dv, dv);
         self.position += self.velocity * dt;
+    }
+}
+
+/// One piece of a [`Profile`]: constant acceleration from `t0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Piece {
+    t0: f64,
+    x0: f64,
+    v0: f64,
+    acceleration: f64,
+}
+
+/// The time-optimal motion of one axis from position `x0` and velocity `v0` to rest at a
+/// held target under its speed and acceleration limits, in continuous time: brake first if
+/// moving away or too fast to stop short, then accelerate, cruise at the speed limit if the
+/// distance allows, and brake at the acceleration limit onto the target. It is what the
+/// discrete servo ([`ServoAxis::step`]) follows, without the servo's lag (τ, the command
+/// latch) and cycle quantisation: within micrometres of it at the paper's speeds, and
+/// exactly at the end, where both rest on the target.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profile {
+    pieces: Vec<Piece>,
+    end: f64,
+    target: f64,
+}
+
+impl Profile {
+    /// The profile from `(x0, v0)` to rest at `target` with limits `max_speed` and
+    /// `max_acceleration` (both > 0).
+    pub fn new(x0: f64, v0: f64, target: f64, max_speed: f64, max_acceleration: f64) -> Self {
+        let a = max_acceleration;
+        let mut p = Profile { pieces: Vec::with_capacity(4), end: 0.0, target };
+        let (mut x, mut v) = (x0, v0.clamp(-max_speed, max_speed));
+        let d = target - x;
+        // Brake to rest first when moving away from the target, or too fast to stop short.
+        if v != 0.0 && (v * d < 0.0 || v * v / (2.0 * a) > d.abs()) {
+            // Ends at rest, by construction (not by rounding).
+            x = p.push(x, v, -a * v.signum(), v.abs() / a).0;
+            v = 0.0;
+        }
+        let d = target - x;
+        let (dir, dist, u) = (d.signum(), d.abs(), v.abs());
+        if dist > 0.0 {
+            let peak = max_speed.min((a * dist + 0.5 * u * u).sqrt());
+            let t1 = (peak - u) / a;
+            let d1 = (peak * peak - u * u) / (2.0 * a);
+            let t3 = peak / a;
+            let d3 = peak * peak / (2.0 * a);
+            let t2 = ((dist - d1 - d3) / peak).max(0.0);
+            (x, v) = p.push(x, v, dir * a, t1);
+            (x, v) = p.push(x, v, 0.0, t2);
+            p.push(x, v, -dir * a, t3);
+        }
+        p
+    }
+
+    /// Append a piece of `dt` seconds at `acceleration` from `(x, v)`; the state after it.
+    fn push(&mut self, x: f64, v: f64, acceleration: f64, dt: f64) -> (f64, f64) {
+        if dt <= 0.0 {
+            return (x, v);
+        }
+        self.pieces.push(Piece { t0: self.end, x0: x, v0: v, acceleration });
+        self.end += dt;
+        (x + v * dt + 0.5 * acceleration * dt * dt, v + acceleration * dt)
+    }
+
+    /// When the axis comes to rest on its target, s.
+    pub fn duration(&self) -> f64 {
+        self.end
+    }
+
+    /// The times at which the motion turns back (its velocity changes sign), s.
+    pub fn reversals(&self) -> impl Iterator<Item = f64> + '_ {
+        self.pieces
+            .windows(2)
+            .filter(|w| w[0].v0 * w[1].acceleration < 0.0 && w[1].v0 == 0.0)
+            .map(|w| w[1].t0)
+    }
+
+    /// Position at time `t` (s) from the start; the target from the end on.
+    pub fn position(&self, t: f64) -> f64 {
+        if t >= self.end {
+            return self.target;
+        }
+        match self.pieces.iter().rev().find(|p| p.t0 <= t) {
+            Some(p) => {
+                let dt = t - p.t0;
+                p.x0 + p.v0 * dt + 0.5 * p.acceleration * dt * dt
+            }
+            None => self.pieces.first().map_or(self.target, |p| p.x0),
+        }
+    }
+
+    /// Velocity at time `t` (s) from the start; 0 from the end on.
+    pub fn velocity(&self, t: f64) -> f64 {
+        if t >= self.end {
+            return 0.0;
+        }
+        match self.pieces.iter().rev().find(|p| p.t0 <= t) {
+            Some(p) => p.v0 + p.acceleration * (t - p.t0),
+            None => 0.0,
+        }
     }
 }
 
@@ -206,6 +311,26 @@ impl Robot {
         for a in &mut self.axes {
             a.step(self.period_s);
         }
+    }
+
+    /// The closed-form motion of every axis from its present state to rest at `target`
+    /// ([`Profile`]).
+    pub fn profiles(&self, target: &[f64; 5]) -> [Profile; 5] {
+        std::array::from_fn(|i| {
+            let a = &self.axes[i];
+            Profile::new(a.position, a.velocity, target[i], a.max_speed, a.max_acceleration)
+        })
+    }
+
+    /// Put every axis at `position` with `velocity`, holding `target`: where a closed-form
+    /// motion has brought the robot. The command latch restarts.
+    pub fn place(&mut self, position: &[f64; 5], velocity: &[f64; 5], target: &[f64; 5]) {
+        for (i, a) in self.axes.iter_mut().enumerate() {
+            a.position = position[i];
+            a.velocity = velocity[i];
+            a.target = target[i];
+        }
+        self.cycle = 0;
     }
 
     /// Positions [x, y, z, rx, ry].
@@ -318,7 +443,12 @@ mod tests {
     /// that. The admittance can ask for a stop at once; the arm cannot brake faster.
     #[test]
     fn peak_force_of_an_approach_into_a_spring() {
-        let config = RobotConfig::default();
+        // The fast arm of the fast-arm overlay: a UR10-class arm at 250 mm/s and 1.2 m/s².
+        let config = RobotConfig {
+            max_speed_mm_s: 250.0,
+            max_acceleration_mm_s2: 1200.0,
+            ..RobotConfig::default()
+        };
         let k_env = 20.0;
         for v in [25.0, 50.0, 100.0, 200.0] {
             let mut robot = Robot::new(&config, DT);
@@ -361,6 +491,57 @@ mod tests {
                 "v = {v}: peak {peak} N, closed form {closed} N"
             );
         }
+    }
+
+    /// The closed-form profile is the discrete servo's motion without its lag: from rest,
+    /// and from a motion under way (towards the target, too fast to stop short, or away from
+    /// it), both end at rest on the target, and on the way they stay within the lag's reach
+    /// (v_max times the latch period and τ) of each other.
+    #[test]
+    fn the_profile_is_the_servos_motion_without_its_lag() {
+        for (v, a) in [(1.0, 1.0), (5.0, 5.0), (20.0, 20.0), (250.0, 1200.0)] {
+            let config = RobotConfig {
+                max_speed_mm_s: v,
+                max_acceleration_mm_s2: a,
+                ..RobotConfig::default()
+            };
+            let lag = v * (config.command_period_s + config.servo_time_constant_s);
+            for (start, speed, target) in
+                [(0.0, 0.0, 7.5), (0.0, 0.0, 0.3), (0.0, 0.8 * v, 0.05), (2.0, -0.5 * v, 4.0)]
+            {
+                let profile = Profile::new(start, speed, target, v, a);
+                let mut axis = ServoAxis::new(config.servo_time_constant_s, v, a);
+                (axis.position, axis.velocity, axis.target) = (start, speed, target);
+                let mut robot = Robot::new(&config, DT);
+                robot.axes[0] = axis;
+                let mut worst: f64 = 0.0;
+                let cycles = ((profile.duration() + 1.0) / DT) as usize;
+                for k in 1..=cycles {
+                    robot.step(&[target, 0.0, 0.0, 0.0, 0.0]);
+                    let t = k as f64 * DT;
+                    worst = worst.max((robot.position()[0] - profile.position(t)).abs());
+                    assert!(profile.velocity(t).abs() <= v + 1e-12);
+                }
+                assert!(
+                    worst <= lag + 1e-9,
+                    "v = {v}, {start}→{target}: {worst} mm apart, lag {lag}"
+                );
+                assert!(
+                    (robot.position()[0] - target).abs() < 1e-6,
+                    "servo at {}",
+                    robot.position()[0]
+                );
+                assert_eq!(profile.position(profile.duration() + 1.0), target);
+                assert_eq!(profile.velocity(profile.duration()), 0.0);
+            }
+        }
+        // A long move from rest takes the trapezoid's D/v_max + v_max/a_max.
+        let p = Profile::new(0.0, 0.0, 5.0, 1.0, 1.0);
+        assert!((p.duration() - 6.0).abs() < 1e-12, "{}", p.duration());
+        assert!((p.position(3.0) - 2.5).abs() < 1e-12);
+        // One that must turn back says when.
+        let back = Profile::new(0.0, 1.0, 0.1, 1.0, 1.0);
+        assert_eq!(back.reversals().collect::<Vec<_>>(), [1.0]);
     }
 
     #[test]

@@ -1,0 +1,172 @@
+//! The settled adjustment step (docs/model.md §3.2): what one step does in free space, how it
+//! ends, what its trace shows, and that the adaptive numerics give the plain loop's episodes.
+
+use parry3d_f64::math::Vector;
+use pegrl::env::Environment;
+use pegrl::env::peg::{ContactSampling, PegAction, PegEnvConfig, PegInHole};
+use pegrl::experiment::{self, ExperimentKind, config_file};
+use pegrl::sim::geometry::PegPose;
+use rayon::prelude::*;
+use std::path::Path;
+
+/// An upright peg on the hole's axis, its tip at the mouth: every wall 1.5 mm away.
+fn centred() -> PegPose {
+    PegPose::upright(Vector::new(0.0, 0.0, 0.0))
+}
+
+fn env(config: PegEnvConfig) -> PegInHole {
+    let mut env = PegInHole::new(config, 3).unwrap();
+    env.set_pose(centred());
+    env
+}
+
+/// In free space a settled step moves F_d / K along the hole and stops: the spring of the
+/// admittance balances the desired force. It takes the robot's trapezoid at 1 mm/s and
+/// 1 mm/s², D/v + v/a, plus at most two settling windows (one to see the motion stop).
+#[test]
+fn a_free_space_step_moves_the_desired_force_over_the_stiffness() {
+    let config = PegEnvConfig::default();
+    let (v, a) = (config.robot.max_speed_mm_s, config.robot.max_acceleration_mm_s2);
+    let window = config.control.settle.hold_s;
+    let desired = config.control.desired_force_n;
+    for k in [1.0, 2.0, 4.0] {
+        let mut env = env(config.clone());
+        let step = env.step(&PegAction::uniform(k)).unwrap();
+        let travel = desired / k;
+        assert!(step.info.settled, "K = {k}: the step did not settle");
+        assert!(
+            (step.info.depth_mm - travel).abs() < 0.01,
+            "K = {k}: moved {} mm, F_d/K = {travel} mm",
+            step.info.depth_mm
+        );
+        let trapezoid = travel / v + v / a;
+        assert!(
+            step.info.duration_s > trapezoid
+                && step.info.duration_s < trapezoid + 2.0 * window + 0.05,
+            "K = {k}: lasted {} s, the trapezoid {trapezoid} s",
+            step.info.duration_s
+        );
+        assert!(
+            step.info.max_force_n < 0.05,
+            "K = {k}: force {} N in free space",
+            step.info.max_force_n
+        );
+    }
+}
+
+/// A step that has not come to rest by `control.settle.max_duration_s` ends there, marked
+/// as not settled, part of the way.
+#[test]
+fn a_step_that_does_not_settle_ends_at_its_longest_duration() {
+    let mut config = PegEnvConfig::default();
+    config.control.settle.max_duration_s = 2.0;
+    config.validate("<test>").unwrap();
+    let mut env = env(config);
+    let step = env.step(&PegAction::uniform(1.0)).unwrap();
+    assert!(!step.info.settled);
+    assert!((step.info.duration_s - 2.0).abs() < 1e-9, "{} s", step.info.duration_s);
+    assert!(step.info.depth_mm > 0.5 && step.info.depth_mm < 2.0, "{} mm", step.info.depth_mm);
+}
+
+/// The trace of a free-space step shows it settle: the command reaches its increment early
+/// and holds it, the robot follows within its speed limit and ends on the command at rest.
+#[test]
+fn the_trace_of_a_step_shows_it_settle() {
+    let config = PegEnvConfig::default();
+    let v = config.robot.max_speed_mm_s;
+    let mut env = env(config);
+    env.record_cycles(true);
+    let step = env.step(&PegAction::uniform(1.0)).unwrap();
+    let trace = env.take_trace();
+    let period = env.config().control.translation.period_s;
+    assert_eq!(trace.len() as f64 * period, step.info.duration_s);
+    assert!(trace.iter().all(|c| c.robot_velocity[2].abs() <= v + 1e-9));
+    let last = trace.last().unwrap();
+    assert!((last.command[2] + 5.0).abs() < 0.01, "command {:?}", last.command);
+    assert!((last.robot[2] - last.command[2]).abs() < 1e-3);
+    assert!(last.robot_velocity.iter().all(|v| v.abs() < 1e-3), "{:?}", last.robot_velocity);
+    // Halfway through, the robot cruises at its speed limit towards a command already there.
+    let mid = &trace[trace.len() / 2];
+    assert!((mid.robot_velocity[2] + v).abs() < 1e-9, "{:?}", mid.robot_velocity);
+    assert_eq!(mid.command[2], last.command[2]);
+    assert!(env.take_trace().is_empty());
+}
+
+/// The episodes of a run, one experiment and overlay, with the contact sampled as `sampling`.
+fn episodes(
+    kind: ExperimentKind,
+    stiffness: [f64; 3],
+    sampling: ContactSampling,
+    episodes: usize,
+) -> Vec<experiment::record::EpisodeRecord> {
+    let mut cfg = config_file::resolve(Some(kind), None).unwrap();
+    cfg.run.episodes = episodes;
+    cfg.run.seed = 4242;
+    cfg.constant.stiffness = stiffness;
+    cfg.control.contact_sampling = sampling;
+    cfg.validate("<test>").unwrap();
+    experiment::run(&cfg, &mut |_, _| {}).unwrap().episodes
+}
+
+/// The adaptive numerics (contact evaluated only where it can have changed, cruises
+/// skipped) against the plain loop that evaluates and reads the sensor at every cycle, on
+/// 120 episodes of three controllers: every episode ends the same way after the same
+/// number of steps, at a depth within 0.05 mm.
+#[test]
+fn adaptive_numerics_give_the_plain_loops_episodes() {
+    let cases: Vec<(ExperimentKind, [f64; 3], usize)> = vec![
+        (ExperimentKind::Constant, [1.0; 3], 50),
+        (ExperimentKind::Constant, [4.0, 1.0, 0.1], 30),
+        (ExperimentKind::Fuzzy, [1.0; 3], 40),
+    ];
+    let runs: Vec<_> = cases
+        .par_iter()
+        .flat_map(|&(kind, k, n)| {
+            [ContactSampling::EveryCycle, ContactSampling::Adaptive]
+                .into_par_iter()
+                .map(move |s| ((kind, k), s, episodes(kind, k, s, n)))
+        })
+        .collect();
+    let mut compared = 0;
+    for pair in runs.chunks(2) {
+        let (case, _, plain) = &pair[0];
+        let (_, _, adaptive) = &pair[1];
+        for (p, a) in plain.iter().zip(adaptive) {
+            compared += 1;
+            assert_eq!(
+                (p.outcome, p.steps),
+                (a.outcome, a.steps),
+                "{case:?} episode {}: plain {:?} in {} steps, adaptive {:?} in {}",
+                p.episode,
+                p.outcome,
+                p.steps,
+                a.outcome,
+                a.steps
+            );
+            assert!(
+                (p.depth_mm - a.depth_mm).abs() <= 0.05,
+                "{case:?} episode {}: depth {} against {}",
+                p.episode,
+                p.depth_mm,
+                a.depth_mm
+            );
+        }
+    }
+    assert_eq!(compared, 120);
+}
+
+/// The fast-arm overlay is the regime before the settled steps, bit for bit: Table 1's K = 1
+/// on the held-out starts gives the sweep row main recorded then (results/fast-arm/sweep.csv).
+#[test]
+fn the_fast_arm_overlay_is_the_old_regime() {
+    let overlay = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/fast-arm.toml");
+    let mut cfg = config_file::resolve(Some(ExperimentKind::Constant), Some(&overlay)).unwrap();
+    cfg.run.episodes = 100;
+    cfg.run.seed = experiment::EVAL_SEED;
+    cfg.constant.stiffness = [1.0; 3];
+    let episodes = experiment::run(&cfg, &mut |_, _| {}).unwrap().episodes;
+    let success = episodes.iter().filter(|e| e.success).count();
+    let reward: f64 = episodes.iter().map(|e| e.reward).sum::<f64>() / 100.0;
+    assert_eq!(success, 55);
+    assert_eq!(reward, -8.272806497487343);
+}
