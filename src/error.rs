@@ -29,10 +29,47 @@ pub enum Error {
         /// Where and what.
         message: String,
     },
-    /// A command-line argument is invalid.
-    Usage(String),
+    /// An argument of a library call is outside what it accepts. `argument` names it as
+    /// the call's options do (`seeds`, `sweep_grid`): a program that fills the options from
+    /// its command line can point at its own flag, and take the error for a mistake on it.
+    Argument {
+        /// The argument, as the options struct or parameter calls it.
+        argument: &'static str,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// What a folder holds stops the command: files pegrl does not write there, a finished
+    /// folder it may not replace, results of another configuration or machine.
+    Refused {
+        /// The folder and what it holds.
+        message: String,
+        /// What the caller can change, if anything.
+        remedy: Option<Remedy>,
+    },
     /// Anything else, with its context.
     Other(String),
+}
+
+/// What a caller can change so that a refused command goes through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Remedy {
+    /// Write somewhere else.
+    OtherFolder,
+    /// Replace what pegrl wrote there (removing those files only), or write somewhere else.
+    Replace,
+}
+
+impl Remedy {
+    /// The remedy in the library's words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Remedy::OtherFolder => "choose another output folder",
+            Remedy::Replace => {
+                "replace it (pegrl then removes the files it wrote there, and only those), or \
+                 choose another output folder"
+            }
+        }
+    }
 }
 
 impl Error {
@@ -54,6 +91,16 @@ impl Error {
     pub fn format(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         Error::Format { path: path.into(), message: message.into() }
     }
+
+    /// An argument `argument` outside what the call accepts.
+    pub fn argument(argument: &'static str, message: impl Into<String>) -> Self {
+        Error::Argument { argument, message: message.into() }
+    }
+
+    /// A refusal by what a folder holds, with what would let the command go on.
+    pub fn refused(message: impl Into<String>, remedy: Option<Remedy>) -> Self {
+        Error::Refused { message: message.into(), remedy }
+    }
 }
 
 impl fmt::Display for Error {
@@ -64,7 +111,9 @@ impl fmt::Display for Error {
             }
             Error::Io { path, source } => write!(f, "{}: {source}", path.display()),
             Error::Format { path, message } => write!(f, "{}: {message}", path.display()),
-            Error::Usage(message) => write!(f, "{message}"),
+            Error::Argument { argument, message } => write!(f, "{argument}: {message}"),
+            Error::Refused { message, remedy: None } => write!(f, "{message}"),
+            Error::Refused { message, remedy: Some(r) } => write!(f, "{message}: {}", r.describe()),
             Error::Other(message) => write!(f, "{message}"),
         }
     }

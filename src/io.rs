@@ -43,6 +43,19 @@ pub fn create_dir_all(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
+/// Check that `dir` can be used for results (created if missing) before any work is done.
+/// The probe is a temporary file of pegrl's naming ([`TEMP_PREFIX`]), created anew, so no
+/// file of that name is ever overwritten or removed.
+pub fn prepare_out_dir(dir: &Path) -> Result<()> {
+    create_dir_all(dir)?;
+    tempfile::Builder::new()
+        .prefix(&format!("{TEMP_PREFIX}{}-", std::process::id()))
+        .suffix("-write-test")
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(dir, e))?;
+    Ok(())
+}
+
 /// The process id in a temporary file name of pegrl's: `.pegrl-tmp-<pid>-…`, or the
 /// naming of earlier versions, `.<name>.tmp-<pid>` (and `.<name>.tmp-<pid>.png` for a
 /// figure being drawn). `None` for any other name, which is never pegrl's temporary file.

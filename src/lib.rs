@@ -20,3 +20,4 @@ pub mod io;
 pub mod report;
 pub mod seeding;
 pub mod sim;
+pub mod workflow;

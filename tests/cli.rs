@@ -12,7 +12,7 @@ use std::process::Command;
 use tempfile::TempDir;
 
 mod cli_support;
-use cli_support::{fails, ok, pegrl, s, stderr, stdout};
+use cli_support::{fails, ok, pegrl, s, stderr, stdout, tiny_reproduction};
 
 const EPISODES_HEADER: &str = "episode,reward,steps,depth_mm,success,max_force_n,outcome";
 const STEPS_HEADER: &str =
@@ -661,24 +661,7 @@ fn check_exits_one_naming_the_metric_and_zero_when_bounds_hold() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("rep");
     let dir_s = dir.to_str().unwrap();
-    let out = ok(
-        pegrl(
-            tmp.path(),
-            &[
-                "reproduce",
-                "--seeds",
-                "1",
-                "--episodes",
-                "2",
-                "--sweep-grid",
-                "1",
-                "--no-robustness",
-                "--out",
-                dir_s,
-            ],
-        ),
-        "reproduce",
-    );
+    let out = tiny_reproduction(tmp.path(), &dir, &[]);
     assert!(out.contains("Episodes to converge"), "Table 3 printed:\n{out}");
     assert!(dir.join("table3.md").exists() && dir.join("figures").is_dir());
     let write = |name: &str, text: &str| {

@@ -11,7 +11,7 @@ use std::process::{Command, Output, Stdio};
 use tempfile::TempDir;
 
 mod cli_support;
-use cli_support::{ok, pegrl, pegrl_cmd, stderr, stdout};
+use cli_support::{ok, pegrl, pegrl_cmd, stderr, stdout, tiny_reproduction};
 
 /// Assert exit status `code` without a panic and with a message on stderr; return stderr.
 #[track_caller]
@@ -26,16 +26,6 @@ fn fails_with(out: &Output, code: i32, what: &str) -> String {
     assert!(!err.contains("panicked"), "{what}: the binary panicked:\n{err}");
     assert!(err.contains("error: "), "{what}: no error message:\n{err}");
     err
-}
-
-/// A quick reproduction into `tmp/<name>`: 2 episodes, a one-constant sweep.
-fn quick_reproduction(tmp: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
-    let dir = tmp.join(name);
-    let mut args = vec!["reproduce", "--episodes", "2", "--sweep-grid", "1", "--out"];
-    args.push(dir.to_str().unwrap());
-    args.extend_from_slice(extra);
-    ok(pegrl(tmp, &args), "quick reproduction");
-    dir
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
@@ -89,7 +79,8 @@ fn compare_and_check_refuse_a_folder_without_finished_runs() {
 #[test]
 fn compare_prints_the_table_before_a_failed_write_and_names_the_folder() {
     let tmp = TempDir::new().unwrap();
-    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    let dir = tmp.path().join("rep");
+    tiny_reproduction(tmp.path(), &dir, &["--seeds", "1"]);
     let before = std::fs::read(dir.join("table3.csv")).unwrap();
     std::fs::remove_file(dir.join("table3.md")).unwrap();
     // A directory where table3.md goes: the write fails for root too, unlike a read-only
@@ -112,7 +103,8 @@ fn compare_prints_the_table_before_a_failed_write_and_names_the_folder() {
 #[test]
 fn a_full_stdout_is_an_error_with_exit_one_and_a_closed_pipe_is_not_success() {
     let tmp = TempDir::new().unwrap();
-    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    let dir = tmp.path().join("rep");
+    tiny_reproduction(tmp.path(), &dir, &["--seeds", "1"]);
     std::fs::remove_file(dir.join("table3.md")).unwrap();
     let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
     let out = pegrl_cmd(tmp.path(), &["compare", dir.to_str().unwrap()])
@@ -145,7 +137,8 @@ fn compare_with_a_closed_stdout_says_where_the_table_went() {
     // With `>&-`, the Rust runtime puts /dev/null where stdout was before main runs, so
     // the lost lines cannot be told from `> /dev/null`; stderr names the files instead.
     let tmp = TempDir::new().unwrap();
-    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    let dir = tmp.path().join("rep");
+    tiny_reproduction(tmp.path(), &dir, &["--seeds", "1"]);
     std::fs::remove_file(dir.join("table3.md")).unwrap();
     let out = Command::new("sh")
         .arg("-c")
@@ -229,7 +222,8 @@ fn threads_follow_the_flag_then_slurm_and_a_bad_slurm_value_is_refused() {
 #[test]
 fn compare_and_check_of_a_partial_sharded_reproduction_name_the_missing_jobs() {
     let tmp = TempDir::new().unwrap();
-    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "2", "--shard", "1/3"]);
+    let dir = tmp.path().join("rep");
+    tiny_reproduction(tmp.path(), &dir, &["--seeds", "2", "--shard", "1/3"]);
     let expect = write(
         tmp.path(),
         "e.toml",
@@ -265,7 +259,8 @@ fn check_reuses_a_finished_reproduction_of_the_same_configuration_only() {
         "[run]\nepisodes = 2\n[discrete]\nstiffness_actions = [1.0, 2.0]\n",
     );
     let q = quick.to_str().unwrap();
-    ok(pegrl(tmp.path(), &["reproduce", "--seeds", "1", "--config", q]), "reproduce");
+    let runs = tmp.path().join("runs").join("reproduce");
+    tiny_reproduction(tmp.path(), &runs, &["--config", q, "--sweep-grid", "1,2"]);
     let expect = write(
         tmp.path(),
         "e.toml",
@@ -284,14 +279,15 @@ fn check_reuses_a_finished_reproduction_of_the_same_configuration_only() {
     // a run is made unfinished instead, which is cheaper to run again.
     std::fs::remove_file(tmp.path().join("runs/reproduce/fuzzy/seed-1/DONE")).unwrap();
     let text = ok(pegrl(tmp.path(), &["check", "--expect", e, "--config", q]), "check");
-    assert!(text.contains("check: not reusing runs/reproduce (runs/reproduce/fuzzy/seed-1 is missing or unfinished); reproducing into runs/check"), "{text}");
+    assert!(text.contains("check: not reusing runs/reproduce (runs/reproduce/fuzzy/seed-1: unfinished (no DONE: still running, or killed), a job of reproduction.toml); reproducing into runs/check"), "{text}");
     assert!(tmp.path().join("runs/check/fuzzy/seed-1/DONE").is_file());
 }
 
 #[test]
 fn check_and_table3_report_the_same_mean_steps_and_say_it_is_a_mean() {
     let tmp = TempDir::new().unwrap();
-    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "3"]);
+    let dir = tmp.path().join("rep");
+    tiny_reproduction(tmp.path(), &dir, &["--seeds", "3"]);
     // Each seed's steps after convergence: the mean of its last 5 episodes (here both).
     let per_seed: Vec<f64> = (1..=3)
         .map(|k| {
@@ -348,7 +344,8 @@ fn check_and_table3_report_the_same_mean_steps_and_say_it_is_a_mean() {
 #[test]
 fn compare_on_a_terminal_prints_a_compact_table_and_keeps_the_markdown_in_the_file() {
     let tmp = TempDir::new().unwrap();
-    let dir = quick_reproduction(tmp.path(), "rep", &["--seeds", "1"]);
+    let dir = tmp.path().join("rep");
+    tiny_reproduction(tmp.path(), &dir, &["--seeds", "1"]);
     // `script` runs the command on a pseudo-terminal of 100 columns.
     let cmd = format!(
         "stty rows 40 cols 100 2>/dev/null; '{}' compare '{}'",

@@ -2,11 +2,14 @@
 //! sharding, restart and merge on tiny real runs.
 
 use pegrl::env::Outcome;
-use pegrl::experiment::record::EpisodeRecord;
-use pegrl::experiment::reproduce::{self, ReproduceOptions, Shard};
-use pegrl::experiment::{self, ExperimentConfig, ExperimentKind, files};
+use pegrl::error::Result;
+use pegrl::experiment::layout::{self as files, run_dir};
+use pegrl::experiment::record::{EpisodeRecord, write_episodes};
+use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
+use pegrl::experiment::{self, ExperimentConfig, ExperimentKind};
 use pegrl::report::stats::ConvergenceRule;
 use pegrl::report::{self, Expectations, TABLE3_CSV_HEADER};
+use pegrl::workflow::{ReproduceOutcome, Stages};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -41,18 +44,18 @@ fn write_fixture_run(
             outcome: if ok { Outcome::Success } else { Outcome::ForceLimit },
         })
         .collect();
-    let run = report::run_dir(dir, kind, seed);
+    let run = run_dir(dir, kind, seed);
     std::fs::create_dir_all(&run).unwrap();
     std::fs::write(run.join(files::CONFIG), cfg.to_toml()).unwrap();
     let ep = run.join(files::EPISODES);
-    std::fs::write(&ep, experiment::csv_bytes(&records, &ep).unwrap()).unwrap();
+    write_episodes(&ep, &records).unwrap();
     std::fs::write(run.join(files::DONE), b"").unwrap();
 }
 
 /// Write the default evaluation of a fixture run's saved policy by hand: `successes` of its
 /// 100 episodes succeed.
 fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, successes: usize) {
-    let run = report::run_dir(dir, kind, seed);
+    let run = run_dir(dir, kind, seed);
     let cfg = experiment::eval_config(&ExperimentConfig::load(&run.join(files::CONFIG)).unwrap());
     let records: Vec<EpisodeRecord> = (0..experiment::EVAL_EPISODES)
         .map(|i| EpisodeRecord {
@@ -69,7 +72,7 @@ fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, success
     std::fs::create_dir_all(&eval).unwrap();
     std::fs::write(eval.join(files::CONFIG), cfg.to_toml()).unwrap();
     let ep = eval.join(files::EPISODES);
-    std::fs::write(&ep, experiment::csv_bytes(&records, &ep).unwrap()).unwrap();
+    write_episodes(&ep, &records).unwrap();
     std::fs::write(eval.join(files::DONE), b"").unwrap();
 }
 
@@ -103,7 +106,7 @@ fn fixture() -> tempfile::TempDir {
     let alternating: Vec<usize> = (0..10).map(|i| if i % 2 == 0 { 10 } else { 20 }).collect();
     write_fixture_run(d, ExperimentKind::Fuzzy, 2, 13.0, &alternating, &[true; 10]);
     write_fixture_run(d, ExperimentKind::Sarsa, 3, 12.5, &[1; 10], &[false; 10]);
-    std::fs::remove_file(report::run_dir(d, ExperimentKind::Sarsa, 3).join(files::DONE)).unwrap();
+    std::fs::remove_file(run_dir(d, ExperimentKind::Sarsa, 3).join(files::DONE)).unwrap();
     tmp
 }
 
@@ -167,12 +170,12 @@ min = 0
 
     // `pegrl eval` under another start distribution, written over seed 1's eval/, is not
     // the run's evaluation: it must not pass for one.
-    let eval1 = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
+    let eval1 = run_dir(tmp.path(), ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
     let mut other = ExperimentConfig::load(&eval1.join(files::CONFIG)).unwrap();
     other.task.tilt_deg = [2.0, 12.0];
     std::fs::write(eval1.join(files::CONFIG), other.to_toml()).unwrap();
     // An interrupted evaluation (no DONE) is no evaluation either.
-    let eval2 = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
+    let eval2 = run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
     std::fs::remove_file(eval2.join(files::DONE)).unwrap();
     let sarsa = &report::collect(tmp.path()).unwrap()[&ExperimentKind::Sarsa];
     assert_eq!((sarsa[0].policy_success, sarsa[1].policy_success), (None, None));
@@ -181,7 +184,7 @@ min = 0
 #[test]
 fn table3_counts_the_seeds_behind_a_partial_policy_success() {
     let tmp = fixture();
-    let eval2 = report::run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
+    let eval2 = run_dir(tmp.path(), ExperimentKind::Sarsa, 2).join(files::EVAL_DIR);
     std::fs::remove_dir_all(eval2).unwrap();
     let t = report::table3(tmp.path()).unwrap();
     assert_eq!((t.ours[1].evaluated_seeds, t.ours[1].policy_success.mean), (1, 1.0));
@@ -203,16 +206,20 @@ fn restart_reruns_a_finished_run_that_lost_its_policy() {
     let a = tempfile::tempdir().unwrap();
     let mut opts = tiny(a.path());
     opts.experiments = vec![ExperimentKind::Sarsa];
-    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    reproduce_all(&opts).unwrap();
     let before = run_files(a.path());
-    let run = report::run_dir(a.path(), ExperimentKind::Sarsa, 2);
+    let run = run_dir(a.path(), ExperimentKind::Sarsa, 2);
     std::fs::remove_dir_all(run.join(files::EVAL_DIR)).unwrap();
-    std::fs::remove_file(run.join(experiment::QTABLE_FILE)).unwrap();
+    std::fs::remove_file(run.join(files::QTABLE_FILE)).unwrap();
     // The manifest lists the policy: the run is damaged, named, and run again.
-    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
-    assert_eq!((s.ran, s.skipped), (1, 1));
-    assert_eq!(s.damaged.len(), 1);
-    assert!(s.damaged[0].0 == run && s.damaged[0].1.contains("policy.qtable"), "{:?}", s.damaged);
+    let s = reproduce_all(&opts).unwrap();
+    assert_eq!((s.summary.ran, s.summary.skipped), (1, 1));
+    assert_eq!(s.summary.damaged.len(), 1);
+    assert!(
+        s.summary.damaged[0].0 == run && s.summary.damaged[0].1.contains("policy.qtable"),
+        "{:?}",
+        s.summary.damaged
+    );
     assert_eq!(run_files(a.path()), before, "the run again, byte for byte");
 }
 
@@ -412,6 +419,30 @@ fn run_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
         .collect()
 }
 
+/// No progress to show.
+struct Quiet;
+
+impl Stages for Quiet {
+    fn stage(&self, _: &'static str, _: usize) {}
+    fn advance(&self, _: usize, _: usize) {}
+}
+
+/// Every progress call of a workflow, in order.
+struct Calls(Mutex<Vec<(usize, usize)>>);
+
+impl Stages for Calls {
+    fn stage(&self, _: &'static str, _: usize) {}
+    fn advance(&self, done: usize, total: usize) {
+        self.0.lock().unwrap().push((done, total));
+    }
+}
+
+/// A whole reproduction of `opts` (its figures and Table 3 when unsharded), without the
+/// robustness table.
+fn reproduce_all(opts: &ReproduceOptions) -> Result<ReproduceOutcome> {
+    pegrl::workflow::reproduce(opts, false, &Quiet)
+}
+
 fn tiny(out: &Path) -> ReproduceOptions {
     ReproduceOptions {
         seeds: 2,
@@ -438,15 +469,14 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     opts.experiments = vec![ExperimentKind::Sarsa];
     opts.overlay = Some(overlay);
     opts.sweep_grid = None;
-    let summary = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
-    assert!(summary.swept);
-    let rows = pegrl::experiment::sweep::read_csv(
-        &opts.out.join(reproduce::SWEEP_DIR).join(pegrl::experiment::sweep::SWEEP_CSV),
-    )
-    .unwrap();
+    let summary = reproduce_all(&opts).unwrap();
+    assert!(summary.summary.swept);
+    let rows =
+        pegrl::experiment::sweep::read_csv(&opts.out.join(files::SWEEP_DIR).join(files::SWEEP_CSV))
+            .unwrap();
     assert_eq!(rows.len(), 1, "a one-value grid is one constant");
     assert_eq!(rows[0].stiffness(), [1.5; 3]);
-    let eval = report::run_dir(&opts.out, ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
+    let eval = run_dir(&opts.out, ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
     let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
     let n = episodes.len() as f64;
     let reward = episodes.iter().map(|e| e.reward).sum::<f64>() / n;
@@ -466,7 +496,7 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     let lines = report::check(&opts.out, &Expectations::load(&path).unwrap()).unwrap();
     assert!(lines[0].pass, "{}", lines[0]);
     // Without a sweep the metric is missing, and fails.
-    std::fs::remove_file(opts.out.join(reproduce::SWEEP_DIR).join(files::DONE)).unwrap();
+    std::fs::remove_file(opts.out.join(files::SWEEP_DIR).join(files::DONE)).unwrap();
     let lines = report::check(&opts.out, &Expectations::load(&path).unwrap()).unwrap();
     assert!(!lines[0].pass && lines[0].missing.as_deref().is_some_and(|m| m.contains("sweep")));
     // Table 3 shows the baseline section when the sweep is there, and not otherwise.
@@ -478,12 +508,10 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
     let a = tempfile::tempdir().unwrap();
     let b = tempfile::tempdir().unwrap();
     let calls = Mutex::new(Vec::new());
-    let summary = reproduce::reproduce(&tiny(a.path()), &|done, total| {
-        calls.lock().unwrap().push((done, total))
-    })
-    .unwrap();
-    assert_eq!((summary.jobs, summary.ran, summary.skipped), (4, 4, 0));
-    let calls = calls.into_inner().unwrap();
+    let calls = Calls(calls);
+    let summary = pegrl::workflow::reproduce(&tiny(a.path()), false, &calls).unwrap();
+    assert_eq!((summary.summary.jobs, summary.summary.ran, summary.summary.skipped), (4, 4, 0));
+    let calls = calls.0.into_inner().unwrap();
     assert_eq!(calls.first(), Some(&(0, 4)));
     assert_eq!(calls.last(), Some(&(4, 4)));
     assert_eq!(calls.len(), 5);
@@ -494,26 +522,26 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
         "aggregate-sarsa",
         "trajectory-constant",
         "trajectory-sarsa",
-        reproduce::FIG11_STEM,
+        files::FIG11_STEM,
     ] {
         for ext in ["png", "svg"] {
-            let f = a.path().join(reproduce::FIGURES_DIR).join(format!("{stem}.{ext}"));
+            let f = a.path().join(files::FIGURES_DIR).join(format!("{stem}.{ext}"));
             assert!(f.is_file(), "{}", f.display());
         }
     }
-    assert!(a.path().join(reproduce::CALIBRATION_CSV).is_file());
+    assert!(a.path().join(files::CALIBRATION_CSV).is_file());
 
     let mut ran = 0;
     for i in 1..=3 {
         let mut opts = tiny(b.path());
         opts.shard = Some(format!("{i}/3").parse::<Shard>().unwrap());
-        let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+        let s = reproduce_all(&opts).unwrap();
         assert!(s.aggregate.is_none(), "a shard does not aggregate");
-        assert_eq!(s.jobs, if i == 1 { 2 } else { 1 });
-        ran += s.ran;
+        assert_eq!(s.summary.jobs, if i == 1 { 2 } else { 1 });
+        ran += s.summary.ran;
     }
     assert_eq!(ran, 4);
-    assert!(!b.path().join(report::TABLE3_MD).exists());
+    assert!(!b.path().join(files::TABLE3_MD).exists());
 
     let (ra, rb) = (run_files(a.path()), run_files(b.path()));
     assert_eq!(ra.keys().collect::<Vec<_>>(), rb.keys().collect::<Vec<_>>());
@@ -522,9 +550,9 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
         assert_eq!(ra.keys().filter(|p| p.ends_with(name)).count(), 6, "{name}");
     }
     for seed in [1, 2] {
-        let constant = report::run_dir(a.path(), ExperimentKind::Constant, seed);
+        let constant = run_dir(a.path(), ExperimentKind::Constant, seed);
         assert!(!constant.join(files::EVAL_DIR).exists(), "no policy, no evaluation");
-        let eval = report::run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
+        let eval = run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
         let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
         assert_eq!(episodes.len(), experiment::EVAL_EPISODES);
         let cfg = ExperimentConfig::load(&eval.join(files::CONFIG)).unwrap();
@@ -546,9 +574,9 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
 
     // Merging: an unsharded pass over the shards' folder skips every run and gives the same
     // table as the unsharded run.
-    let s = reproduce::reproduce(&tiny(b.path()), &|_, _| {}).unwrap();
-    assert_eq!((s.ran, s.skipped), (0, 4));
-    for f in [report::TABLE3_MD, report::TABLE3_CSV, reproduce::CALIBRATION_CSV] {
+    let s = reproduce_all(&tiny(b.path())).unwrap();
+    assert_eq!((s.summary.ran, s.summary.skipped), (0, 4));
+    for f in [files::TABLE3_MD, files::TABLE3_CSV, files::CALIBRATION_CSV] {
         assert_eq!(
             std::fs::read(a.path().join(f)).unwrap(),
             std::fs::read(b.path().join(f)).unwrap(),
@@ -568,22 +596,22 @@ fn restart_reruns_only_the_interrupted_run_and_refuses_a_foreign_one() {
     let a = tempfile::tempdir().unwrap();
     let mut opts = tiny(a.path());
     opts.experiments = vec![ExperimentKind::Constant];
-    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    reproduce_all(&opts).unwrap();
     let before = run_files(a.path());
 
     // An interrupted run: no DONE, a truncated CSV and a stray temporary file.
-    let run = report::run_dir(a.path(), ExperimentKind::Constant, 2);
+    let run = run_dir(a.path(), ExperimentKind::Constant, 2);
     std::fs::remove_file(run.join(files::DONE)).unwrap();
     std::fs::write(run.join(files::STEPS), b"episode,st").unwrap();
     std::fs::write(run.join(".steps.csv.tmp-99999"), b"half").unwrap();
     assert_eq!(report::collect(a.path()).unwrap()[&ExperimentKind::Constant].len(), 1);
-    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
-    assert_eq!((s.ran, s.skipped), (1, 1));
+    let s = reproduce_all(&opts).unwrap();
+    assert_eq!((s.summary.ran, s.summary.skipped), (1, 1));
     assert_eq!(run_files(a.path()), before);
 
     // A finished run of another configuration is neither skipped nor overwritten.
     opts.episodes = Some(3);
-    let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err();
+    let e = reproduce_all(&opts).unwrap_err();
     assert!(e.to_string().contains("another configuration"), "{e}");
     assert_eq!(run_files(a.path()), before);
 }
@@ -593,9 +621,9 @@ fn restart_evaluates_again_a_run_whose_evaluation_is_missing_or_foreign() {
     let a = tempfile::tempdir().unwrap();
     let mut opts = tiny(a.path());
     opts.experiments = vec![ExperimentKind::Sarsa];
-    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    reproduce_all(&opts).unwrap();
     let before = run_files(a.path());
-    let eval = |seed| report::run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
+    let eval = |seed| run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
 
     // Seed 1: `pegrl eval` under another start distribution wrote over its eval/, and a
     // killed evaluation left a temporary file. Seed 2: eval/ was deleted.
@@ -608,8 +636,12 @@ fn restart_evaluates_again_a_run_whose_evaluation_is_missing_or_foreign() {
     let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
     assert!(sarsa.iter().all(|r| r.policy_success.is_none()), "neither is the run's evaluation");
 
-    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
-    assert_eq!((s.ran, s.skipped, s.evaluated), (0, 2, 2), "evaluated again, not retrained");
+    let s = reproduce_all(&opts).unwrap();
+    assert_eq!(
+        (s.summary.ran, s.summary.skipped, s.summary.evaluated),
+        (0, 2, 2),
+        "evaluated again, not retrained"
+    );
     assert_eq!(run_files(a.path()), before, "the evaluations are restored byte for byte");
 
     // A truncated episodes.csv is not an evaluation of 100 episodes either.
@@ -619,8 +651,8 @@ fn restart_evaluates_again_a_run_whose_evaluation_is_missing_or_foreign() {
     std::fs::write(&ep, kept.join("\n") + "\n").unwrap();
     let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
     assert_eq!(sarsa[1].policy_success, None);
-    let s = reproduce::reproduce(&opts, &|_, _| {}).unwrap();
-    assert_eq!(s.evaluated, 1);
+    let s = reproduce_all(&opts).unwrap();
+    assert_eq!(s.summary.evaluated, 1);
     assert_eq!(run_files(a.path()), before);
 }
 
@@ -663,9 +695,9 @@ fn overlay_is_laid_over_every_experiment() {
     let mut opts = tiny(&a.path().join("out"));
     opts.seeds = 1;
     opts.overlay = Some(overlay.clone());
-    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    reproduce_all(&opts).unwrap();
     for kind in [ExperimentKind::Constant, ExperimentKind::Sarsa] {
-        let run = report::run_dir(&opts.out, kind, 1);
+        let run = run_dir(&opts.out, kind, 1);
         let cfg = ExperimentConfig::load(&run.join(files::CONFIG)).unwrap();
         assert_eq!(cfg.sarsa.epsilon, 0.9, "{kind}");
         assert_eq!((cfg.run.seed, cfg.run.episodes), (1, 2), "the job's seed and --episodes win");
@@ -673,7 +705,7 @@ fn overlay_is_laid_over_every_experiment() {
     }
     // An overlay that names one experiment cannot be laid over the others.
     std::fs::write(&overlay, "[run]\nexperiment = \"ddpg\"\n").unwrap();
-    let e = reproduce::reproduce(&opts, &|_, _| {}).unwrap_err().to_string();
+    let e = reproduce_all(&opts).unwrap_err().to_string();
     assert!(e.contains("run.experiment"), "{e}");
 }
 
@@ -684,20 +716,20 @@ fn method_file_names_the_row_and_mixed_methods_are_refused() {
     let a = tempfile::tempdir().unwrap();
     let mut opts = tiny(a.path());
     opts.experiments = vec![ExperimentKind::Constant];
-    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    reproduce_all(&opts).unwrap();
     for seed in [1, 2] {
-        let run = report::run_dir(a.path(), ExperimentKind::Constant, seed);
-        std::fs::write(run.join(report::METHOD_FILE), "label = \"SAC (Stable-Baselines3)\"\n")
+        let run = run_dir(a.path(), ExperimentKind::Constant, seed);
+        std::fs::write(run.join(files::METHOD_FILE), "label = \"SAC (Stable-Baselines3)\"\n")
             .unwrap();
     }
     let table = report::table3(a.path()).unwrap();
     assert!(table.markdown().contains("| SAC (Stable-Baselines3) | 3.0 |"), "{}", table.markdown());
     assert!(table.to_csv().contains("SAC (Stable-Baselines3)"));
-    let run = report::run_dir(a.path(), ExperimentKind::Constant, 2);
-    std::fs::write(run.join(report::METHOD_FILE), "label = \"TD3 (Stable-Baselines3)\"\n").unwrap();
+    let run = run_dir(a.path(), ExperimentKind::Constant, 2);
+    std::fs::write(run.join(files::METHOD_FILE), "label = \"TD3 (Stable-Baselines3)\"\n").unwrap();
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("method.toml") && e.contains("different methods"), "{e}");
-    std::fs::write(run.join(report::METHOD_FILE), "name = 3\n").unwrap();
+    std::fs::write(run.join(files::METHOD_FILE), "name = 3\n").unwrap();
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("method.toml") && e.contains("label"), "{e}");
 }
@@ -710,7 +742,7 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     opts.seeds = 1;
     opts.experiments = vec![ExperimentKind::Constant];
     opts.sweep_grid = Some(vec![1.0]);
-    reproduce::reproduce(&opts, &|_, _| {}).unwrap();
+    reproduce_all(&opts).unwrap();
     let table = report::table3(a.path()).unwrap();
     let baseline = table.baseline.as_ref().expect("the sweep is the baseline");
     assert_eq!(
@@ -718,9 +750,18 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
         (Some(experiment::EVAL_SEED), 100, vec![1.0])
     );
     assert!(table.markdown().contains("Best constant admittance (ours, swept) | [1, 1, 1]"));
-    let cfg_path = a.path().join(reproduce::SWEEP_DIR).join(files::CONFIG);
+    let cfg_path = a.path().join(files::SWEEP_DIR).join(files::CONFIG);
     let text = std::fs::read_to_string(&cfg_path).unwrap();
     std::fs::write(&cfg_path, text.replace("friction = 0.3", "friction = 0.5")).unwrap();
+    // Edited under its manifest, the sweep is damaged, and refused as such.
+    let e = report::table3(a.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("sweep") && e.contains("fails its manifest") && e.contains("config.toml"),
+        "{e}"
+    );
+    // Written so (its manifest made again), it is a sweep of other physics.
+    let sweep = a.path().join(files::SWEEP_DIR);
+    pegrl::experiment::manifest::write(&sweep, files::FolderKind::Sweep, None).unwrap();
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("sweep") && e.contains("physics"), "{e}");
 }

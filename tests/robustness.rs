@@ -11,41 +11,21 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 mod cli_support;
-use cli_support::{fails, ok, pegrl, s, text};
+use cli_support::{fails, ok, pegrl, s, text, tiny_reproduction};
 
 /// The discrete action set of the tiny reproduction: Table 1's K = 1 and a stiffness so
 /// high that the admittance hardly moves the peg, so that a saved policy forced to it is a
 /// broken one that the configuration still accepts.
 const ACTIONS: [&str; 2] = ["1", "1000"];
 
-/// A reproduction without its robustness table: every experiment, seed 1, 2 episodes,
-/// SARSA's actions [`ACTIONS`], and a sweep of the single constant K = 1, which is then the
-/// best constant.
-fn tiny_reproduction(root: &Path) -> PathBuf {
+/// [`tiny_reproduction`] with SARSA's actions [`ACTIONS`], whose sweep of the single
+/// constant K = 1 is then the best constant.
+fn reproduction_with_actions(root: &Path) -> PathBuf {
     let dir = root.join("rep");
     let overlay = root.join("actions.toml");
     std::fs::write(&overlay, format!("[discrete]\nstiffness_actions = [{}]\n", ACTIONS.join(", ")))
         .unwrap();
-    ok(
-        pegrl(
-            root,
-            &[
-                "reproduce",
-                "--seeds",
-                "1",
-                "--episodes",
-                "2",
-                "--sweep-grid",
-                "1",
-                "--no-robustness",
-                "--config",
-                s(&overlay),
-                "--out",
-                s(&dir),
-            ],
-        ),
-        "reproduce",
-    );
+    tiny_reproduction(root, &dir, &["--config", s(&overlay)]);
     assert!(!dir.join("robustness").exists(), "--no-robustness made a table");
     dir
 }
@@ -79,7 +59,7 @@ fn robustness_default(root: &Path, dir: &Path) -> String {
     ok(pegrl(root, &["robustness", s(dir)]), "robustness")
 }
 
-/// The options of [`tiny_reproduction`], for `unfinished_reproduction`.
+/// The options of [`reproduction_with_actions`], for `unfinished_reproduction`.
 fn tiny_options(root: &Path) -> pegrl::experiment::reproduce::ReproduceOptions {
     let mut opts = pegrl::experiment::reproduce::ReproduceOptions::new(root.join("rep"));
     opts.seeds = 1;
@@ -101,7 +81,7 @@ fn read(path: &Path) -> String {
 #[test]
 fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = tiny_reproduction(tmp.path());
+    let dir = reproduction_with_actions(tmp.path());
     // SARSA forced to K = 1 on every axis is the best constant (1, 1, 1): at every level
     // its episodes must be the constant's, bit for bit, which they are only if both start
     // from the same poses with the same calibration under the same physics.
@@ -227,7 +207,7 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
 #[test]
 fn a_broken_policy_fails_the_check_and_a_good_one_passes() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = tiny_reproduction(tmp.path());
+    let dir = reproduction_with_actions(tmp.path());
     let expect = tmp.path().join("robust.toml");
     std::fs::write(
         &expect,

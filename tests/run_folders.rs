@@ -11,7 +11,7 @@ use std::process::{Command, Output};
 use tempfile::TempDir;
 
 mod cli_support;
-use cli_support::{fails, ok, pegrl, pegrl_with, s, text, tree};
+use cli_support::{fails, ok, pegrl, pegrl_with, s, text, tiny_reproduction, tree};
 
 #[track_caller]
 fn assert_same_tree(a: &BTreeMap<PathBuf, Vec<u8>>, b: &BTreeMap<PathBuf, Vec<u8>>, what: &str) {
@@ -98,22 +98,11 @@ fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothi
     assert_same_tree(&tree(&fresh), &tree(&r), "forced and fresh run");
 }
 
-/// `reproduce` of all five experiments, 1 seed of 2 episodes, no sweep, into `dir`.
-fn small_reproduction(root: &Path, dir: &Path) -> String {
-    ok(
-        pegrl(
-            root,
-            &["reproduce", "--seeds", "1", "--episodes", "2", "--no-sweep", "--out", s(dir)],
-        ),
-        "reproduce",
-    )
-}
-
 #[test]
 fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");
-    small_reproduction(root.path(), &d);
+    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
     let before = tree(&d);
     let expect = root.path().join("easy.toml");
     std::fs::write(
@@ -146,10 +135,19 @@ fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
         assert!(err.contains("fuzzy/seed-1") && err.contains("steps.csv"), "{what}: {err}");
     }
 
-    let out = pegrl(
-        root.path(),
-        &["reproduce", "--seeds", "1", "--episodes", "2", "--no-sweep", "--out", s(&d)],
-    );
+    // The tiny reproduction above again, and as the resume below.
+    let again = [
+        "reproduce",
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--no-sweep",
+        "--no-robustness",
+        "--out",
+        s(&d),
+    ];
+    let out = pegrl(root.path(), &again);
     let err = text(&out.stderr);
     let said = ok(out, "reproduce over the damaged folder");
     assert!(said.contains("2 run now"), "{said}");
@@ -164,13 +162,7 @@ fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
     assert_ne!(edited, manifest, "the manifest records the CPU features:\n{manifest}");
     std::fs::write(&done, &edited).unwrap();
     let before = tree(&d);
-    let err = fails(
-        pegrl(
-            root.path(),
-            &["reproduce", "--seeds", "1", "--episodes", "2", "--no-sweep", "--out", s(&d)],
-        ),
-        "resume under another dependency set",
-    );
+    let err = fails(pegrl(root.path(), &again), "resume under another dependency set");
     assert!(err.contains("dependency set") && err.contains("ddpg/seed-1"), "{err}");
     assert!(err.contains("other-kernel"), "says what differs: {err}");
     assert_same_tree(&before, &tree(&d), "after the refused resume");
@@ -182,7 +174,7 @@ fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
 fn stale_temporary_files_of_killed_runs_are_removed_and_only_those() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");
-    small_reproduction(root.path(), &d);
+    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
     let figures = d.join("figures");
     // 4194305 is above Linux's largest process id: the process that wrote these is gone.
     let stale = [
@@ -200,7 +192,7 @@ fn stale_temporary_files_of_killed_runs_are_removed_and_only_those() {
     let run_tmp = interrupted.join(".pegrl-tmp-4194305-q1w2e3-steps.csv");
     std::fs::write(&run_tmp, b"half").unwrap();
 
-    small_reproduction(root.path(), &d);
+    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
     for f in &stale {
         assert!(!f.exists(), "{} is left", f.display());
     }
@@ -364,19 +356,7 @@ fn eval_replaces_only_its_own_evaluation_of_the_same_configuration_without_force
 fn compare_and_check_refuse_what_reproduction_toml_does_not_record() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");
-    let reproduce = [
-        "reproduce",
-        "--seeds",
-        "1",
-        "--episodes",
-        "2",
-        "--sweep-grid",
-        "1",
-        "--no-robustness",
-        "--out",
-        s(&d),
-    ];
-    ok(pegrl(root.path(), &reproduce), "reproduce");
+    tiny_reproduction(root.path(), &d, &[]);
     let expect = root.path().join("easy.toml");
     std::fs::write(
         &expect,
@@ -400,7 +380,7 @@ fn compare_and_check_refuse_what_reproduction_toml_does_not_record() {
         let err = fails(out, what);
         assert!(err.contains("sarsa/seed-1/eval") && err.contains("default evaluation"), "{err}");
     }
-    ok(pegrl(root.path(), &reproduce), "reproduce evaluates it again");
+    tiny_reproduction(root.path(), &d, &[]);
 
     // A run of another configuration, each file matching its own manifest.
     let constant = d.join("constant/seed-1");

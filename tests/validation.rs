@@ -335,7 +335,7 @@ fn a_truncated_steps_csv_is_refused_not_drawn() {
     contains_all(&e, &[&format!("{}: ", steps.display()), "should have", "incomplete"]);
     // The figures of a reproduction read it: they are refused too.
     let repro = dir.parent().unwrap().parent().unwrap();
-    let e = pegrl::experiment::reproduce::aggregate(repro).unwrap_err().to_string();
+    let e = pegrl::report::aggregate::aggregate(repro).unwrap_err().to_string();
     assert!(e.contains("steps.csv"), "{e}");
 }
 

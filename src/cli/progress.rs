@@ -100,6 +100,11 @@ impl Progress {
         }
     }
 
+    /// The progress callback of a run or an evaluation, which says the successes so far.
+    pub(crate) fn episodes(&self) -> impl FnMut(usize, usize) + '_ {
+        |done, ok| self.set_with(done as u64, format!("success {ok}/{done}"))
+    }
+
     /// One more step done.
     pub(crate) fn inc(&self) {
         match &self.shape {
@@ -144,6 +149,40 @@ impl Progress {
             p.len,
             self.started.elapsed().as_secs_f64()
         );
+    }
+}
+
+/// The progress of a library workflow of several stages: one [`Progress`] per stage, the
+/// previous one finished when the next begins.
+pub(crate) struct Stages {
+    current: Mutex<Option<Progress>>,
+}
+
+impl Stages {
+    pub(crate) fn new() -> Self {
+        Stages { current: Mutex::new(None) }
+    }
+
+    /// Finish the stage under way, if any.
+    pub(crate) fn finish(&self) {
+        let mut current = self.current.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(bar) = current.take() {
+            bar.finish();
+        }
+    }
+}
+
+impl pegrl::workflow::Stages for Stages {
+    fn stage(&self, name: &'static str, total: usize) {
+        self.finish();
+        *self.current.lock().unwrap_or_else(|e| e.into_inner()) =
+            Some(Progress::new(total as u64, name));
+    }
+
+    fn advance(&self, done: usize, total: usize) {
+        if let Some(bar) = self.current.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            bar.set(done as u64, total as u64);
+        }
     }
 }
 

@@ -55,10 +55,13 @@ pub(crate) fn choose(
         let text = value.to_string_lossy();
         return match text.trim().parse::<usize>() {
             Ok(count) if count >= 1 => Ok(Threads { count, source: Source::Slurm }),
-            _ => Err(Error::Usage(format!(
-                "{SLURM_VAR} must be a whole number ≥ 1 (the CPUs Slurm gave the task), got \
-                 `{text}`: unset it or pass --threads N"
-            ))),
+            _ => Err(Error::argument(
+                "threads",
+                format!(
+                    "{SLURM_VAR} stands for it and must be a whole number ≥ 1 (the CPUs Slurm \
+                     gave the task), got `{text}`: unset it or pass --threads N"
+                ),
+            )),
         };
     }
     Ok(Threads { count: available(), source: Source::Available })

@@ -7,7 +7,8 @@
 //! test, so that it documents the defaults without ever pinning stale ones.
 
 use crate::error::{Error, Result};
-use crate::experiment::{ExperimentConfig, ExperimentKind};
+use crate::experiment::config::ExperimentConfig;
+use crate::experiment::kind::ExperimentKind;
 use std::path::Path;
 
 /// The header of [`reference_text`]: how the file is made and what its numbers mean.
@@ -66,6 +67,24 @@ pub fn resolve(kind: Option<ExperimentKind>, path: Option<&Path>) -> Result<Expe
     };
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     resolve_text(kind, &text, path)
+}
+
+/// Refuse an overlay that names `run.experiment` for a use that lays it over experiments it
+/// chooses itself (`why`: "a reproduction lays the file over every experiment"), before a
+/// configuration's own check would blame an experiment the user never asked for. A file
+/// that cannot be read or parsed is left to [`resolve`], which names the problem.
+pub fn require_no_experiment(overlay: Option<&Path>, why: &str) -> Result<()> {
+    let Some(path) = overlay else { return Ok(()) };
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let Ok(value) = text.parse::<toml::Table>() else { return Ok(()) };
+    match value.get("run").and_then(|r| r.get("experiment")) {
+        Some(named) => Err(Error::config(
+            path.display().to_string(),
+            "run.experiment",
+            format!("is {named}, but {why}: remove the field from the file"),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// [`resolve`] with the overlay's text already read from `path`.

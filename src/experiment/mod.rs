@@ -1,14 +1,38 @@
-//! Experiments end to end: the resolved configuration, one run and its run folder
-//! ([`mod@run`]), the overlay file ([`config_file`]), the manifest of a finished folder and the write-once
-//! rules ([`manifest`]), the rows a run records ([`record`]) and the
-//! parallel reproduction of every experiment over seeds ([`reproduce`]).
+//! Experiments end to end: the experiments ([`kind`]) and their resolved configuration
+//! ([`config`], overlays in [`config_file`]), where every file goes ([`layout`], whose
+//! [`layout::scan`] finds the finished runs), the environments (`envs`), one run or
+//! evaluation and its folder ([`mod@run`], resolved from what a user asks in [`options`]),
+//! saved policies ([`policy`]), the rows a run records and the one CSV reader and writer
+//! ([`record`]), the figures drawn from them ([`plot`]), the manifest of a finished
+//! folder ([`manifest`]) and the write-once rules ([`claim`]), the gravity-compensation
+//! calibration ([`calibration`]), the constant-stiffness sweep ([`sweep`]), the parallel
+//! reproduction over seeds with its checker ([`reproduce`]) and the robustness
+//! evaluations ([`robustness`]).
 
+pub mod calibration;
+pub mod claim;
+pub mod config;
 pub mod config_file;
+pub(crate) mod envs;
+pub mod kind;
+pub mod layout;
 pub mod manifest;
+pub mod options;
+pub mod plot;
+pub mod policy;
 pub mod record;
 pub mod reproduce;
 pub mod robustness;
 pub mod run;
 pub mod sweep;
 
-pub use run::*;
+// The names the fuzz targets and other users of the library reach from here.
+pub use config::{
+    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, MAX_SEED, eval_config, eval_seed,
+};
+pub use kind::ExperimentKind;
+pub use policy::{Policy, check_policy, load_policy, parse_policy, policy_path, policy_sha256};
+pub use record::{
+    EpisodeRecord, StepRecord, parse_episodes, parse_steps, read_episodes, read_steps,
+};
+pub use run::{RunResult, evaluate, run, write_evaluation, write_run};

@@ -1,8 +1,20 @@
-//! What a run records: one row per episode and one row per adjustment step. These are
-//! the rows of `episodes.csv` and `steps.csv`, and what figures and statistics read.
+//! What a run records, and the one reader and writer of every CSV of records.
+//!
+//! The rows of `episodes.csv` and `steps.csv` ([`EpisodeRecord`], [`StepRecord`]) are what
+//! figures and statistics read. Every table of rows pegrl writes — these two, `sweep.csv`,
+//! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] / [`write_csv`] under
+//! its header, and every one it reads back is read by [`parse_csv`] / [`read_csv`], which
+//! refuse another header and a file without rows; [`require_finite`] and [`require_rows`]
+//! are the finiteness and row-count checks of the readers (docs/file-formats.md).
 
 use crate::env::Outcome;
+use crate::error::{Error, Result};
+use crate::experiment::config::ExperimentConfig;
+use crate::experiment::layout::{CONFIG, EPISODES};
+use crate::io::write_atomic;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// One row of `episodes.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,6 +64,268 @@ pub struct StepRecord {
     pub reward: f64,
 }
 
+/// The header of `episodes.csv`: the fields of [`EpisodeRecord`].
+pub const EPISODES_HEADER: [&str; 7] =
+    ["episode", "reward", "steps", "depth_mm", "success", "max_force_n", "outcome"];
+
+/// The header of `steps.csv`: the fields of [`StepRecord`].
+pub const STEPS_HEADER: [&str; 12] = [
+    "episode",
+    "step",
+    "depth_mm",
+    "fx",
+    "fy",
+    "fz",
+    "mx",
+    "my",
+    "theta_x_deg",
+    "theta_y_deg",
+    "action",
+    "reward",
+];
+
+/// The CSV bytes of `header` and then one line per row; `path` only names the file in
+/// errors. Rows are structs whose fields are the header's columns, in order, or lists of
+/// cells.
+pub fn csv_bytes<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Result<Vec<u8>> {
+    let failed = |e: csv::Error| Error::format(path, e.to_string());
+    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+    w.write_record(header).map_err(failed)?;
+    for r in rows {
+        w.serialize(r).map_err(failed)?;
+    }
+    w.into_inner().map_err(|e| Error::format(path, e.to_string()))
+}
+
+/// Write [`csv_bytes`] to `path`, atomically.
+pub fn write_csv<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Result<()> {
+    write_atomic(path, &csv_bytes(path, header, rows)?)
+}
+
+/// Write `episodes.csv` at `path`: the file every run folder holds and Table 3 reads, as
+/// any recorder of episodes (pegrl's own runs, a Python training loop) should write it.
+pub fn write_episodes(path: &Path, rows: &[EpisodeRecord]) -> Result<()> {
+    write_csv(path, &EPISODES_HEADER, rows)
+}
+
+/// Write `steps.csv` at `path`.
+pub fn write_steps(path: &Path, rows: &[StepRecord]) -> Result<()> {
+    write_csv(path, &STEPS_HEADER, rows)
+}
+
+/// The rows of a CSV file with exactly `header`, at least one; `path` only names the file
+/// in errors and `what` a row (`episode`).
+pub fn parse_csv<T: DeserializeOwned>(
+    bytes: &[u8],
+    path: &Path,
+    header: &[&str],
+    what: &str,
+) -> Result<Vec<T>> {
+    let expected = header.join(",");
+    if bytes.is_empty() {
+        return Err(Error::format(
+            path,
+            format!(
+                "the file is empty (0 bytes); expected the header `{expected}` and one row per {what}"
+            ),
+        ));
+    }
+    let mut r = csv::Reader::from_reader(bytes);
+    let found = r.headers().map_err(|e| Error::format(path, e.to_string()))?.clone();
+    if found.iter().ne(header.iter().copied()) {
+        return Err(Error::format(
+            path,
+            format!(
+                "the header must be `{expected}`, got `{}`",
+                found.iter().collect::<Vec<_>>().join(",")
+            ),
+        ));
+    }
+    let rows: Vec<T> = r
+        .deserialize()
+        .enumerate()
+        .map(|(i, row)| row.map_err(|e| Error::format(path, format!("row {}: {e}", i + 1))))
+        .collect::<Result<_>>()?;
+    if rows.is_empty() {
+        return Err(Error::format(
+            path,
+            format!("the header `{expected}` and no {what} rows: expected at least one"),
+        ));
+    }
+    Ok(rows)
+}
+
+/// [`parse_csv`] of the file at `path`.
+pub fn read_csv<T: DeserializeOwned>(path: &Path, header: &[&str], what: &str) -> Result<Vec<T>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(&bytes, path, header, what)
+}
+
+/// `Ok` when every named value of row `row` (from 1) is finite, else the error naming the
+/// file, the row and the first field that is not.
+pub fn require_finite(path: &Path, row: usize, values: &[(&str, f64)]) -> Result<()> {
+    match values.iter().find(|(_, v)| !v.is_finite()) {
+        None => Ok(()),
+        Some((name, v)) => Err(Error::format(
+            path,
+            format!("row {row}: field `{name}` is {v}, not a finite number"),
+        )),
+    }
+}
+
+/// `Ok` when the file at `path` holds the `expected` rows that `source` says it should
+/// (`<config.toml> says run.episodes = 30`), else [`rows_mismatch`]: a file cut at a line
+/// boundary is refused, not read as a shorter one.
+pub fn require_rows(
+    path: &Path,
+    found: usize,
+    expected: usize,
+    what: &str,
+    source: &str,
+) -> Result<()> {
+    if found == expected { Ok(()) } else { Err(rows_mismatch(path, found, what, source)) }
+}
+
+/// The refusal of a file at `path` of `found` `what` rows that are not those `source` says.
+pub fn rows_mismatch(path: &Path, found: usize, what: &str, source: &str) -> Error {
+    Error::format(
+        path,
+        format!("{found} {what} rows, but {source}: the file is incomplete or not this run's"),
+    )
+}
+
+/// Read `episodes.csv` ([`parse_episodes`]), and when the run folder holding it has its
+/// `config.toml`, check that it holds exactly that configuration's `run.episodes` rows: a
+/// file cut at a line boundary is refused, not read as a shorter run.
+///
+/// # Errors
+/// [`Error::Io`] or [`Error::Format`] naming the file: what [`parse_episodes`] refuses, an
+/// invalid `config.toml` beside it, or another row count than the configuration's.
+pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRecord>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let rows = parse_episodes(&bytes, path)?;
+    let config_path = path.with_file_name(CONFIG);
+    if config_path.is_file() {
+        let expected = ExperimentConfig::load(&config_path)?.run.episodes;
+        let source = format!("{} says run.episodes = {expected}", config_path.display());
+        require_rows(path, rows.len(), expected, "episode", &source)?;
+    }
+    Ok(rows)
+}
+
+/// Parse the bytes of an `episodes.csv`; `path` only names the file in errors.
+///
+/// The header is the one pegrl writes, and there is at least one row. Row i (from 1) is
+/// episode i, with a finite reward, depth and largest force (≥ 0), at least one step, and
+/// `success` true exactly when the outcome is `success`.
+///
+/// # Errors
+/// [`Error::Format`] naming the file, the row and the field.
+pub fn parse_episodes(bytes: &[u8], path: &Path) -> Result<Vec<EpisodeRecord>> {
+    let rows: Vec<EpisodeRecord> = parse_csv(bytes, path, &EPISODES_HEADER, "episode")?;
+    for (i, e) in rows.iter().enumerate() {
+        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+        if e.episode != i + 1 {
+            return Err(row(format!("field `episode` is {}, expected {}", e.episode, i + 1)));
+        }
+        let values =
+            [("reward", e.reward), ("depth_mm", e.depth_mm), ("max_force_n", e.max_force_n)];
+        require_finite(path, i + 1, &values)?;
+        if e.max_force_n < 0.0 {
+            return Err(row(format!("field `max_force_n` is {}, must be ≥ 0", e.max_force_n)));
+        }
+        if e.steps == 0 {
+            return Err(row("field `steps` is 0: an episode has at least one step".into()));
+        }
+        if e.success != (e.outcome == Outcome::Success) {
+            return Err(row(format!(
+                "field `success` is {} but `outcome` is {}",
+                e.success,
+                e.outcome.as_str()
+            )));
+        }
+    }
+    Ok(rows)
+}
+
+/// Read `steps.csv` ([`parse_steps`]), and when the run folder holding it has its
+/// `episodes.csv`, check that every episode has exactly the steps that file gives it: a
+/// file cut short is refused, not drawn as a shorter trajectory.
+///
+/// # Errors
+/// [`Error::Io`] or [`Error::Format`] naming the file: what [`parse_steps`] refuses, what
+/// [`read_episodes`] refuses for the `episodes.csv` beside it, or steps that disagree with
+/// it.
+pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let rows = parse_steps(&bytes, path)?;
+    let episodes_path = path.with_file_name(EPISODES);
+    if episodes_path.is_file() {
+        let episodes = read_episodes(&episodes_path)?;
+        let expected: usize = episodes.iter().map(|e| e.steps).sum();
+        let mismatch = episodes
+            .iter()
+            .find(|e| rows.iter().filter(|s| s.episode == e.episode).count() != e.steps);
+        let which = mismatch.map_or(String::new(), |e| {
+            format!(" (episode {} should have {} steps)", e.episode, e.steps)
+        });
+        let source = format!("{} gives {expected}{which}", episodes_path.display());
+        if mismatch.is_some() {
+            return Err(rows_mismatch(path, rows.len(), "step", &source));
+        }
+        require_rows(path, rows.len(), expected, "step", &source)?;
+    }
+    Ok(rows)
+}
+
+/// Parse the bytes of a `steps.csv`; `path` only names the file in errors.
+///
+/// The header is the one pegrl writes, and there is at least one row. Episodes start at 1
+/// and never decrease; within an episode the steps count 1, 2, 3 …; every number is
+/// finite.
+///
+/// # Errors
+/// [`Error::Format`] naming the file, the row and the field.
+pub fn parse_steps(bytes: &[u8], path: &Path) -> Result<Vec<StepRecord>> {
+    let rows: Vec<StepRecord> = parse_csv(bytes, path, &STEPS_HEADER, "step")?;
+    let mut previous: Option<&StepRecord> = None;
+    for (i, s) in rows.iter().enumerate() {
+        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+        let expected = match previous {
+            Some(p) if p.episode == s.episode => (p.episode, p.step + 1),
+            Some(p) if s.episode > p.episode => (s.episode, 1),
+            Some(p) => {
+                return Err(row(format!(
+                    "field `episode` is {} after {}: episodes never decrease",
+                    s.episode, p.episode
+                )));
+            }
+            None => (s.episode.max(1), 1),
+        };
+        if (s.episode, s.step) != expected {
+            return Err(row(format!(
+                "episode {} step {}, expected episode {} step {} (episodes from 1, steps 1, 2, \
+                 3 … within each)",
+                s.episode, s.step, expected.0, expected.1
+            )));
+        }
+        let values = [
+            ("depth_mm", s.depth_mm),
+            ("fx", s.fx),
+            ("fy", s.fy),
+            ("fz", s.fz),
+            ("mx", s.mx),
+            ("my", s.my),
+            ("theta_x_deg", s.theta_x_deg),
+            ("theta_y_deg", s.theta_y_deg),
+            ("reward", s.reward),
+        ];
+        require_finite(path, i + 1, &values)?;
+        previous = Some(s);
+    }
+    Ok(rows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -67,5 +341,55 @@ mod tests {
         }
         let names: Vec<_> = all.iter().map(|o| o.as_str()).collect();
         assert_eq!(names, ["success", "force_limit", "bottomed", "step_limit"]);
+    }
+
+    /// The headers written are the fields serde names, so the one writer gives the bytes a
+    /// writer deriving its header would.
+    #[test]
+    fn the_headers_are_the_records_fields() {
+        let derived = |row: &dyn erased::Row| row.header();
+        let e = EpisodeRecord {
+            episode: 1,
+            reward: -1.5,
+            steps: 3,
+            depth_mm: 31.0,
+            success: true,
+            max_force_n: 2.0,
+            outcome: Outcome::Success,
+        };
+        assert_eq!(derived(&e), EPISODES_HEADER.join(","));
+        let s = StepRecord {
+            episode: 1,
+            step: 1,
+            depth_mm: 1.0,
+            fx: 0.0,
+            fy: 0.0,
+            fz: 0.0,
+            mx: 0.0,
+            my: 0.0,
+            theta_x_deg: 0.0,
+            theta_y_deg: 0.0,
+            action: "1".into(),
+            reward: 0.0,
+        };
+        assert_eq!(derived(&s), STEPS_HEADER.join(","));
+        let path = Path::new("episodes.csv");
+        let bytes = csv_bytes(path, &EPISODES_HEADER, std::slice::from_ref(&e)).unwrap();
+        assert_eq!(parse_episodes(&bytes, path).unwrap(), [e]);
+    }
+
+    /// The header a serde CSV writer derives for a row.
+    mod erased {
+        pub trait Row {
+            fn header(&self) -> String;
+        }
+        impl<T: serde::Serialize> Row for T {
+            fn header(&self) -> String {
+                let mut w = csv::Writer::from_writer(Vec::new());
+                w.serialize(self).unwrap();
+                let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+                text.lines().next().unwrap().to_string()
+            }
+        }
     }
 }

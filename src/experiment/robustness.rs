@@ -30,28 +30,31 @@
 //! `<condition>/<method>/` for fuzzy and the constant; each holds the evaluation's resolved
 //! `config.toml` (the condition shows there), its `episodes.csv`, a `policy.txt` naming the
 //! policy file and its SHA-256 (learners), and last `DONE`, the folder's manifest
-//! ([`crate::experiment::manifest`], the evaluated policy's SHA-256 in it). `pegrl eval --policy <run>
-//! --config <that config.toml>` repeats a learner's evaluation with its steps. A folder whose
+//! ([`crate::experiment::manifest`], the evaluated policy's SHA-256 in it). An evaluation of
+//! the run's policy under that `config.toml` repeats a learner's evaluation with its steps. A folder whose
 //! manifest holds, with the same configuration and the same policy, is skipped, so an interrupted
 //! `pegrl robustness` resumes. The table, the verdicts and the figure are
 //! [`crate::report::robustness`].
 
 use crate::error::{Error, Result};
-use crate::experiment::manifest::{self, FolderKind};
-use crate::experiment::record::EpisodeRecord;
-use crate::experiment::{
-    self, EVAL_EPISODES, EVAL_SEED, ExperimentConfig, ExperimentKind, Policy, files, sweep,
+use crate::experiment::config::{
+    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, eval_config,
 };
+use crate::experiment::kind::ExperimentKind;
+use crate::experiment::layout::scan::{damaged, finished_runs};
+use crate::experiment::layout::{
+    CONFIG, DONE, EPISODES, FolderKind, POLICY_SOURCE, ROBUSTNESS_DIR, SWEEP_CSV, SWEEP_DIR,
+    seed_folder,
+};
+use crate::experiment::manifest::{self, Trust};
+use crate::experiment::policy::{Policy, load_policy, policy_path};
+use crate::experiment::record::{EpisodeRecord, read_episodes, write_episodes};
+use crate::experiment::run::{evaluate as evaluate_policy, run};
+use crate::experiment::sweep;
 use crate::io::{create_dir_all, remove_stale_temporaries, write_atomic};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// Folder of the robustness evaluations and table inside a reproduction folder.
-pub const ROBUSTNESS_DIR: &str = "robustness";
-
-/// Names the evaluated policy file and its content hash in a learner's evaluation folder.
-pub const POLICY_SOURCE: &str = "policy.txt";
 
 /// A shifted factor (or none: the training condition).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -328,7 +331,7 @@ impl Subject {
     pub fn dir(&self, out: &Path, condition: &Condition) -> PathBuf {
         let dir = out.join(condition.key()).join(self.method.name());
         match self.seed {
-            Some(seed) => dir.join(format!("seed-{seed}")),
+            Some(seed) => dir.join(seed_folder(seed)),
             None => dir,
         }
     }
@@ -379,51 +382,9 @@ pub struct RobustnessRun {
     pub missing: Vec<String>,
 }
 
-/// Why the finished folder `dir` is not to be evaluated: its `DONE` is unreadable, or its
-/// files fail its manifest. An empty `DONE` (another tool, or pegrl before manifests) is
-/// read as `compare` and `check` read it ([`manifest::verify_reproduction`]).
-fn fails_manifest(dir: &Path) -> Option<String> {
-    match manifest::read(dir) {
-        Ok(manifest::Done::Manifest(m)) => {
-            let p = manifest::problems(dir, &m);
-            (!p.is_empty()).then(|| p.join("; "))
-        }
-        Ok(_) => None,
-        Err(e) => Some(e.to_string()),
-    }
-}
-
-/// The finished run folders `dir/<kind>/seed-<k>/` (with `DONE`), by seed. A finished run
-/// whose files fail its manifest is refused: its numbers are not pegrl's own.
-fn finished_runs(dir: &Path, kind: ExperimentKind) -> Result<Vec<(u64, PathBuf)>> {
-    let kind_dir = dir.join(kind.name());
-    let Ok(entries) = std::fs::read_dir(&kind_dir) else { return Ok(Vec::new()) };
-    let mut runs = Vec::new();
-    for entry in entries {
-        let entry = entry.map_err(|e| Error::io(&kind_dir, e))?;
-        let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(seed) = name.strip_prefix("seed-").and_then(|s| s.parse::<u64>().ok()) else {
-            continue;
-        };
-        if entry.path().join(files::DONE).is_file() {
-            if let Some(why) = fails_manifest(&entry.path()) {
-                return Err(Error::Usage(format!(
-                    "{} fails its manifest ({why}): the robustness table evaluates only runs \
-                     whose files are pegrl's own; run `pegrl reproduce` on {} again",
-                    entry.path().display(),
-                    dir.display()
-                )));
-            }
-            runs.push((seed, entry.path()));
-        }
-    }
-    runs.sort();
-    Ok(runs)
-}
-
 /// Read a run folder's resolved configuration, checking that it is `kind`'s.
 fn run_config(dir: &Path, kind: ExperimentKind) -> Result<ExperimentConfig> {
-    let path = dir.join(files::CONFIG);
+    let path = dir.join(CONFIG);
     let cfg = ExperimentConfig::load(&path)?;
     if cfg.run.experiment != kind {
         return Err(Error::format(
@@ -448,12 +409,13 @@ fn fingerprint(dir: &Path, path: &Path) -> Result<(String, String)> {
 /// The subjects of the reproduction folder `dir`: every finished SARSA and DDPG run with
 /// its saved policy, fuzzy (its lowest finished seed's configuration: fuzzy learns
 /// nothing, so every seed evaluates alike), and the sweep's best constant. Methods
-/// without runs are left out and named in [`Subjects::missing`].
+/// without runs are left out and named in [`Subjects::missing`]. A run or sweep whose
+/// manifest fails is refused.
 pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
     let mut out = Vec::new();
     let mut missing = Vec::new();
     let eval = |cfg: &ExperimentConfig| {
-        let mut e = experiment::eval_config(cfg);
+        let mut e = eval_config(cfg);
         e.run.episodes = episodes;
         e
     };
@@ -464,25 +426,7 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
             missing.push(format!("{kind}: no finished run in {}", dir.join(kind.name()).display()));
         }
         for (seed, run) in runs {
-            let cfg = run_config(&run, kind)?;
-            let path = experiment::policy_path(&run, kind).expect("a learner saves a policy");
-            if !path.is_file() {
-                return Err(Error::Usage(format!(
-                    "{} is a finished run without its saved policy {}: remove the folder \
-                     and reproduce again",
-                    run.display(),
-                    path.display()
-                )));
-            }
-            let policy = experiment::load_policy(&path)?;
-            let (source, sha) = fingerprint(dir, &path)?;
-            out.push(Subject {
-                method,
-                seed: Some(seed),
-                config: eval(&cfg),
-                policy: Some((policy, source)),
-                policy_sha256: Some(sha),
-            });
+            out.push(learner(dir, method, seed, &run, &eval)?);
         }
     }
     match finished_runs(dir, ExperimentKind::Fuzzy)?.first() {
@@ -498,37 +442,70 @@ pub fn subjects(dir: &Path, episodes: usize) -> Result<Subjects> {
         }
         None => missing.push(format!("fuzzy: no finished run in {}", dir.join("fuzzy").display())),
     }
-    let sweep_dir = dir.join(experiment::reproduce::SWEEP_DIR);
-    let mut constant = None;
-    if sweep_dir.join(files::DONE).is_file() {
-        if let Some(why) = fails_manifest(&sweep_dir) {
-            return Err(Error::Usage(format!(
-                "{} fails its manifest ({why}): run `pegrl reproduce` on {} again",
-                sweep_dir.display(),
-                dir.display()
-            )));
-        }
-        let rows = sweep::read_csv(&sweep_dir.join(sweep::SWEEP_CSV))?;
-        let base = ExperimentConfig::load(&sweep_dir.join(files::CONFIG))?;
-        let best = sweep::best(&rows)
-            .ok_or_else(|| Error::format(sweep_dir.join(sweep::SWEEP_CSV), "no constant"))?;
-        let k = best.stiffness();
-        constant = Some(k);
-        let cfg = sweep::constant_config(&base, k, episodes, EVAL_SEED);
-        out.push(Subject {
-            method: Method::Constant,
-            seed: None,
-            config: cfg,
-            policy: None,
-            policy_sha256: None,
-        });
-    } else {
-        missing.push(format!(
-            "constant: no finished sweep in {} (pegrl reproduce without --no-sweep)",
-            sweep_dir.display()
+    let constant = best_constant(dir, episodes)?;
+    match &constant {
+        Some(subject) => out.push(subject.clone()),
+        None => missing.push(format!(
+            "constant: no finished sweep in {} (a reproduction without its sweep)",
+            dir.join(SWEEP_DIR).display()
+        )),
+    }
+    let constant = constant.map(|s| s.config.constant.stiffness);
+    Ok(Subjects { list: out, constant, missing })
+}
+
+/// The subject of the learner `method`'s finished run `run` of seed `seed`, evaluated
+/// under `eval` of its configuration.
+fn learner(
+    dir: &Path,
+    method: Method,
+    seed: u64,
+    run: &Path,
+    eval: &dyn Fn(&ExperimentConfig) -> ExperimentConfig,
+) -> Result<Subject> {
+    let kind = method.kind();
+    let cfg = run_config(run, kind)?;
+    let path = policy_path(run, kind).expect("a learner saves a policy");
+    if !path.is_file() {
+        return Err(Error::refused(
+            format!(
+                "{} is a finished run without its saved policy {}: remove the folder and                  reproduce again",
+                run.display(),
+                path.display()
+            ),
+            None,
         ));
     }
-    Ok(Subjects { list: out, constant, missing })
+    let policy = load_policy(&path)?;
+    let (source, sha) = fingerprint(dir, &path)?;
+    Ok(Subject {
+        method,
+        seed: Some(seed),
+        config: eval(&cfg),
+        policy: Some((policy, source)),
+        policy_sha256: Some(sha),
+    })
+}
+
+/// The subject of the best constant of the finished sweep of `dir`, if it has one.
+fn best_constant(dir: &Path, episodes: usize) -> Result<Option<Subject>> {
+    let sweep_dir = dir.join(SWEEP_DIR);
+    match manifest::trust(&sweep_dir) {
+        Trust::Unfinished => return Ok(None),
+        Trust::Damaged(why) => return Err(damaged(&sweep_dir, &why)),
+        Trust::Intact(_) | Trust::Unrecorded => {}
+    }
+    let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
+    let base = ExperimentConfig::load(&sweep_dir.join(CONFIG))?;
+    let best = sweep::best(&rows)
+        .ok_or_else(|| Error::format(sweep_dir.join(SWEEP_CSV), "no constant"))?;
+    Ok(Some(Subject {
+        method: Method::Constant,
+        seed: None,
+        config: sweep::constant_config(&base, best.stiffness(), episodes, EVAL_SEED),
+        policy: None,
+        policy_sha256: None,
+    }))
 }
 
 /// What [`subjects`] found.
@@ -553,13 +530,16 @@ fn check_same_physics(subjects: &[Subject]) -> Result<()> {
                 Some(k) => format!("{} seed {k}", s.method.name()),
                 None => s.method.name().to_string(),
             };
-            return Err(Error::Usage(format!(
-                "{} and {} ran under another task or physics (or evaluation seed): the \
-                 robustness table compares methods on the same conditions only (reproduce \
-                 the folder again, or remove the stale runs)",
-                name(first),
-                name(s)
-            )));
+            return Err(Error::refused(
+                format!(
+                    "{} and {} ran under another task or physics (or evaluation seed): the \
+                     robustness table compares methods on the same conditions only (reproduce \
+                     the folder again, or remove the stale runs)",
+                    name(first),
+                    name(s)
+                ),
+                None,
+            ));
         }
     }
     Ok(())
@@ -569,16 +549,13 @@ fn check_same_physics(subjects: &[Subject]) -> Result<()> {
 /// manifest of an evaluation of that policy, the same configuration and the same
 /// [`POLICY_SOURCE`].
 fn evaluation_finished(dir: &Path, cfg: &ExperimentConfig, subject: &Subject) -> bool {
-    let source = subject.policy.as_ref().map(|(_, s)| s.as_str());
-    let intact = manifest::damage(dir).is_none()
-        && manifest::manifest(dir).is_some_and(|m| {
-            m.kind == FolderKind::Evaluation && m.policy_sha256 == subject.policy_sha256
-        });
-    let same_config = std::fs::read_to_string(dir.join(files::CONFIG))
+    let Trust::Intact(m) = manifest::trust(dir) else { return false };
+    let intact = m.kind == FolderKind::Evaluation && m.policy_sha256 == subject.policy_sha256;
+    let same_config = std::fs::read_to_string(dir.join(CONFIG))
         .ok()
         .and_then(|t| toml::from_str::<ExperimentConfig>(&t).ok())
         .is_some_and(|written| written == *cfg);
-    let same_policy = match source {
+    let same_policy = match subject.policy.as_ref().map(|(_, s)| s.as_str()) {
         Some(s) => std::fs::read_to_string(dir.join(POLICY_SOURCE)).is_ok_and(|t| t.trim() == s),
         None => true,
     };
@@ -588,8 +565,8 @@ fn evaluation_finished(dir: &Path, cfg: &ExperimentConfig, subject: &Subject) ->
 /// Run one evaluation of `subject` under `cfg`.
 fn evaluate(cfg: &ExperimentConfig, subject: &Subject) -> Result<Vec<EpisodeRecord>> {
     let result = match &subject.policy {
-        Some((policy, _)) => experiment::evaluate(cfg, policy, &mut |_, _| {})?,
-        None => experiment::run(cfg, &mut |_, _| {})?,
+        Some((policy, _)) => evaluate_policy(cfg, policy, &mut |_, _| {})?,
+        None => run(cfg, &mut |_, _| {})?,
     };
     Ok(result.episodes)
 }
@@ -603,12 +580,11 @@ fn write_evaluation(
     episodes: &[EpisodeRecord],
 ) -> Result<()> {
     create_dir_all(dir)?;
-    let _ = std::fs::remove_file(dir.join(files::DONE));
+    let _ = std::fs::remove_file(dir.join(DONE));
     // Only the temporaries of a killed pass: anything else here is left alone.
     remove_stale_temporaries(dir);
-    write_atomic(&dir.join(files::CONFIG), cfg.to_toml().as_bytes())?;
-    let path = dir.join(files::EPISODES);
-    write_atomic(&path, &experiment::csv_bytes(episodes, &path)?)?;
+    write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
+    write_episodes(&dir.join(EPISODES), episodes)?;
     if let Some((_, source)) = &subject.policy {
         write_atomic(&dir.join(POLICY_SOURCE), format!("{source}\n").as_bytes())?;
     }
@@ -622,45 +598,69 @@ pub fn count(opts: &RobustnessOptions) -> Result<usize> {
     Ok(subjects(&opts.dir, opts.episodes)?.list.len() * CONDITIONS.len())
 }
 
-/// Evaluate every subject of `opts.dir` under every condition, in parallel, skipping the
-/// finished evaluations. `progress` is called once per evaluation, finished or run, from
-/// worker threads. Every input is checked before `DIR/robustness/` is touched.
-pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Result<RobustnessRun> {
-    if !(1..=1_000_000).contains(&opts.episodes) {
-        return Err(Error::Usage(format!(
-            "--episodes must be in [1, 1000000], got {}",
-            opts.episodes
-        )));
+/// One evaluation to do: a condition, a subject, its configuration there, and the earlier
+/// work item with the same configuration, if any.
+struct Work {
+    condition: usize,
+    subject: usize,
+    config: ExperimentConfig,
+    same_as: Option<usize>,
+}
+
+/// The subjects of `opts.dir`, checked before anything is written.
+fn checked_subjects(opts: &RobustnessOptions) -> Result<Subjects> {
+    if !(1..=MAX_EPISODES).contains(&opts.episodes) {
+        return Err(Error::argument(
+            "episodes",
+            format!("must be in [1, {MAX_EPISODES}], got {}", opts.episodes),
+        ));
     }
     if !opts.dir.is_dir() {
-        return Err(Error::Usage(format!(
-            "{} is not a reproduction folder (run pegrl reproduce --out {0} first)",
-            opts.dir.display()
-        )));
+        return Err(Error::io(
+            &opts.dir,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "not a reproduction folder"),
+        ));
     }
-    let Subjects { list: subjects, constant, missing } = subjects(&opts.dir, opts.episodes)?;
-    if subjects.is_empty() {
-        return Err(Error::Usage(format!(
-            "{} holds no finished sarsa, ddpg or fuzzy run and no sweep: nothing to evaluate \
-             ({})",
-            opts.dir.display(),
-            missing.join("; ")
-        )));
+    let subjects = subjects(&opts.dir, opts.episodes)?;
+    if subjects.list.is_empty() {
+        return Err(Error::refused(
+            format!(
+                "{} holds no finished sarsa, ddpg or fuzzy run and no sweep: nothing to evaluate \
+                 ({})",
+                opts.dir.display(),
+                subjects.missing.join("; ")
+            ),
+            None,
+        ));
     }
-    check_same_physics(&subjects)?;
-    // A training level (tilt 5–10°, μ 0.3, no bias, 3 mm) is the training condition
-    // itself: it is evaluated once and written to each of its folders.
-    let mut work = Vec::with_capacity(subjects.len() * CONDITIONS.len());
+    check_same_physics(&subjects.list)?;
+    Ok(subjects)
+}
+
+/// Every subject under every condition. A training level (tilt 5–10°, μ 0.3, no bias,
+/// 3 mm) is the training condition itself: it is evaluated once and written to each of its
+/// folders.
+fn work_list(subjects: &[Subject]) -> Result<Vec<Work>> {
+    let mut work: Vec<Work> = Vec::with_capacity(subjects.len() * CONDITIONS.len());
     for (c, condition) in CONDITIONS.iter().enumerate() {
         for (s, subject) in subjects.iter().enumerate() {
             let cfg = condition.apply(&subject.config);
             cfg.validate(&format!("<robustness {}>", condition.key()))?;
-            let same = work.iter().position(|w: &Work| w.subject == s && w.config == cfg);
+            let same = work.iter().position(|w| w.subject == s && w.config == cfg);
             work.push(Work { condition: c, subject: s, config: cfg, same_as: same });
         }
     }
+    Ok(work)
+}
+
+/// Evaluate every subject of `opts.dir` under every condition, in parallel, skipping the
+/// finished evaluations. `progress` is called once per evaluation, finished or run, from
+/// worker threads. Every input is checked before `DIR/robustness/` is touched.
+pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Result<RobustnessRun> {
+    let Subjects { list: subjects, constant, missing } = checked_subjects(opts)?;
+    let work = work_list(&subjects)?;
     let out = opts.dir.join(ROBUSTNESS_DIR);
-    experiment::prepare_out_dir(&out)?;
+    crate::io::prepare_out_dir(&out)?;
     let ran = AtomicUsize::new(0);
     let dir_of = |w: &Work| subjects[w.subject].dir(&out, &CONDITIONS[w.condition]);
     let finished = |w: &Work| evaluation_finished(&dir_of(w), &w.config, &subjects[w.subject]);
@@ -672,7 +672,7 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
             }
             let dir = dir_of(w);
             let episodes = if finished(w) {
-                experiment::read_episodes(&dir.join(files::EPISODES))?
+                read_episodes(&dir.join(EPISODES))?
             } else {
                 ran.fetch_add(1, Ordering::Relaxed);
                 let subject = &subjects[w.subject];
@@ -684,18 +684,14 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
             Ok(Some(episodes))
         })
         .collect::<Result<_>>()?;
-    let mut evaluations = Vec::with_capacity(work.len());
-    for w in &work {
+    let mut evaluations: Vec<Evaluation> = Vec::with_capacity(work.len());
+    for (w, episodes) in work.iter().zip(unique) {
         let subject = &subjects[w.subject];
-        let episodes = match w.same_as {
-            None => unique[evaluations.len()].clone().expect("evaluated above"),
-            Some(i) => {
-                let episodes = evaluations
-                    .iter()
-                    .map(|e: &Evaluation| &e.episodes)
-                    .nth(i)
-                    .expect("an earlier evaluation")
-                    .clone();
+        let episodes = match (w.same_as, episodes) {
+            (None, Some(episodes)) => episodes,
+            (same, _) => {
+                let i = same.expect("evaluated above, or the same as an earlier one");
+                let episodes = evaluations[i].episodes.clone();
                 if !finished(w) {
                     write_evaluation(&dir_of(w), &w.config, subject, &episodes)?;
                 }
@@ -712,15 +708,6 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
         });
     }
     Ok(RobustnessRun { evaluations, ran: ran.into_inner(), constant, missing })
-}
-
-/// One evaluation to do: a condition, a subject, its configuration there, and the earlier
-/// work item with the same configuration, if any.
-struct Work {
-    condition: usize,
-    subject: usize,
-    config: ExperimentConfig,
-    same_as: Option<usize>,
 }
 
 #[cfg(test)]

@@ -12,19 +12,21 @@
 
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::record::EpisodeRecord;
-use crate::experiment::{ExperimentConfig, ExperimentKind, run};
+use crate::experiment::config::{EVAL_EPISODES, EVAL_SEED, ExperimentConfig};
+use crate::experiment::config_file;
+use crate::experiment::kind::ExperimentKind;
+use crate::experiment::layout::{CONFIG, FolderKind, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR};
+use crate::experiment::manifest::{self, Depends, Trust};
+use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
+use crate::experiment::record::{
+    EpisodeRecord, csv_bytes, read_csv as read_rows_of, require_finite,
+};
+use crate::experiment::reproduce::shard::Shard;
+use crate::experiment::run::run;
 use crate::io::write_atomic;
-use crate::report::plot::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
-
-/// File name of the sweep's table.
-pub const SWEEP_CSV: &str = "sweep.csv";
-
-/// Stem of the sweep's heat map (`sweep.png`, `sweep.svg`).
-pub const SWEEP_FIGURE: &str = "sweep";
+use std::path::{Path, PathBuf};
 
 /// The columns of `sweep.csv`.
 pub const SWEEP_CSV_HEADER: [&str; 11] = [
@@ -99,23 +101,24 @@ impl SweepRow {
 }
 
 /// Check a stiffness grid: non-empty, finite, strictly increasing, inside the config's
-/// `continuous.stiffness_range`. `flag` names the option in the message.
-pub fn validate_grid(grid: &[f64], base: &ExperimentConfig, flag: &str) -> Result<()> {
+/// `continuous.stiffness_range`. `argument` names the grid in the error
+/// ([`Error::Argument`]).
+pub fn validate_grid(grid: &[f64], base: &ExperimentConfig, argument: &'static str) -> Result<()> {
     let [lo, hi] = base.continuous.stiffness_range;
     if grid.is_empty() {
-        return Err(Error::Usage(format!(
-            "{flag}: the grid is empty; give stiffnesses like 0.1,1,4"
-        )));
+        return Err(Error::argument(argument, "the grid is empty; give stiffnesses like 0.1,1,4"));
     }
     if let Some(k) = grid.iter().find(|k| !(k.is_finite() && lo <= **k && **k <= hi)) {
-        return Err(Error::Usage(format!(
-            "{flag}: {k} is outside continuous.stiffness_range [{lo}, {hi}]"
-        )));
+        return Err(Error::argument(
+            argument,
+            format!("{k} is outside continuous.stiffness_range [{lo}, {hi}]"),
+        ));
     }
     if grid.windows(2).any(|w| w[0] >= w[1]) {
-        return Err(Error::Usage(format!(
-            "{flag}: the grid must be strictly increasing, got {grid:?}"
-        )));
+        return Err(Error::argument(
+            argument,
+            format!("the grid must be strictly increasing, got {grid:?}"),
+        ));
     }
     Ok(())
 }
@@ -132,7 +135,7 @@ pub fn grid_of(rows: &[SweepRow]) -> Vec<f64> {
 /// overlay at `overlay` laid over them, `episodes` episodes per constant and seed `seed`,
 /// validated (errors name the overlay). `pegrl sweep` and `pegrl reproduce` both build it.
 pub fn base_config(overlay: Option<&Path>, episodes: usize, seed: u64) -> Result<ExperimentConfig> {
-    let base = crate::experiment::config_file::resolve(Some(ExperimentKind::Constant), overlay)?;
+    let base = config_file::resolve(Some(ExperimentKind::Constant), overlay)?;
     let cfg = constant_config(&base, base.constant.stiffness, episodes, seed);
     let file = overlay.map_or("<defaults>".to_string(), |p| p.display().to_string());
     cfg.validate(&file)?;
@@ -147,7 +150,7 @@ pub fn sweep(
     grid: &[f64],
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepRow>> {
-    validate_grid(grid, base, "--grid")?;
+    validate_grid(grid, base, "grid")?;
     sweep_cells(base, &cells(grid), progress)
 }
 
@@ -218,84 +221,73 @@ pub fn best<'a>(rows: impl IntoIterator<Item = &'a SweepRow>) -> Option<&'a Swee
     best
 }
 
-/// The CSV text of the sweep.
-pub fn to_csv(rows: &[SweepRow], path: &Path) -> Result<Vec<u8>> {
-    let mut writer = csv::Writer::from_writer(Vec::new());
-    for row in rows {
-        writer.serialize(row).map_err(|e| Error::format(path, e.to_string()))?;
-    }
-    writer.into_inner().map_err(|e| Error::format(path, e.to_string()))
+/// The best row with one stiffness on every axis (SARSA's kind of action), as [`best`].
+pub fn best_uniform(rows: &[SweepRow]) -> Option<&SweepRow> {
+    best(rows.iter().filter(|r| r.is_uniform()))
 }
 
-/// Read `sweep.csv`, checking the header, the values and that the rows form a full cube.
-pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
-    let mut reader =
-        csv::Reader::from_path(path).map_err(|e| Error::format(path, e.to_string()))?;
-    let header = reader.headers().map_err(|e| Error::format(path, e.to_string()))?.clone();
-    if header.iter().ne(SWEEP_CSV_HEADER) {
-        return Err(Error::format(
-            path,
-            format!(
-                "header must be {}, got {}",
-                SWEEP_CSV_HEADER.join(","),
-                header.iter().collect::<Vec<_>>().join(",")
-            ),
+/// The CSV text of the sweep.
+pub fn to_csv(rows: &[SweepRow], path: &Path) -> Result<Vec<u8>> {
+    csv_bytes(path, &SWEEP_CSV_HEADER, rows)
+}
+
+/// Read the rows of a `sweep.csv`, checking the header and every row: finite values,
+/// `success_rate` in [0, 1], successes plus the failures adding up to `episodes`,
+/// `mean_steps` ≥ 1, `max_force_n` ≥ 0, one episode count for every row. A shard's part
+/// of a sweep is read with it.
+pub fn read_rows(path: &Path) -> Result<Vec<SweepRow>> {
+    let rows: Vec<SweepRow> = read_rows_of(path, &SWEEP_CSV_HEADER, "constant")?;
+    for (i, row) in rows.iter().enumerate() {
+        check_row(path, i + 1, row, rows[0].episodes)?;
+    }
+    Ok(rows)
+}
+
+/// The checks of one row (`n`, from 1) of [`read_rows`]; `episodes` is row 1's count.
+fn check_row(path: &Path, n: usize, row: &SweepRow, episodes: usize) -> Result<()> {
+    let values = [
+        ("k1", row.k1),
+        ("k2", row.k2),
+        ("k3", row.k3),
+        ("success_rate", row.success_rate),
+        ("mean_steps", row.mean_steps),
+        ("mean_reward", row.mean_reward),
+        ("max_force_n", row.max_force_n),
+    ];
+    require_finite(path, n, &values)?;
+    let refused = |message: String| Err(Error::format(path, format!("row {n}: {message}")));
+    if row.episodes == 0 {
+        return refused("field `episodes` is 0: a constant runs at least one episode".into());
+    }
+    let outcomes = row.force_limit + row.bottomed + row.step_limit;
+    let successes = row.success_rate * row.episodes as f64;
+    if !(0.0..=1.0).contains(&row.success_rate)
+        || outcomes > row.episodes
+        || (successes + outcomes as f64 - row.episodes as f64).abs() > 1e-6 * row.episodes as f64
+        || row.mean_steps < 1.0
+        || row.max_force_n < 0.0
+    {
+        return refused(format!(
+            "success_rate in [0, 1], and successes plus force_limit, bottomed and step_limit \
+             must add up to episodes ({}), mean_steps ≥ 1, max_force_n ≥ 0",
+            row.episodes
         ));
     }
-    let mut rows = Vec::new();
-    for (i, row) in reader.deserialize::<SweepRow>().enumerate() {
-        let row = row.map_err(|e| Error::format(path, format!("row {}: {e}", i + 1)))?;
-        let values = [
-            row.k1,
-            row.k2,
-            row.k3,
-            row.success_rate,
-            row.mean_steps,
-            row.mean_reward,
-            row.max_force_n,
-        ];
-        if values.iter().any(|v| !v.is_finite()) || row.episodes == 0 {
-            return Err(Error::format(
-                path,
-                format!("row {}: values must be finite, episodes > 0", i + 1),
-            ));
-        }
-        let outcomes = row.force_limit + row.bottomed + row.step_limit;
-        let successes = row.success_rate * row.episodes as f64;
-        if !(0.0..=1.0).contains(&row.success_rate)
-            || outcomes > row.episodes
-            || (successes + outcomes as f64 - row.episodes as f64).abs()
-                > 1e-6 * row.episodes as f64
-            || row.mean_steps < 1.0
-            || row.max_force_n < 0.0
-        {
-            return Err(Error::format(
-                path,
-                format!(
-                    "row {}: success_rate in [0, 1], and successes plus force_limit, bottomed \
-                     and step_limit must add up to episodes ({}), mean_steps ≥ 1, max_force_n \
-                     ≥ 0",
-                    i + 1,
-                    row.episodes
-                ),
-            ));
-        }
-        if let Some(first) = rows.first().map(|r: &SweepRow| r.episodes)
-            && row.episodes != first
-        {
-            return Err(Error::format(
-                path,
-                format!(
-                    "row {}: {} episodes, row 1 has {first}: one sweep, one episode count",
-                    i + 1,
-                    row.episodes
-                ),
-            ));
-        }
-        rows.push(row);
+    if row.episodes != episodes {
+        return refused(format!(
+            "{} episodes, row 1 has {episodes}: one sweep, one episode count",
+            row.episodes
+        ));
     }
+    Ok(())
+}
+
+/// Read `sweep.csv` ([`read_rows`]), checking too that the rows form the full cube of
+/// their grid, each cell exactly once.
+pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
+    let rows = read_rows(path)?;
     let grid = grid_of(&rows);
-    if rows.is_empty() || rows.len() != grid.len().pow(3) {
+    if rows.len() != grid.len().pow(3) {
         return Err(Error::format(
             path,
             format!("{} rows do not form a full K1 × K2 × K3 grid", rows.len()),
@@ -382,6 +374,171 @@ pub fn heat_map(rows: &[SweepRow]) -> HeatMap {
     }
 }
 
+/// What `pegrl sweep` is asked for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepOptions {
+    /// The stiffness grid (default: the configuration's `discrete.stiffness_actions`).
+    pub grid: Option<Vec<f64>>,
+    /// Episodes per constant.
+    pub episodes: usize,
+    /// Seed of the start poses and the sensor.
+    pub seed: u64,
+    /// An experiment file whose physics and task the constants run under.
+    pub overlay: Option<PathBuf>,
+    /// The sweep folder (default `runs/sweep`).
+    pub out: Option<PathBuf>,
+    /// Replace a sweep already in the folder (only the files pegrl wrote there).
+    pub replace: bool,
+}
+
+impl SweepOptions {
+    /// The default grid, episodes and seed of a sweep on the held-out evaluation starts.
+    pub fn new() -> Self {
+        SweepOptions {
+            grid: None,
+            episodes: EVAL_EPISODES,
+            seed: EVAL_SEED,
+            overlay: None,
+            out: None,
+            replace: false,
+        }
+    }
+
+    /// The sweep folder.
+    pub fn out_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| PathBuf::from(SWEEP_OUT_DIR))
+    }
+
+    /// The configuration and the grid, both checked before anything is written.
+    pub fn resolve(&self) -> Result<(ExperimentConfig, Vec<f64>)> {
+        config_file::require_no_experiment(
+            self.overlay.as_deref(),
+            "a sweep runs the constant experiment (its physics and task are taken from the file)",
+        )?;
+        let cfg = base_config(self.overlay.as_deref(), self.episodes, self.seed)?;
+        let grid = self.grid.clone().unwrap_or_else(|| cfg.discrete.stiffness_actions.clone());
+        validate_grid(&grid, &cfg, "grid")?;
+        Ok((cfg, grid))
+    }
+}
+
+impl SweepOptions {
+    /// Resolve, check, and run the sweep into its folder ([`run_sweep`]); the folder and
+    /// the rows. `progress` is called once per constant.
+    pub fn run(&self, progress: &(dyn Fn() + Sync)) -> Result<(PathBuf, Vec<SweepRow>)> {
+        let (cfg, grid) = self.resolve()?;
+        let out = self.out_dir();
+        crate::io::prepare_out_dir(&out)?;
+        let rows = run_sweep(&out, &cfg, &grid, self.replace, progress)?;
+        Ok((out, rows))
+    }
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions::new()
+    }
+}
+
+/// Whether `dir` holds the finished sweep of `cfg` over `grid`: intact, written under this
+/// machine's [`Depends`], of the same configuration and grid.
+pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool {
+    let Trust::Intact(m) = manifest::trust(dir) else { return false };
+    let same_config = ExperimentConfig::load(&dir.join(CONFIG)).is_ok_and(|c| c == *cfg);
+    let same_grid = read_csv(&dir.join(SWEEP_CSV)).is_ok_and(|rows| {
+        grid_of(&rows) == grid && rows.iter().all(|r| r.episodes == cfg.run.episodes)
+    });
+    m.depends == Depends::current() && same_config && same_grid
+}
+
+/// Run the sweep of `cfg` over `grid` into `dir`: `config.toml`, `sweep.csv`, the heat map,
+/// then the `DONE` manifest. `dir` is claimed first ([`crate::experiment::claim::claim`]):
+/// files pegrl does not write in a sweep folder are refused, and a sweep already there is
+/// replaced only when `replace`. `progress` is called once per constant.
+pub fn run_sweep(
+    dir: &Path,
+    cfg: &ExperimentConfig,
+    grid: &[f64],
+    replace: bool,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<SweepRow>> {
+    crate::experiment::claim::claim(dir, FolderKind::Sweep, replace, None)?;
+    let rows = sweep(cfg, grid, progress)?;
+    write_folder(dir, cfg, &rows, true)?;
+    Ok(rows)
+}
+
+/// Write a sweep folder: `config.toml`, `sweep.csv` (with the heat map when `figure`: a
+/// shard's part has none), then `DONE`.
+fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], figure: bool) -> Result<()> {
+    write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
+    if figure {
+        write(dir, rows)?;
+    } else {
+        let csv_path = dir.join(SWEEP_CSV);
+        write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
+    }
+    manifest::write(dir, FolderKind::Sweep, None)?;
+    Ok(())
+}
+
+/// The constants of the sweep over `grid` that `shard` runs: those at positions p of
+/// [`cells`] with p mod N = I − 1, as for the jobs.
+pub fn part_cells(grid: &[f64], shard: Shard) -> Vec<[f64; 3]> {
+    let cells = cells(grid);
+    cells.into_iter().enumerate().filter(|(p, _)| shard.contains(*p)).map(|(_, k)| k).collect()
+}
+
+/// The folder of `shard`'s part of the sweep inside the reproduction folder `out`.
+pub fn part_dir(out: &Path, shard: Shard) -> PathBuf {
+    crate::experiment::layout::sweep_part_dir(out, shard.index, shard.count)
+}
+
+/// The rows of the part of the sweep in `dir` if it is finished with its manifest intact
+/// (a part is pegrl's own, so an empty `DONE` is not enough), of `cfg` and of exactly the
+/// constants `cells`.
+pub fn read_part(dir: &Path, cfg: &ExperimentConfig, cells: &[[f64; 3]]) -> Option<Vec<SweepRow>> {
+    if !matches!(manifest::trust(dir), Trust::Intact(_)) {
+        return None;
+    }
+    if ExperimentConfig::load(&dir.join(CONFIG)).ok()? != *cfg {
+        return None;
+    }
+    let rows = read_rows(&dir.join(SWEEP_CSV)).ok()?;
+    let same =
+        rows.len() == cells.len() && rows.iter().zip(cells).all(|(r, k)| r.stiffness() == *k);
+    same.then_some(rows)
+}
+
+/// Run `shard`'s part of the sweep of `cfg` over `grid` into its folder of the reproduction
+/// folder `out`: `config.toml`, `sweep.csv` with its rows only, the `DONE` manifest.
+pub fn run_part(
+    out: &Path,
+    cfg: &ExperimentConfig,
+    grid: &[f64],
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<()> {
+    let dir = part_dir(out, shard);
+    crate::experiment::claim::claim(&dir, FolderKind::Sweep, true, None)?;
+    let rows = sweep_cells(cfg, &part_cells(grid, shard), progress)?;
+    write_folder(&dir, cfg, &rows, false)
+}
+
+/// Write the whole sweep of `cfg` into `dir` from the rows of its parts, put back in the
+/// order of the whole grid `grid`: the same bytes as an unsharded sweep.
+pub fn assemble(
+    dir: &Path,
+    cfg: &ExperimentConfig,
+    grid: &[f64],
+    mut rows: Vec<SweepRow>,
+) -> Result<()> {
+    let order = cells(grid);
+    rows.sort_by_key(|r| order.iter().position(|k| *k == r.stiffness()));
+    crate::experiment::claim::claim(dir, FolderKind::Sweep, true, None)?;
+    write_folder(dir, cfg, &rows, true)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -420,10 +577,11 @@ mod tests {
             (vec![f64::NAN], "outside"),
             (vec![9.0], "outside"),
         ] {
-            let e = validate_grid(&grid, &base, "--grid").unwrap_err().to_string();
-            assert!(e.contains("--grid") && e.contains(needle), "{grid:?}: {e}");
+            let e = validate_grid(&grid, &base, "grid").unwrap_err();
+            assert!(matches!(e, Error::Argument { argument: "grid", .. }), "{e:?}");
+            assert!(e.to_string().contains(needle), "{grid:?}: {e}");
         }
-        validate_grid(&[0.1, 1.0, 4.0], &base, "--grid").unwrap();
+        validate_grid(&[0.1, 1.0, 4.0], &base, "grid").unwrap();
     }
 
     #[test]

@@ -8,8 +8,22 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::record::EpisodeRecord;
+use crate::seeding::{self, Stream};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
+
+/// Bootstrap resamples behind every interval of Table 3, of the robustness table and of the
+/// aggregate figures' bands.
+pub const TABLE_RESAMPLES: usize = 2000;
+
+/// Confidence of every such interval.
+pub const TABLE_CONFIDENCE: f64 = 0.95;
+
+/// The generator of bootstrap stream `purpose` ([`Stream::Bootstrap`] of run seed 0). Each
+/// table cell and figure has its own `purpose`, so adding one never shifts the others.
+pub fn bootstrap_rng(purpose: u64) -> seeding::Rng {
+    seeding::rng(0, Stream::Bootstrap, purpose)
+}
 
 /// Arithmetic mean; NaN for an empty sample.
 pub fn mean(sample: &[f64]) -> f64 {

@@ -93,3 +93,20 @@ pub fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     }
     out
 }
+
+/// The smallest reproduction with every part a folder can have, run by the binary:
+/// `pegrl reproduce` of every experiment for 1 seed of 2 episodes, a sweep of the one
+/// constant K = 1 and no robustness table, into `dir` (from `root`), with `extra` flags
+/// (other seeds, a shard, `--config`, another sweep); its stdout. The one such helper of
+/// the test files.
+pub fn tiny_reproduction(root: &Path, dir: &Path, extra: &[&str]) -> String {
+    let mut args = vec!["reproduce", "--episodes", "2", "--no-robustness", "--out", s(dir)];
+    if !extra.contains(&"--seeds") {
+        args.extend(["--seeds", "1"]);
+    }
+    if !extra.iter().any(|a| matches!(*a, "--sweep-grid" | "--no-sweep")) {
+        args.extend(["--sweep-grid", "1"]);
+    }
+    args.extend_from_slice(extra);
+    ok(pegrl(root, &args), &args.join(" "))
+}

@@ -1,0 +1,375 @@
+//! The command line: every command's arguments, the groups several of them share
+//! (flattened), and the parsers of the values clap does not know. Each flag's range is the
+//! library's own constant, so that the command line and the library refuse the same values.
+
+use clap::{Args, Parser, Subcommand};
+use pegrl::experiment::config::{EVAL_EPISODES, EVAL_SEED, MAX_EPISODES, MAX_SEED};
+use pegrl::experiment::kind::ExperimentKind;
+use pegrl::experiment::layout::REPRODUCE_DIR;
+use pegrl::experiment::reproduce::{MAX_SEEDS, Shard};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// The largest value of an episode-count flag.
+const EPISODES: u64 = MAX_EPISODES as u64;
+/// The largest value of a seed-count flag.
+const SEEDS: u64 = MAX_SEEDS as u64;
+
+#[derive(Parser)]
+#[command(
+    name = "pegrl",
+    version,
+    about = "Peg-in-hole insertion with variable admittance control and reinforcement learning (Li, Yuan & Niu 2022)"
+)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Command,
+    /// Worker threads of the parallel work of sweep, reproduce, robustness and check
+    /// (default: SLURM_CPUS_PER_TASK if set, else the CPUs this process may use); the
+    /// other commands run on one thread and read neither.
+    #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    pub(crate) threads: Option<u64>,
+    /// Say on stderr how many worker threads a parallel command runs, and where that
+    /// number came from.
+    #[arg(long, short, global = true)]
+    pub(crate) verbose: bool,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum Command {
+    /// Run one experiment into runs/<experiment>/seed-<seed>/ (or --out).
+    Run(RunArgs),
+    /// Run a saved policy greedily, without learning, possibly under another start
+    /// distribution, into eval/ beside the policy (or --out), under the config.toml beside
+    /// it (or --config). An evaluation already there is replaced only when it is of the
+    /// same policy and configuration; anything else needs --force, and a training run is
+    /// always refused.
+    Eval(EvalArgs),
+    /// Identify payload and sensor bias (gravity compensation, paper Fig. 11), into
+    /// runs/calibration/ (or --out).
+    Calibrate(CalibrateArgs),
+    /// Every constant stiffness (K1, K2, K3) on a grid, on the held-out start poses of
+    /// `pegrl eval`: the honest baseline of every learned stiffness, into runs/sweep/ (or
+    /// --out).
+    Sweep(SweepArgs),
+    /// Every experiment for N seeds, in parallel; the sweep, aggregate figures, Table 3 and
+    /// the robustness table. --config is laid over every experiment's defaults, so it must
+    /// not set run.experiment.
+    Reproduce(ReproduceArgs),
+    /// Table 3 and the aggregate figures of a sharded reproduction, once every shard has
+    /// finished; runs nothing, and refuses, naming them, while jobs are missing.
+    Merge(FolderArg),
+    /// Every saved policy, fuzzy and the sweep's best constant under shifted starts and
+    /// physics, one factor at a time: the robustness table, the paper's claims, a figure.
+    Robustness(RobustnessArgs),
+    /// Table 3 from a reproduction folder, beside the paper's rows: printed (compact on a
+    /// terminal, else Markdown), then written to table3.md (with all its notes) and
+    /// table3.csv in the folder.
+    Compare(FolderArg),
+    /// Regression guard: reproduce with fixed seeds and check every metric's bounds
+    /// (--config is laid over every experiment's defaults).
+    Check(CheckArgs),
+    /// Print the resolved configuration of an experiment: the built-in defaults, or
+    /// `--config` laid over them (`experiments/defaults.toml` is this output for constant).
+    Config(ConfigArgs),
+}
+
+/// The experiment file of a command.
+#[derive(Args)]
+pub(crate) struct OverlayArg {
+    /// Experiment file laid over the built-in defaults: only the fields it changes.
+    #[arg(long)]
+    pub(crate) config: Option<PathBuf>,
+}
+
+/// The output folder of a command that writes one folder, and whether to replace it.
+#[derive(Args)]
+pub(crate) struct OutputArgs {
+    /// Output folder (default: the command's own, named above).
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Replace what pegrl wrote in the folder (those files only: any other file there is
+    /// refused, never removed).
+    #[arg(long)]
+    pub(crate) force: bool,
+}
+
+/// The episodes of each evaluation of a command that evaluates on the held-out starts.
+#[derive(Args)]
+pub(crate) struct EvaluationEpisodes {
+    /// Episodes of each evaluation (of the policy, of each constant, of each method and
+    /// level), from the evaluation seed.
+    #[arg(long, default_value_t = EVAL_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    pub(crate) episodes: u64,
+}
+
+/// The reproduction folder a command reads.
+#[derive(Args)]
+pub(crate) struct FolderArg {
+    /// Reproduction folder.
+    #[arg(default_value = REPRODUCE_DIR)]
+    pub(crate) dir: PathBuf,
+}
+
+#[derive(Args)]
+pub(crate) struct RunArgs {
+    /// The experiment.
+    #[arg(value_enum)]
+    pub(crate) experiment: ExperimentKind,
+    /// Number of episodes (default: the paper's figure, 30; ddpg 50).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    pub(crate) episodes: Option<u64>,
+    /// Seed of every random stream.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
+    pub(crate) seed: Option<u64>,
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    #[command(flatten)]
+    pub(crate) output: OutputArgs,
+    /// (constant only) The constant stiffness K1 (x, y), K2 (z), K3 (rotation), as DDPG's
+    /// action, e.g. 4,1,0.1; each within continuous.stiffness_range.
+    #[arg(long, value_name = "K1,K2,K3")]
+    pub(crate) stiffness: Option<StiffnessList>,
+}
+
+#[derive(Args)]
+pub(crate) struct SweepArgs {
+    /// The stiffness grid A, increasing; every (K1, K2, K3) in A³ is run (default: the
+    /// configuration's discrete.stiffness_actions, the paper's {0.1, 1, 1.5, 2, 4}).
+    #[arg(long, value_name = "K,K,…")]
+    pub(crate) grid: Option<StiffnessList>,
+    #[command(flatten)]
+    pub(crate) episodes: EvaluationEpisodes,
+    /// Seed of the start poses and the sensor: that of `pegrl eval`'s default evaluation,
+    /// so the sweep and every saved policy's evaluation see the same starts.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED), default_value_t = EVAL_SEED)]
+    pub(crate) seed: u64,
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    #[command(flatten)]
+    pub(crate) output: OutputArgs,
+}
+
+#[derive(Args)]
+pub(crate) struct EvalArgs {
+    /// policy.qtable (position, SARSA), actor.txt (DDPG), or a run folder holding one.
+    #[arg(long)]
+    pub(crate) policy: PathBuf,
+    #[command(flatten)]
+    pub(crate) episodes: EvaluationEpisodes,
+    /// Seed of the evaluation's random streams (default: 1 000 000, the held-out start set
+    /// that every default evaluation and `pegrl sweep` share; no training seed reaches it).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
+    pub(crate) seed: Option<u64>,
+    /// Initial tilt range, degrees.
+    #[arg(long, value_name = "A..B")]
+    pub(crate) tilt_deg: Option<Range>,
+    /// Initial lateral offset range, mm.
+    #[arg(long, value_name = "A..B")]
+    pub(crate) offset_mm: Option<Range>,
+    // The file defaults to the config.toml beside the policy (the command's description).
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    #[command(flatten)]
+    pub(crate) output: OutputArgs,
+}
+
+#[derive(Args)]
+pub(crate) struct CalibrateArgs {
+    /// Seed of the calibration poses and the sensor noise.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED), default_value_t = 1)]
+    pub(crate) seed: u64,
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    #[command(flatten)]
+    pub(crate) output: OutputArgs,
+}
+
+#[derive(Args)]
+pub(crate) struct ReproduceArgs {
+    /// Number of seeds (1..=N).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=SEEDS))]
+    pub(crate) seeds: u64,
+    /// Output folder.
+    #[arg(long, default_value = REPRODUCE_DIR)]
+    pub(crate) out: PathBuf,
+    /// Run only shard I of N (1-based), e.g. 2/8, or `slurm` for the array task's
+    /// (SLURM_ARRAY_TASK_ID of SLURM_ARRAY_TASK_COUNT); each shard runs 1/N of the sweep too.
+    #[arg(long, value_name = "I/N|slurm")]
+    pub(crate) shard: Option<Shard>,
+    /// Episodes of every training run (default: each experiment's own); the evaluations and
+    /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1, and
+    /// --no-robustness).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    pub(crate) episodes: Option<u64>,
+    // Laid over every experiment's defaults, so it must not set run.experiment.
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    /// The constant-stiffness sweep's grid (default: discrete.stiffness_actions).
+    #[arg(long, value_name = "K,K,…", conflicts_with = "no_sweep")]
+    pub(crate) sweep_grid: Option<StiffnessList>,
+    /// Run no constant-stiffness sweep (a finished sweep already in the folder still gives
+    /// Table 3 its baseline rows).
+    #[arg(long)]
+    pub(crate) no_sweep: bool,
+    /// Run no robustness table after the sweep (`pegrl robustness DIR` makes it later).
+    #[arg(long)]
+    pub(crate) no_robustness: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct RobustnessArgs {
+    #[command(flatten)]
+    pub(crate) folder: FolderArg,
+    #[command(flatten)]
+    pub(crate) episodes: EvaluationEpisodes,
+}
+
+#[derive(Args)]
+pub(crate) struct CheckArgs {
+    /// Expectations file.
+    #[arg(long, default_value = "experiments/expectations.toml")]
+    pub(crate) expect: PathBuf,
+    /// Reproduction folder, filled with what is missing, then checked (default: a finished
+    /// runs/reproduce of the same configuration and seeds, reused as it is, else runs/check).
+    #[arg(long)]
+    pub(crate) dir: Option<PathBuf>,
+    /// Seeds (default: the expectations file's).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=SEEDS))]
+    pub(crate) seeds: Option<u64>,
+    /// Check the folder as it is, without running what is missing or stale.
+    #[arg(long)]
+    pub(crate) reuse: bool,
+    // Laid over every experiment's defaults (a broken `[sarsa] epsilon = 1.0` shows the
+    // guard fail, in a --dir of its own).
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+}
+
+#[derive(Args)]
+pub(crate) struct ConfigArgs {
+    /// The experiment (default: the file's run.experiment, else constant).
+    #[arg(value_enum)]
+    pub(crate) experiment: Option<ExperimentKind>,
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    /// Write `experiments/defaults.toml`'s text (units header and all) instead of the bare
+    /// configuration.
+    #[arg(long)]
+    pub(crate) reference: bool,
+}
+
+/// A closed interval `A..B` of finite numbers with A ≤ B, as the range flags take it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Range {
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+}
+
+impl FromStr for Range {
+    type Err = String;
+
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        let bad = || format!("expected A..B with finite numbers A ≤ B, e.g. 2..4, got `{text}`");
+        let (a, b) = text.split_once("..").ok_or_else(bad)?;
+        let lo: f64 = a.trim().parse().map_err(|_| bad())?;
+        let hi: f64 = b.trim().parse().map_err(|_| bad())?;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(bad());
+        }
+        Ok(Range { lo, hi })
+    }
+}
+
+impl From<Range> for [f64; 2] {
+    fn from(r: Range) -> Self {
+        [r.lo, r.hi]
+    }
+}
+
+/// A comma-separated list of stiffnesses, each a finite number > 0 (N/mm or N·m/rad).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct StiffnessList(pub(crate) Vec<f64>);
+
+impl FromStr for StiffnessList {
+    type Err = String;
+
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        let values: Vec<f64> = text
+            .split(',')
+            .map(|p| {
+                let p = p.trim();
+                match p.parse::<f64>() {
+                    Ok(k) if k.is_finite() && k > 0.0 => Ok(k),
+                    _ => Err(format!("`{p}` is not a stiffness: expected a finite number > 0")),
+                }
+            })
+            .collect::<std::result::Result<_, _>>()?;
+        Ok(StiffnessList(values))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_parse_with_spaces_and_equal_ends() {
+        assert_eq!("2..4".parse(), Ok(Range { lo: 2.0, hi: 4.0 }));
+        assert_eq!(" -1.5 .. 0 ".parse(), Ok(Range { lo: -1.5, hi: 0.0 }));
+        assert_eq!("3..3".parse(), Ok(Range { lo: 3.0, hi: 3.0 }));
+    }
+
+    #[test]
+    fn bad_ranges_say_what_is_expected_and_echo_the_text() {
+        for text in ["5", "4..2", "a..3", "1..", "..1", "nan..1", "1..inf", "1...2"] {
+            let e = text.parse::<Range>().unwrap_err();
+            assert!(e.contains("A..B") && e.contains("A ≤ B"), "{text}: {e}");
+            assert!(e.contains(&format!("`{text}`")), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_flags_reach_their_parsers() {
+        let e = Cli::try_parse_from(["pegrl", "eval", "--policy", "p", "--offset-mm", "2..1"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("--offset-mm") && e.contains("`2..1`"), "{e}");
+        let e = Cli::try_parse_from(["pegrl", "reproduce", "--shard", "4/3"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("--shard") && e.contains("1 ≤ I ≤ N"), "{e}");
+        let e = Cli::try_parse_from(["pegrl", "run", "walk"]).err().unwrap().to_string();
+        assert!(e.contains("walk") && e.contains("sarsa"), "{e}");
+        assert!(Cli::try_parse_from(["pegrl", "reproduce", "--shard", "2/3"]).is_ok());
+        let e = Cli::try_parse_from(["pegrl", "reproduce", "--seeds", "10001"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("--seeds") && e.contains("10000"), "{e}");
+    }
+
+    /// The flattened groups give every command that writes a folder the same --out and
+    /// --force, and every command that reads an overlay the same --config.
+    #[test]
+    fn the_shared_groups_parse_alike_in_every_command() {
+        for command in ["run constant", "sweep", "calibrate", "eval --policy p"] {
+            let mut args: Vec<&str> = vec!["pegrl"];
+            args.extend(command.split(' '));
+            args.extend(["--out", "o", "--force", "--config", "c.toml"]);
+            let cli = Cli::try_parse_from(&args).unwrap_or_else(|e| panic!("{command}: {e}"));
+            let (output, overlay) = match cli.command {
+                Command::Run(a) => (a.output, a.overlay),
+                Command::Sweep(a) => (a.output, a.overlay),
+                Command::Calibrate(a) => (a.output, a.overlay),
+                Command::Eval(a) => (a.output, a.overlay),
+                _ => unreachable!("only commands with an output folder are listed"),
+            };
+            assert_eq!(output.out, Some(PathBuf::from("o")), "{command}");
+            assert!(output.force, "{command}");
+            assert_eq!(overlay.config, Some(PathBuf::from("c.toml")), "{command}");
+        }
+    }
+}

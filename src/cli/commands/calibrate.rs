@@ -1,0 +1,18 @@
+//! `pegrl calibrate`: gravity compensation, paper Fig. 11.
+
+use crate::cli::args::CalibrateArgs;
+use crate::cli::output::say;
+use pegrl::error::Result;
+use pegrl::experiment::calibration::CalibrateOptions;
+
+pub(crate) fn run(args: CalibrateArgs) -> Result<()> {
+    let opts = CalibrateOptions {
+        seed: args.seed,
+        overlay: args.overlay.config,
+        out: args.output.out,
+        replace: args.output.force,
+    };
+    let report = opts.run()?;
+    say!("{}", report.summary())?;
+    say!("results in {}", opts.out_dir().display())
+}

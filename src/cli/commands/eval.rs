@@ -1,0 +1,31 @@
+//! `pegrl eval`: a saved policy run greedily.
+
+use crate::cli::args::EvalArgs;
+use crate::cli::output::say;
+use crate::cli::progress::Progress;
+use pegrl::error::Result;
+use pegrl::experiment::options::EvalOptions;
+
+pub(crate) fn run(args: EvalArgs) -> Result<()> {
+    let opts = EvalOptions {
+        policy: args.policy,
+        episodes: args.episodes.episodes as usize,
+        seed: args.seed,
+        overlay: args.overlay.config,
+        tilt_deg: args.tilt_deg.map(Into::into),
+        offset_mm: args.offset_mm.map(Into::into),
+        out: args.output.out,
+        replace: args.output.force,
+    };
+    let evaluation = opts.resolve()?;
+    let bar = Progress::new(evaluation.config.run.episodes as u64, "eval");
+    let result = evaluation.run(opts.replace, &mut bar.episodes())?;
+    bar.finish();
+    let n = result.episodes.len();
+    let ok = result.successes();
+    say!(
+        "eval: success {ok}/{n} ({:.1} %), results in {}",
+        100.0 * ok as f64 / n as f64,
+        evaluation.out.display()
+    )
+}

@@ -1,0 +1,15 @@
+//! `pegrl robustness`: the robustness table of a reproduction folder.
+
+use crate::cli::args::RobustnessArgs;
+use crate::cli::commands::reproduce::robustness_lines;
+use crate::cli::output::say;
+use crate::cli::progress::Stages;
+use pegrl::error::Result;
+
+pub(crate) fn run(args: RobustnessArgs) -> Result<()> {
+    let stages = Stages::new();
+    let outcome =
+        pegrl::workflow::robustness(&args.folder.dir, args.episodes.episodes as usize, &stages);
+    stages.finish();
+    say!("{}", robustness_lines(&outcome?))
+}

@@ -1,0 +1,32 @@
+//! `pegrl run`: one experiment.
+
+use crate::cli::args::{RunArgs, StiffnessList};
+use crate::cli::output::say;
+use crate::cli::progress::Progress;
+use pegrl::error::Result;
+use pegrl::experiment::options::RunOptions;
+
+pub(crate) fn run(args: RunArgs) -> Result<()> {
+    let opts = RunOptions {
+        experiment: args.experiment,
+        episodes: args.episodes.map(|e| e as usize),
+        seed: args.seed,
+        overlay: args.overlay.config,
+        stiffness: args.stiffness.map(|StiffnessList(k)| k),
+        out: args.output.out,
+        replace: args.output.force,
+    };
+    let cfg = opts.config()?;
+    let kind = opts.experiment;
+    let bar = Progress::new(cfg.run.episodes as u64, kind.name());
+    let (out, result) = opts.run(&mut bar.episodes())?;
+    bar.finish();
+    let n = result.episodes.len();
+    let ok = result.successes();
+    say!(
+        "{kind}: {n} episodes, success {ok}/{n} ({:.0} %), median adjustment steps {}, results in {}",
+        100.0 * ok as f64 / n as f64,
+        result.median_steps(),
+        out.display()
+    )
+}

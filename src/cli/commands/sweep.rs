@@ -1,0 +1,49 @@
+//! `pegrl sweep`: every constant stiffness of a grid.
+
+use crate::cli::args::{StiffnessList, SweepArgs};
+use crate::cli::output::say;
+use crate::cli::progress::Progress;
+use pegrl::error::{Error, Result};
+use pegrl::experiment::sweep::{self, SweepOptions, SweepRow};
+
+/// A constant's line: its stiffness and how it did.
+fn line(what: &str, r: &SweepRow) -> String {
+    format!(
+        "{what}: K1 = {}, K2 = {}, K3 = {}: success {:.0} %, {:.1} steps, mean reward {:.3}",
+        r.k1,
+        r.k2,
+        r.k3,
+        100.0 * r.success_rate,
+        r.mean_steps,
+        r.mean_reward
+    )
+}
+
+pub(crate) fn run(args: SweepArgs) -> Result<()> {
+    let opts = SweepOptions {
+        grid: args.grid.map(|StiffnessList(g)| g),
+        episodes: args.episodes.episodes as usize,
+        seed: args.seed,
+        overlay: args.overlay.config,
+        out: args.output.out,
+        replace: args.output.force,
+    };
+    let (_, grid) = opts.resolve()?;
+    let bar = Progress::new(grid.len().pow(3) as u64, "sweep");
+    let started = std::time::Instant::now();
+    let (out, rows) = opts.run(&|| bar.inc())?;
+    bar.finish();
+    let empty = || Error::Other("empty sweep".into());
+    let best = sweep::best(&rows).ok_or_else(empty)?;
+    let uniform = sweep::best_uniform(&rows).ok_or_else(empty)?;
+    say!(
+        "sweep: {} constants × {} episodes (seed {}) in {:.1} s, results in {}",
+        rows.len(),
+        opts.episodes,
+        opts.seed,
+        started.elapsed().as_secs_f64(),
+        out.display()
+    )?;
+    say!("{}", line("best constant", best))?;
+    say!("{}", line("best single stiffness", uniform))
+}

@@ -1,0 +1,58 @@
+//! A failure as the user sees it: its message, in the command line's words, and the exit
+//! status. The library's errors say what went wrong in its own terms; only here do they
+//! become flags and codes: 2 for a mistake on the command line (a flag's value the library
+//! refuses, as clap's own errors exit 2), 1 for everything else.
+
+use pegrl::error::{Error, Remedy};
+use std::process::ExitCode;
+
+/// The flag of the library's argument `argument` (`sweep_grid` → `--sweep-grid`).
+fn flag(argument: &str) -> String {
+    format!("--{}", argument.replace('_', "-"))
+}
+
+/// What to do about a refusal, in flags.
+fn remedy(remedy: Remedy) -> &'static str {
+    match remedy {
+        Remedy::OtherFolder => "choose another --out",
+        Remedy::Replace => {
+            "pass --force to replace it (pegrl then removes the files it wrote there, and only \
+             those), or choose another --out"
+        }
+    }
+}
+
+/// The message printed for `e`.
+pub(crate) fn message(e: &Error) -> String {
+    match e {
+        Error::Argument { argument, message } => format!("{}: {message}", flag(argument)),
+        Error::Refused { message, remedy: Some(r) } => format!("{message}: {}", remedy(*r)),
+        other => other.to_string(),
+    }
+}
+
+/// The exit status of a command that failed with `e`.
+pub(crate) fn code(e: &Error) -> ExitCode {
+    match e {
+        Error::Argument { .. } => ExitCode::from(2),
+        _ => ExitCode::from(1),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arguments_name_their_flag_and_exit_two_and_refusals_say_the_flag_to_pass() {
+        let e = Error::argument("sweep_grid", "the grid is empty");
+        assert_eq!(message(&e), "--sweep-grid: the grid is empty");
+        assert_eq!(code(&e), ExitCode::from(2));
+        let e = Error::refused("r holds a finished training run", Some(Remedy::Replace));
+        assert!(message(&e).contains("pass --force") && message(&e).contains("--out"));
+        assert_eq!(code(&e), ExitCode::from(1));
+        assert!(e.to_string().contains("replace it") && !e.to_string().contains("--"));
+        let e = Error::Other("x".into());
+        assert_eq!((message(&e), code(&e)), ("x".to_string(), ExitCode::from(1)));
+    }
+}

@@ -1,0 +1,240 @@
+//! Who may write into a folder: every folder is written once.
+//!
+//! A command claims its output folder before any work ([`claim`]): it refuses a folder that
+//! holds files pegrl does not write there, and one that holds a finished folder of pegrl
+//! unless told to replace it; it then removes only the files pegrl writes there.
+//! docs/run-folders.md describes the rules.
+
+use crate::error::{Error, Remedy, Result};
+use crate::experiment::config::ExperimentConfig;
+use crate::experiment::layout::{ACTOR_FILE, CONFIG, DONE, EVAL_DIR, FolderKind, QTABLE_FILE};
+use crate::experiment::manifest::{self, Done};
+use crate::io::{create_dir_all, remove_stale_temporaries, temp_file_pid};
+use std::path::{Path, PathBuf};
+
+/// Make `dir` ready for a `kind` folder, written once. Refused, with the folder untouched:
+/// - files or folders pegrl does not write in such a folder, named (never removed);
+/// - for an evaluation, a training run (even when `replace`);
+/// - unless `replace`, any file pegrl writes there (a finished or an interrupted folder),
+///   but for an evaluation of the same policy under the same configuration
+///   ([`claim_evaluation`]): `replace` is what a user asks for explicitly, or a
+///   reproduction rerunning its own job.
+///
+/// Then the files pegrl writes there are removed (sub-folder included), with the stale
+/// temporary files of killed processes, and `dir` is created if missing.
+pub fn claim(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    policy_sha256: Option<&str>,
+) -> Result<()> {
+    claim_with(dir, kind, replace, policy_sha256.map(|p| (p, None)))
+}
+
+/// [`claim`] for the evaluation of the policy of SHA-256 `policy_sha256` under `config`:
+/// without `replace`, a finished evaluation there is replaced only when it is intact and
+/// of the same policy and configuration (the same bytes again); one of another policy or
+/// configuration, an unfinished one, and files of those names without a manifest (written
+/// by hand, or by another tool) need `replace`.
+pub fn claim_evaluation(
+    dir: &Path,
+    replace: bool,
+    policy_sha256: &str,
+    config: &ExperimentConfig,
+) -> Result<()> {
+    claim_with(dir, FolderKind::Evaluation, replace, Some((policy_sha256, Some(config))))
+}
+
+/// The policy and configuration an evaluation is claimed for.
+type Evaluated<'a> = Option<(&'a str, Option<&'a ExperimentConfig>)>;
+
+fn claim_with(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    evaluation: Evaluated<'_>,
+) -> Result<()> {
+    if !dir.exists() {
+        return create_dir_all(dir);
+    }
+    if !dir.is_dir() {
+        return Err(Error::io(
+            dir,
+            std::io::Error::new(std::io::ErrorKind::AlreadyExists, "exists and is not a folder"),
+        ));
+    }
+    let mut owned = Vec::new();
+    let mut foreign = Vec::new();
+    classify(dir, kind, &mut owned, &mut foreign)?;
+    let same_evaluation = match kind {
+        FolderKind::Evaluation => evaluation_claim(dir, replace, evaluation)?,
+        _ => false,
+    };
+    if !foreign.is_empty() {
+        return Err(Error::refused(
+            format!(
+                "{} holds files that pegrl does not write in a {} folder: {}; pegrl never \
+                 removes or overwrites them: move them, or choose another folder",
+                dir.display(),
+                kind.what(),
+                foreign.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            ),
+            None,
+        ));
+    }
+    if !owned.is_empty() && !replace && !same_evaluation {
+        return Err(occupied(dir, kind, &owned));
+    }
+    remove_owned(dir, kind, owned)
+}
+
+/// The refusal of a folder that holds a folder of `kind` (its files `owned`).
+fn occupied(dir: &Path, kind: FolderKind, owned: &[PathBuf]) -> Error {
+    let finished = dir.join(DONE).is_file();
+    let state = if finished { "a finished" } else { "an unfinished" };
+    let how = if finished { "" } else { " (no DONE: interrupted, or files written by hand)" };
+    let names: Vec<String> =
+        owned.iter().map(|p| p.strip_prefix(dir).unwrap_or(p).display().to_string()).collect();
+    Error::refused(
+        format!(
+            "{} holds {state} {}{how} (its files: {})",
+            dir.display(),
+            kind.what(),
+            names.join(", ")
+        ),
+        Some(Remedy::Replace),
+    )
+}
+
+/// Remove the files pegrl wrote in `dir` (`DONE` first, so that a folder is never left
+/// looking finished with files missing), its sub-folder and stale temporary files.
+fn remove_owned(dir: &Path, kind: FolderKind, mut owned: Vec<PathBuf>) -> Result<()> {
+    owned.sort_by_key(|p| !p.ends_with(DONE));
+    for path in &owned {
+        std::fs::remove_file(path).map_err(|e| Error::io(path, e))?;
+    }
+    if let Some((sub, _)) = kind.sub_folder() {
+        let sub = dir.join(sub);
+        if sub.is_dir() {
+            remove_stale_temporaries(&sub);
+            std::fs::remove_dir(&sub).map_err(|e| Error::io(&sub, e))?;
+        }
+    }
+    remove_stale_temporaries(dir);
+    Ok(())
+}
+
+/// What an evaluation's claim of `dir` finds there: a training run is refused always, any
+/// evaluation but an intact one of the same policy and configuration unless `replace`.
+/// `Ok(true)` when it is that same evaluation, whose files may then be written again.
+fn evaluation_claim(dir: &Path, replace: bool, evaluation: Evaluated<'_>) -> Result<bool> {
+    let policy_file = [QTABLE_FILE, ACTOR_FILE].into_iter().find(|f| dir.join(f).exists());
+    let done = manifest::read(dir);
+    let is_run = matches!(&done, Ok(Done::Manifest(m)) if m.kind != FolderKind::Evaluation);
+    if policy_file.is_some() || is_run {
+        return Err(Error::refused(
+            format!(
+                "{} holds a training run{}: an evaluation would overwrite its results (an \
+                 evaluation of a run is written to <run>/eval by default)",
+                dir.display(),
+                policy_file.map(|f| format!(" (its policy {f})")).unwrap_or_default()
+            ),
+            Some(Remedy::OtherFolder),
+        ));
+    }
+    let (policy_sha256, config) = (evaluation.map(|(p, _)| p), evaluation.and_then(|(_, c)| c));
+    let why = match &done {
+        Ok(Done::Missing) => return Ok(false),
+        Ok(Done::Manifest(m)) if m.policy_sha256.as_deref() != policy_sha256 => {
+            "the evaluation of another policy".to_string()
+        }
+        Ok(Done::Manifest(m)) if !manifest::problems(dir, m).is_empty() => {
+            "an evaluation whose files no longer match its manifest (DONE)".to_string()
+        }
+        Ok(Done::Manifest(_)) => match (config, ExperimentConfig::load(&dir.join(CONFIG))) {
+            (Some(c), Ok(written)) if written == *c => return Ok(true),
+            _ => other_configuration(dir),
+        },
+        Ok(Done::Unrecorded) | Err(_) => "an evaluation whose DONE names no policy".to_string(),
+    };
+    if replace {
+        return Ok(false);
+    }
+    Err(Error::refused(format!("{} holds {why}", dir.display()), Some(Remedy::Replace)))
+}
+
+/// How an intact evaluation of the same policy under another configuration is named: the
+/// default evaluation of a run is what Table 3 and `check` read.
+fn other_configuration(dir: &Path) -> String {
+    let default = dir.ends_with(EVAL_DIR) && dir.parent().is_some_and(|p| p.join(DONE).is_file());
+    format!(
+        "an evaluation of the same policy under another configuration (episodes, seed, start \
+         ranges or physics){}",
+        if default {
+            ", the run's default evaluation that Table 3 and `pegrl check` read"
+        } else {
+            ""
+        }
+    )
+}
+
+/// Sort the entries of `dir` into the files pegrl writes in a `kind` folder (its
+/// sub-folder's included) and the rest; pegrl's temporary files are neither.
+fn classify(
+    dir: &Path,
+    kind: FolderKind,
+    owned: &mut Vec<PathBuf>,
+    foreign: &mut Vec<PathBuf>,
+) -> Result<()> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    let mut entries: Vec<_> = entries.flatten().collect();
+    entries.sort_by_key(|e| e.file_name());
+    for entry in entries {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && temp_file_pid(&name).is_some() {
+            continue;
+        }
+        match kind.sub_folder() {
+            Some((sub, sub_kind)) if name == sub && path.is_dir() => {
+                classify(&path, sub_kind, owned, foreign)?;
+                continue;
+            }
+            _ => {}
+        }
+        if is_file && kind.owns(&name) {
+            owned.push(path);
+        } else {
+            foreign.push(path);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::layout::{EPISODES, STEPS};
+
+    #[test]
+    fn claim_refuses_foreign_files_and_replaces_only_its_own() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("r");
+        claim(&run, FolderKind::Run, false, None).unwrap();
+        std::fs::write(run.join(EPISODES), b"e").unwrap();
+        std::fs::create_dir(run.join(EVAL_DIR)).unwrap();
+        std::fs::write(run.join(EVAL_DIR).join(STEPS), b"s").unwrap();
+        let e = claim(&run, FolderKind::Run, false, None).unwrap_err();
+        assert!(matches!(e, Error::Refused { remedy: Some(Remedy::Replace), .. }), "{e:?}");
+        let e = e.to_string();
+        assert!(e.contains("replace it") && e.contains("unfinished"), "{e}");
+        std::fs::write(run.join("notes.txt"), b"mine").unwrap();
+        let e = claim(&run, FolderKind::Run, true, None).unwrap_err().to_string();
+        assert!(e.contains("notes.txt"), "{e}");
+        assert!(run.join(EPISODES).exists());
+        std::fs::remove_file(run.join("notes.txt")).unwrap();
+        claim(&run, FolderKind::Run, true, None).unwrap();
+        assert_eq!(std::fs::read_dir(&run).unwrap().count(), 0, "eval/ removed too");
+    }
+}

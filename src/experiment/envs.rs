@@ -1,0 +1,69 @@
+//! The environment each experiment acts on, built from its configuration: the peg-in-hole
+//! task itself (constant, fuzzy), the depth-state view of the SARSA experiments and the
+//! continuous view of DDPG.
+
+use crate::env::peg::{PegAction, PegInHole};
+use crate::env::tasks::{ContinuousPeg, DepthBins};
+use crate::error::{Error, Result};
+use crate::experiment::config::ExperimentConfig;
+use crate::experiment::kind::ExperimentKind;
+
+/// The peg-in-hole environment of `config`: what the constant and fuzzy experiments act
+/// on, and what the learners' views wrap.
+pub(crate) fn peg_env(config: &ExperimentConfig) -> Result<PegInHole> {
+    PegInHole::new(config.env_config(), config.run.seed)
+}
+
+/// The depth-state view of the position and sarsa experiments, with the depth edges
+/// `bins` and one action per value of `values`: a stiffness on every axis (sarsa) or an
+/// x displacement in mm (position). Training passes the configuration's sets, evaluation
+/// the sets a Q-table was trained on.
+pub(crate) fn depth_bins_env(
+    config: &ExperimentConfig,
+    bins: Vec<f64>,
+    values: &[f64],
+) -> Result<DepthBins> {
+    let actions = match config.run.experiment {
+        ExperimentKind::Sarsa => values.iter().map(|&k| PegAction::uniform(k)).collect(),
+        ExperimentKind::Position => {
+            values.iter().map(|&dx| PegAction::PositionX { dx_mm: dx }).collect()
+        }
+        other => {
+            return Err(Error::Other(format!(
+                "a Q-table is the policy of position or sarsa, not of the {other} experiment"
+            )));
+        }
+    };
+    DepthBins::new(peg_env(config)?, bins, actions)
+}
+
+/// The continuous view of the ddpg experiment.
+pub(crate) fn continuous_env(config: &ExperimentConfig) -> Result<ContinuousPeg> {
+    if config.run.experiment != ExperimentKind::Ddpg {
+        return Err(Error::Other(format!(
+            "an actor is the policy of ddpg, not of the {} experiment",
+            config.run.experiment
+        )));
+    }
+    ContinuousPeg::new(
+        peg_env(config)?,
+        config.continuous.observation_scale.clone(),
+        config.continuous.stiffness_range,
+    )
+}
+
+/// The action values of a discrete experiment's configuration, and the field they come
+/// from.
+pub(crate) fn discrete_values(config: &ExperimentConfig) -> (&[f64], &'static str) {
+    match config.run.experiment {
+        ExperimentKind::Position => {
+            (&config.discrete.position_actions_mm, "discrete.position_actions_mm")
+        }
+        _ => (&config.discrete.stiffness_actions, "discrete.stiffness_actions"),
+    }
+}
+
+/// The labels a Q-table stores for the values `values`: their shortest round-trip text.
+pub(crate) fn labels(values: &[f64]) -> Vec<String> {
+    values.iter().map(|v| format!("{v}")).collect()
+}

@@ -1,0 +1,317 @@
+//! Saved policies: a SARSA Q-table or a DDPG actor, read and checked as docs/file-formats.md
+//! says, fitted to the configuration they run under, written, and named by their content.
+
+use crate::agents::ddpg::{ACTOR_FORMAT, Actor};
+use crate::agents::sarsa::QTable;
+use crate::env::Environment;
+use crate::error::{Error, Result};
+use crate::experiment::config::ExperimentConfig;
+use crate::experiment::envs::{continuous_env, discrete_values};
+use crate::experiment::kind::ExperimentKind;
+use crate::experiment::layout::{ACTOR_FILE, QTABLE_FILE};
+use crate::experiment::manifest::sha256_hex;
+use crate::io::write_atomic;
+use std::path::{Path, PathBuf};
+
+/// A learned policy, ready to save.
+#[derive(Debug, Clone)]
+pub enum Policy {
+    /// A SARSA Q-table (position or sarsa experiment).
+    QTable(QTable),
+    /// A DDPG actor.
+    Actor(Box<Actor>),
+}
+
+impl Policy {
+    /// The experiment that saved the policy: a Q-table's `meta.experiment` (sarsa when it
+    /// has none), ddpg for an actor. [`parse_policy`] refuses a Q-table of any other.
+    pub fn kind(&self) -> ExperimentKind {
+        match self {
+            Policy::QTable(t) => match t.meta_value("experiment") {
+                Some("position") => ExperimentKind::Position,
+                _ => ExperimentKind::Sarsa,
+            },
+            Policy::Actor(_) => ExperimentKind::Ddpg,
+        }
+    }
+
+    /// The policy's text, as its file holds it.
+    pub fn to_text(&self) -> Result<String> {
+        match self {
+            Policy::QTable(t) => Ok(t.to_text()),
+            Policy::Actor(a) => a.to_text(),
+        }
+    }
+
+    /// Write the policy into the run folder `dir`, under its file name ([`policy_path`]).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        match self {
+            Policy::QTable(t) => t.save(&dir.join(QTABLE_FILE)),
+            Policy::Actor(a) => write_atomic(&dir.join(ACTOR_FILE), a.to_text()?.as_bytes()),
+        }
+    }
+
+    /// What a stiffness policy learned as a line of its schedule figure: SARSA's greedy
+    /// stiffness per depth bin as the (depth, K) corners of a step function, to the hole's
+    /// depth `hole_depth_mm`. `None` for an actor (its stiffness is no function of depth
+    /// alone) and for position control's Q-table (it moves x, and has no schedule).
+    pub fn greedy_schedule(&self, hole_depth_mm: f64) -> Option<Vec<(f64, f64)>> {
+        let Policy::QTable(table) = self else { return None };
+        if self.kind() == ExperimentKind::Position {
+            return None;
+        }
+        // State i holds the depths in (edge i−1, edge i] (crate::env::tasks::depth_state);
+        // the first starts at the mouth, and the last also holds everything deeper, drawn
+        // to the floor.
+        let number = |l: &String| l.parse::<f64>().unwrap_or(f64::NAN);
+        let edges: Vec<f64> = table.state_labels().iter().map(number).collect();
+        let mut corners = Vec::new();
+        for (i, &edge) in edges.iter().enumerate() {
+            let lo = if i == 0 { 0.0 } else { edges[i - 1] };
+            let hi = if i + 1 == edges.len() { hole_depth_mm.max(edge) } else { edge };
+            let k = number(&table.action_labels()[table.greedy(i)]);
+            corners.push((lo, k));
+            corners.push((hi, k));
+        }
+        Some(corners)
+    }
+}
+
+/// SHA-256 of a policy's text, as its file holds it: what names the policy of an
+/// evaluation in its manifest.
+pub fn policy_sha256(policy: &Policy) -> Result<String> {
+    Ok(sha256_hex(policy.to_text()?.as_bytes()))
+}
+
+/// The saved policy in a run folder of `kind`: `policy.qtable` (position, SARSA),
+/// `actor.txt` (DDPG), none for the experiments that do not learn.
+pub fn policy_path(dir: &Path, kind: ExperimentKind) -> Option<PathBuf> {
+    match kind {
+        ExperimentKind::Position | ExperimentKind::Sarsa => Some(dir.join(QTABLE_FILE)),
+        ExperimentKind::Ddpg => Some(dir.join(ACTOR_FILE)),
+        ExperimentKind::Constant | ExperimentKind::Fuzzy => None,
+    }
+}
+
+/// Load a policy: a Q-table file, a DDPG actor file, or a run folder holding either
+/// (`policy.qtable` or `actor.txt`), checked as [`parse_policy`] checks it.
+pub fn load_policy(path: &Path) -> Result<Policy> {
+    let file = if path.is_dir() {
+        let found =
+            [QTABLE_FILE, ACTOR_FILE].map(|f| path.join(f)).into_iter().find(|p| p.exists());
+        found.ok_or_else(|| {
+            Error::io(
+                path,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    format!("a folder without a saved policy ({QTABLE_FILE} or {ACTOR_FILE})"),
+                ),
+            )
+        })?
+    } else {
+        path.to_path_buf()
+    };
+    if !file.exists() {
+        return Err(Error::io(
+            &file,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such policy file"),
+        ));
+    }
+    let text = std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?;
+    parse_policy(&text, &file)
+}
+
+/// Parse a saved policy (a Q-table or an actor file) from its text; `path` only names the
+/// file in errors.
+///
+/// Beyond each format's own checks (`agents::sarsa::qtable`, `agents::ddpg`), a Q-table
+/// must be one of an experiment that saves one: `meta.experiment`, when present, is
+/// `position` or `sarsa`; its state labels are depth edges in mm, finite and strictly
+/// increasing (the rule of `discrete.depth_bins_mm`); its action labels are finite numbers,
+/// and stiffnesses (sarsa, the default) are > 0. An actor's action bounds are finite.
+/// Whether the policy fits a configuration is [`check_policy`]'s question.
+///
+/// # Errors
+/// [`Error::Format`] naming `path` and the field.
+pub fn parse_policy(text: &str, path: &Path) -> Result<Policy> {
+    if text.trim().is_empty() {
+        // Named after what the file's name says it should be, not after every format.
+        let qtable = "a pegrl-qtable file (the Q-table SARSA saves as policy.qtable)";
+        let actor = "a pegrl-ddpg-actor file (the actor DDPG saves as actor.txt)";
+        let wanted = match path.file_name().and_then(|n| n.to_str()) {
+            Some(n) if n.ends_with(".qtable") => qtable.to_string(),
+            Some(ACTOR_FILE) => actor.to_string(),
+            _ => format!("a saved policy: {qtable} or {actor}"),
+        };
+        return Err(Error::format(
+            path,
+            format!("the file is empty ({} bytes); expected {wanted}", text.len()),
+        ));
+    }
+    if crate::agents::policy_format(text, path)? == ACTOR_FORMAT {
+        parse_actor(text, path)
+    } else {
+        parse_qtable(text, path)
+    }
+}
+
+fn parse_actor(text: &str, path: &Path) -> Result<Policy> {
+    let actor = Actor::from_text(text, path)?;
+    for (name, bounds) in [("action_low", actor.action_low()), ("action_high", actor.action_high())]
+    {
+        if let Some(i) = bounds.iter().position(|b| !b.is_finite()) {
+            return Err(Error::format(
+                path,
+                format!("field `{name}[{i}]`: {} is not a finite stiffness", bounds[i]),
+            ));
+        }
+    }
+    Ok(Policy::Actor(Box::new(actor)))
+}
+
+fn parse_qtable(text: &str, path: &Path) -> Result<Policy> {
+    let table = QTable::parse(text, path)?;
+    let kind = match table.meta_value("experiment") {
+        None => ExperimentKind::Sarsa,
+        Some(name) => match name.parse::<ExperimentKind>() {
+            Ok(kind @ (ExperimentKind::Sarsa | ExperimentKind::Position)) => kind,
+            _ => {
+                return Err(Error::format(
+                    path,
+                    format!(
+                        "field `meta.experiment`: `{name}` does not save a Q-table; a Q-table is \
+                         the policy of position or sarsa"
+                    ),
+                ));
+            }
+        },
+    };
+    let bins = finite_labels(path, "state_labels", table.state_labels())?;
+    if let Some(i) = bins.windows(2).position(|w| w[0] >= w[1]) {
+        return Err(Error::format(
+            path,
+            format!(
+                "field `state_labels[{}]`: the depth edges (mm) must be strictly increasing, \
+                 got {} after {}",
+                i + 1,
+                bins[i + 1],
+                bins[i]
+            ),
+        ));
+    }
+    let values = finite_labels(path, "action_labels", table.action_labels())?;
+    if kind == ExperimentKind::Sarsa
+        && let Some(i) = values.iter().position(|&k| k <= 0.0)
+    {
+        return Err(Error::format(
+            path,
+            format!(
+                "field `action_labels[{i}]`: a sarsa action is a stiffness in N/mm and must be \
+                 > 0, got {}",
+                values[i]
+            ),
+        ));
+    }
+    Ok(Policy::QTable(table))
+}
+
+/// The labels `labels` of the Q-table field `name` as finite numbers.
+fn finite_labels(path: &Path, name: &str, labels: &[String]) -> Result<Vec<f64>> {
+    labels
+        .iter()
+        .enumerate()
+        .map(|(i, l)| match l.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(Error::format(
+                path,
+                format!("field `{name}[{i}]`: `{l}` is not a finite number"),
+            )),
+        })
+        .collect()
+}
+
+/// Check that `policy` (as [`parse_policy`] returns it) fits the environment of `config`,
+/// before any episode runs: a Q-table's state labels are `discrete.depth_bins_mm` and its
+/// action labels the experiment's action set (`discrete.stiffness_actions`, or
+/// `discrete.position_actions_mm`), value for value; an actor reads the 8-dimensional
+/// observation, outputs K1, K2, K3, and its action bounds lie inside
+/// `continuous.stiffness_range`.
+///
+/// # Errors
+/// [`Error::Other`] naming the policy's field and the configuration's.
+pub fn check_policy(policy: &Policy, config: &ExperimentConfig) -> Result<()> {
+    match policy {
+        Policy::QTable(table) => check_qtable(table, config),
+        Policy::Actor(actor) => check_actor(actor, config),
+    }
+}
+
+fn check_qtable(table: &QTable, config: &ExperimentConfig) -> Result<()> {
+    let kind = config.run.experiment;
+    if let Some(saved) = table.meta_value("experiment")
+        && saved.parse::<ExperimentKind>().ok() != Some(kind)
+    {
+        return Err(Error::Other(format!(
+            "a Q-table of the {saved} experiment cannot be evaluated as {kind}"
+        )));
+    }
+    if !matches!(kind, ExperimentKind::Sarsa | ExperimentKind::Position) {
+        return Err(Error::Other(format!(
+            "a Q-table is the policy of position or sarsa, not of the {kind} experiment"
+        )));
+    }
+    let same = |labels: &[String], values: &[f64]| {
+        labels.len() == values.len()
+            && labels.iter().zip(values).all(|(l, v)| l.parse::<f64>().ok() == Some(*v))
+    };
+    let bins = &config.discrete.depth_bins_mm;
+    if !same(table.state_labels(), bins) {
+        return Err(Error::Other(format!(
+            "the Q-table's {} states (state_labels {:?}) are not the configuration's \
+             discrete.depth_bins_mm {bins:?} ({} states): evaluate it with the \
+             configuration it was trained with (its run folder's config.toml)",
+            table.n_states(),
+            table.state_labels(),
+            bins.len()
+        )));
+    }
+    let (values, field) = discrete_values(config);
+    if !same(table.action_labels(), values) {
+        return Err(Error::Other(format!(
+            "the Q-table's {} actions (action_labels {:?}) are not the configuration's \
+             {field} {values:?}: evaluate it with the configuration it was trained with \
+             (its run folder's config.toml)",
+            table.n_actions(),
+            table.action_labels()
+        )));
+    }
+    Ok(())
+}
+
+fn check_actor(actor: &Actor, config: &ExperimentConfig) -> Result<()> {
+    let env = continuous_env(config)?;
+    let crate::env::Space::Box { low, .. } = env.observation_space() else {
+        return Err(Error::Other("the ddpg observation is a box".into()));
+    };
+    let observations = low.len();
+    let net = actor.network();
+    if net.input_dim() != observations || net.output_dim() != 3 {
+        return Err(Error::Other(format!(
+            "the actor's network maps {} inputs to {} outputs, but the ddpg experiment's \
+             observation has {observations} components and its action 3 (K1, K2, K3)",
+            net.input_dim(),
+            net.output_dim()
+        )));
+    }
+    let [lo, hi] = config.continuous.stiffness_range;
+    let inside = |v: &f64| lo <= *v && *v <= hi;
+    if !actor.action_low().iter().chain(actor.action_high()).all(inside) {
+        return Err(Error::Other(format!(
+            "the actor's action bounds action_low {:?}, action_high {:?} leave the \
+             configuration's continuous.stiffness_range [{lo}, {hi}]",
+            actor.action_low(),
+            actor.action_high()
+        )));
+    }
+    Ok(())
+}

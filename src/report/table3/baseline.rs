@@ -1,0 +1,94 @@
+//! The honest baseline of Table 3: the best constant stiffnesses of the reproduction's
+//! sweep, on the start poses of every saved policy's evaluation.
+
+use crate::error::{Error, Result};
+use crate::experiment::config::ExperimentConfig;
+use crate::experiment::kind::ExperimentKind;
+use crate::experiment::layout::scan::damaged;
+use crate::experiment::layout::{CONFIG, RunFolder, SWEEP_CSV, SWEEP_DIR};
+use crate::experiment::manifest::{Trust, trust};
+use crate::experiment::sweep::{self, SweepRow};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The honest baseline of Table 3: the best constant stiffnesses of the sweep
+/// (`<dir>/sweep/`, [`crate::experiment::sweep`]), on the start poses of every saved policy's
+/// evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Baseline {
+    /// The best constant of the whole grid (K1, K2, K3 free): DDPG's comparison.
+    pub best: SweepRow,
+    /// The best constant with one stiffness on every axis: SARSA's comparison (its action).
+    pub best_uniform: SweepRow,
+    /// Constants swept.
+    pub constants: usize,
+    /// Episodes per constant.
+    pub episodes: usize,
+    /// The stiffness grid.
+    pub grid: Vec<f64>,
+    /// The sweep's configuration (task and physics of every constant, its seed), when it
+    /// was read from a sweep folder.
+    pub config: Option<ExperimentConfig>,
+}
+
+impl Baseline {
+    /// The baseline of the sweep in `dir/sweep/`, if it is finished; an unreadable
+    /// `sweep.csv` under a `DONE` is an error.
+    pub fn read(dir: &Path) -> Result<Option<Self>> {
+        let sweep_dir = dir.join(SWEEP_DIR);
+        match trust(&sweep_dir) {
+            Trust::Unfinished => return Ok(None),
+            Trust::Damaged(why) => return Err(damaged(&sweep_dir, &why)),
+            Trust::Intact(_) | Trust::Unrecorded => {}
+        }
+        let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
+        let config = ExperimentConfig::load(&sweep_dir.join(CONFIG))?;
+        Ok(Self::of(&rows).map(|b| Baseline { config: Some(config), ..b }))
+    }
+
+    /// Refuse a sweep whose task or physics differ from the runs it is compared with (all
+    /// but the run section, the constant's own stiffness and the learners' settings).
+    pub fn check_matches(&self, runs: &BTreeMap<ExperimentKind, Vec<RunFolder>>) -> Result<()> {
+        let Some(sweep) = &self.config else { return Ok(()) };
+        for folders in runs.values() {
+            let Some(run) = folders.first() else { continue };
+            if run.config.env_config() != sweep.env_config() {
+                return Err(Error::Other(format!(
+                    "the sweep in {} ran under another task or physics than the run {}: \
+                     it cannot be their baseline (run the sweep again, or remove it)",
+                    SWEEP_DIR,
+                    run.path.display()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The baseline of sweep rows (none for no rows).
+    pub fn of(rows: &[SweepRow]) -> Option<Self> {
+        let best = sweep::best(rows)?.clone();
+        let best_uniform = sweep::best_uniform(rows)?.clone();
+        Some(Baseline {
+            best,
+            best_uniform,
+            constants: rows.len(),
+            episodes: rows[0].episodes,
+            grid: sweep::grid_of(rows),
+            config: None,
+        })
+    }
+
+    /// The seed of the sweep's start poses, when its configuration is known.
+    pub fn seed(&self) -> Option<u64> {
+        self.config.as_ref().map(|c| c.run.seed)
+    }
+
+    /// The comparison constant of `kind`'s saved policy: the best uniform one for SARSA
+    /// (one stiffness on every axis, as its action), the best of the grid otherwise.
+    pub fn for_experiment(&self, kind: ExperimentKind) -> &SweepRow {
+        match kind {
+            ExperimentKind::Sarsa => &self.best_uniform,
+            _ => &self.best,
+        }
+    }
+}
