@@ -84,7 +84,7 @@ fn table_1_learns_the_optimal_policy_of_the_chain() {
 /// magnitude and the greedy policy keeps flipping. The rate below is what the paper's form
 /// achieves here; the test would fail if the update lost its direction or its credit
 /// assignment (a random table is optimal in 1 of 32 cases). docs/measurements.md records
-/// the note (2026-12-13).
+/// the note ("SARSA(λ) with Table 1's α = 0.95 is not stable").
 #[test]
 fn table_1_success_rate_over_many_seeds() {
     let optimal = (0..100).filter(|&seed| is_optimal(&train(seed, EPISODES).0)).count();

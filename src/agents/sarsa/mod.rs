@@ -21,7 +21,8 @@
 //! - **The trace form is the paper's, not Sutton & Barto's:** traces decay by λ alone, not by
 //!   γλ, and α sits inside δ. With Table 1's α = 0.95 a pair revisited within an episode
 //!   collects a trace above 1, so α·e > 1 and the update can overshoot
-//!   (`docs/measurements.md`, 2026-12-13); the defaults stay Table 1's.
+//!   (docs/measurements.md, "SARSA(λ) with Table 1's α = 0.95 is not stable"); the defaults
+//!   stay Table 1's.
 //! - **The trace weight ω** ([`SarsaConfig::trace_weight`]) is not given by the paper; 1
 //!   makes the traces accumulating traces.
 //! - **Episode ends follow Gymnasium:** on `terminated` the target is `r_t` alone; on

@@ -1,5 +1,5 @@
-//! Mamdani fuzzy inference, shared by the fuzzy reward ([`crate::env::reward`], paper §2.2.2)
-//! and the fuzzy stiffness controller ([`crate::fuzzy::controller`], paper §3.3).
+//! Mamdani fuzzy inference, shared by the fuzzy reward (`env::reward`, a layer above,
+//! paper §2.2.2) and the fuzzy stiffness controller ([`crate::fuzzy::controller`], paper §3.3).
 //!
 //! The inference is the textbook Mamdani one: crisp inputs are clamped to their variable's
 //! range, a rule fires with the minimum of its antecedent memberships (AND = min), each
@@ -84,7 +84,9 @@
 //! then = "soft"
 //! ```
 
-use crate::error::{Error, Result};
+mod infer;
+mod validate;
+
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -257,128 +259,6 @@ impl FuzzyVariable {
         // not a bare `max`/`min`, which would turn NaN into the lower bound.
         if x.is_nan() { x } else { x.max(self.range[0]).min(self.range[1]) }
     }
-
-    fn validate(&self, file: &str, field: &str, require_cover: bool) -> Result<()> {
-        check_name(file, &format!("{field}.name"), &self.name)?;
-        let [lo, hi] = self.range;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(Error::config(
-                file,
-                format!("{field}.range"),
-                format!("must be [lo, hi] with finite lo < hi, got [{lo}, {hi}]"),
-            ));
-        }
-        if self.sets.is_empty() {
-            return Err(Error::config(
-                file,
-                format!("{field}.sets"),
-                format!("variable `{}` needs at least one set", self.name),
-            ));
-        }
-        for (j, set) in self.sets.iter().enumerate() {
-            let set_field = format!("{field}.sets[{j}]");
-            check_name(file, &format!("{set_field}.name"), &set.name)?;
-            if self.sets[..j].iter().any(|other| other.name == set.name) {
-                return Err(Error::config(
-                    file,
-                    format!("{set_field}.name"),
-                    format!("set `{}` appears twice in variable `{}`", set.name, self.name),
-                ));
-            }
-            let points = set.membership.points();
-            let points_field = format!("{set_field}.points");
-            if points.iter().any(|p| !p.is_finite()) {
-                return Err(Error::config(
-                    file,
-                    points_field,
-                    format!("set `{}`: points must be finite, got {points:?}", set.name),
-                ));
-            }
-            if points.windows(2).any(|w| w[0] > w[1]) {
-                return Err(Error::config(
-                    file,
-                    points_field,
-                    format!("set `{}`: points must be non-decreasing, got {points:?}", set.name),
-                ));
-            }
-            if points[0] < lo || points[points.len() - 1] > hi {
-                return Err(Error::config(
-                    file,
-                    points_field,
-                    format!(
-                        "set `{}`: points must be in the range [{lo}, {hi}], got {points:?}",
-                        set.name
-                    ),
-                ));
-            }
-            if points[0] == points[points.len() - 1] {
-                return Err(Error::config(
-                    file,
-                    points_field,
-                    format!("set `{}`: first and last point must differ, got {points:?}", set.name),
-                ));
-            }
-        }
-        if require_cover && let Some(gap) = first_uncovered(&self.sets, lo, hi) {
-            return Err(Error::config(
-                file,
-                format!("{field}.sets"),
-                format!(
-                    "no set of variable `{}` covers {gap}: every value of the range [{lo}, {hi}] \
-                     must have a membership above 0 in some set, or no rule can fire there",
-                    self.name
-                ),
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// The first point of `[lo, hi]` where every set's membership is 0, if any.
-///
-/// Each set is positive on the open interval `(a, d)`, plus `a` itself when `a == b` and
-/// `d` itself when `c == d`; the sweep walks those intervals in order of their left end.
-fn first_uncovered(sets: &[FuzzySet], lo: f64, hi: f64) -> Option<f64> {
-    let mut intervals: Vec<(f64, bool, f64, bool)> = sets
-        .iter()
-        .map(|set| {
-            let [a, b, c, d] = set.membership.corners();
-            (a, a == b, d, c == d)
-        })
-        .collect();
-    // Closed left ends first on ties, so that a shoulder can cover the point another set
-    // only approaches.
-    intervals.sort_by(|x, y| x.0.total_cmp(&y.0).then(y.1.cmp(&x.1)));
-    // [lo, reach] (closed) or [lo, reach) (open) is covered so far.
-    let mut reach = lo;
-    let mut closed = false;
-    for (a, left_closed, d, right_closed) in intervals {
-        if reach > hi || (reach == hi && closed) {
-            break;
-        }
-        let connects = a < reach || (a == reach && (closed || left_closed));
-        if !connects {
-            return Some(reach);
-        }
-        if d > reach {
-            reach = d;
-            closed = right_closed;
-        } else if d == reach {
-            closed |= right_closed;
-        }
-    }
-    if reach > hi || (reach == hi && closed) { None } else { Some(reach) }
-}
-
-fn check_name(file: &str, field: &str, name: &str) -> Result<()> {
-    if name.is_empty() || name.chars().any(char::is_whitespace) {
-        return Err(Error::config(
-            file,
-            field,
-            format!("must be a non-empty name without spaces, got `{name}`"),
-        ));
-    }
-    Ok(())
 }
 
 /// One antecedent of a rule, `"variable is SET"`.
@@ -652,260 +532,6 @@ impl MamdaniSystem {
         }
         Some(rows)
     }
-
-    /// Checks names, ranges, points and rules; `field_prefix` (e.g. `reward.process`)
-    /// starts every field name in the error.
-    pub fn validate(&self, file: &str, field_prefix: &str) -> Result<()> {
-        let field = |rest: &str| {
-            if field_prefix.is_empty() {
-                rest.to_string()
-            } else {
-                format!("{field_prefix}.{rest}")
-            }
-        };
-        if self.inputs.is_empty() {
-            return Err(Error::config(file, field("inputs"), "needs at least one input variable"));
-        }
-        for (i, input) in self.inputs.iter().enumerate() {
-            input.validate(file, &field(&format!("inputs[{i}]")), true)?;
-            if self.inputs[..i].iter().any(|other| other.name == input.name) {
-                return Err(Error::config(
-                    file,
-                    field(&format!("inputs[{i}].name")),
-                    format!("input `{}` appears twice", input.name),
-                ));
-            }
-        }
-        self.output.validate(file, &field("output"), false)?;
-        let [lo, hi] = self.output.range;
-        if let Some(default) = self.default
-            && !(lo..=hi).contains(&default)
-        {
-            return Err(Error::config(
-                file,
-                field("default"),
-                format!("must be in the output range [{lo}, {hi}], got {default}"),
-            ));
-        }
-        if self.rules.is_empty() {
-            return Err(Error::config(file, field("rules"), "needs at least one rule"));
-        }
-        let matrix = self.matrix();
-        for (r, rule) in self.rules.iter().enumerate() {
-            if rule.conditions.is_empty() {
-                return Err(Error::config(
-                    file,
-                    field(&format!("rules[{r}].if")),
-                    "needs at least one condition \"variable is SET\"",
-                ));
-            }
-            for (k, condition) in rule.conditions.iter().enumerate() {
-                let condition_field = field(&format!("rules[{r}].if[{k}]"));
-                let Some(input) = self.inputs.iter().find(|v| v.name == condition.variable) else {
-                    let names: Vec<&str> = self.inputs.iter().map(|v| v.name.as_str()).collect();
-                    return Err(Error::config(
-                        file,
-                        condition_field,
-                        format!(
-                            "\"{condition}\": no input called `{}`; inputs are {names:?}",
-                            condition.variable
-                        ),
-                    ));
-                };
-                if input.set_index(&condition.set).is_none() {
-                    let names: Vec<&str> = input.sets.iter().map(|s| s.name.as_str()).collect();
-                    return Err(Error::config(
-                        file,
-                        condition_field,
-                        format!(
-                            "\"{condition}\": input `{}` has no set `{}`; its sets are {names:?}",
-                            input.name, condition.set
-                        ),
-                    ));
-                }
-                if rule.conditions[..k].iter().any(|c| c.variable == condition.variable) {
-                    return Err(Error::config(
-                        file,
-                        condition_field,
-                        format!("\"{condition}\": input `{}` is tested twice", input.name),
-                    ));
-                }
-            }
-            if self.output.set_index(&rule.then).is_none() {
-                let names: Vec<&str> = self.output.sets.iter().map(|s| s.name.as_str()).collect();
-                // Named as written: a cell of the matrix, or the `then` of a rule block.
-                let then_field = match (&matrix, self.inputs.get(1)) {
-                    (Some(rows), Some(second)) => {
-                        let columns = second.sets.len();
-                        format!("rules.{}[{}]", rows[r / columns].0, r % columns)
-                    }
-                    _ => format!("rules[{r}].then"),
-                };
-                return Err(Error::config(
-                    file,
-                    field(&then_field),
-                    format!(
-                        "output `{}` has no set `{}`; its sets are {names:?}",
-                        self.output.name, rule.then
-                    ),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// Firing strength of every rule, in order: the minimum of its antecedent
-    /// memberships, inputs clamped to their ranges.
-    ///
-    /// `inputs` follows the order of [`MamdaniSystem::inputs`]. A condition on an
-    /// unknown variable or set (a system that failed validation), or on a missing input,
-    /// does not match; a NaN input makes the rules that test it NaN.
-    pub(crate) fn fire(&self, inputs: &[f64]) -> Vec<f64> {
-        debug_assert_eq!(inputs.len(), self.inputs.len(), "one crisp value per input");
-        self.rules
-            .iter()
-            .map(|rule| {
-                rule.conditions.iter().fold(1.0_f64, |strength, condition| {
-                    let membership = self
-                        .inputs
-                        .iter()
-                        .position(|v| v.name == condition.variable)
-                        .and_then(|i| Some((&self.inputs[i], *inputs.get(i)?)))
-                        .and_then(|(variable, x)| {
-                            let set = variable.set_index(&condition.set)?;
-                            Some(variable.sets[set].membership.membership(variable.clamp(x)))
-                        })
-                        .unwrap_or(0.0);
-                    if strength.is_nan() || membership.is_nan() {
-                        f64::NAN
-                    } else {
-                        strength.min(membership)
-                    }
-                })
-            })
-            .collect()
-    }
-
-    /// Clip level of every output set: the largest strength of the rules concluding it.
-    pub(crate) fn clip_levels(&self, inputs: &[f64]) -> Vec<f64> {
-        let strengths = self.fire(inputs);
-        let mut clips = vec![0.0_f64; self.output.sets.len()];
-        for (rule, strength) in self.rules.iter().zip(strengths) {
-            if let Some(j) = self.output.set_index(&rule.then) {
-                clips[j] = if strength.is_nan() { f64::NAN } else { clips[j].max(strength) };
-            }
-        }
-        clips
-    }
-
-    /// The crisp output for crisp `inputs` (in the order of [`MamdaniSystem::inputs`]):
-    /// the exact area centroid of the aggregated output, always inside the output range.
-    /// When no rule fires, [`MamdaniSystem::default`] or the output range midpoint. NaN
-    /// if an input is NaN, so that an upstream bug is not hidden behind a plausible value.
-    pub fn infer(&self, inputs: &[f64]) -> f64 {
-        if inputs.iter().any(|x| x.is_nan()) {
-            return f64::NAN;
-        }
-        let clips = self.clip_levels(inputs);
-        let clipped: Vec<(MembershipFunction, f64)> =
-            self.output.sets.iter().zip(clips).map(|(set, clip)| (set.membership, clip)).collect();
-        let [lo, hi] = self.output.range;
-        match clipped_centroid(&clipped, lo, hi) {
-            Some(centroid) => centroid.clamp(lo, hi),
-            None => self.fallback(),
-        }
-    }
-
-    /// What [`MamdaniSystem::infer`] returns when no rule fires.
-    pub(crate) fn fallback(&self) -> f64 {
-        self.default.unwrap_or(0.5 * (self.output.range[0] + self.output.range[1]))
-    }
-}
-
-/// Exact area centroid over `[lo, hi]` of `y ↦ max_j min(clip_j, μ_j(y))`, or `None` when
-/// that curve has no area (nothing fired).
-///
-/// The curve is piecewise linear. Its breakpoints are the sets' corners, the points where
-/// a set crosses its clip level, and the points where two clipped sets cross; the last
-/// kind is found per interval between the first two kinds, where every clipped set is a
-/// single line. On each final piece the area and first moment of a line are exact.
-fn clipped_centroid(sets: &[(MembershipFunction, f64)], lo: f64, hi: f64) -> Option<f64> {
-    let active: Vec<(MembershipFunction, f64)> = sets
-        .iter()
-        .copied()
-        .filter(|&(_, clip)| clip > 0.0)
-        .map(|(m, c)| (m, c.min(1.0)))
-        .collect();
-    if active.is_empty() || lo.is_nan() || hi.is_nan() || lo >= hi {
-        return None;
-    }
-    let mut breaks = vec![lo, hi];
-    for (membership, clip) in &active {
-        let [a, b, c, d] = membership.corners();
-        breaks.extend([a, b, c, d]);
-        if *clip < 1.0 {
-            if b > a {
-                breaks.push(a + clip * (b - a));
-            }
-            if d > c {
-                breaks.push(d - clip * (d - c));
-            }
-        }
-    }
-    breaks.retain(|x| x.is_finite());
-    for x in &mut breaks {
-        *x = x.clamp(lo, hi);
-    }
-    breaks.sort_by(f64::total_cmp);
-    breaks.dedup();
-
-    // Moments about `lo`, which keeps the products small when the range is far from 0.
-    let mut area = 0.0;
-    let mut moment = 0.0;
-    let mut ends: Vec<(f64, f64)> = Vec::with_capacity(active.len());
-    let mut cuts: Vec<f64> = Vec::new();
-    for w in breaks.windows(2) {
-        let (p, q) = (w[0], w[1]);
-        let width = q - p;
-        if width <= 0.0 {
-            continue;
-        }
-        // Each clipped set is one line on (p, q); sampling it strictly inside and
-        // extrapolating gives its one-sided limits at p and q even across a vertical edge.
-        ends.clear();
-        for (membership, clip) in &active {
-            let g1 = membership.membership(p + width / 3.0).min(*clip);
-            let g2 = membership.membership(p + 2.0 * width / 3.0).min(*clip);
-            ends.push((2.0 * g1 - g2, 2.0 * g2 - g1));
-        }
-        cuts.clear();
-        cuts.extend([0.0, 1.0]);
-        for i in 0..ends.len() {
-            for j in i + 1..ends.len() {
-                let dp = ends[i].0 - ends[j].0;
-                let dq = ends[i].1 - ends[j].1;
-                if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
-                    cuts.push(dp / (dp - dq));
-                }
-            }
-        }
-        cuts.sort_by(f64::total_cmp);
-        let envelope =
-            |u: f64| ends.iter().map(|&(gp, gq)| gp + (gq - gp) * u).fold(0.0_f64, f64::max);
-        for u in cuts.windows(2) {
-            let (u0, u1) = (u[0], u[1]);
-            if u1 <= u0 {
-                continue;
-            }
-            let x0 = p - lo + u0 * width;
-            let x1 = p - lo + u1 * width;
-            let (f0, f1) = (envelope(u0), envelope(u1));
-            let dx = x1 - x0;
-            area += 0.5 * (f0 + f1) * dx;
-            moment += dx / 6.0 * (f0 * (2.0 * x0 + x1) + f1 * (x0 + 2.0 * x1));
-        }
-    }
-    (area > 0.0 && moment.is_finite()).then(|| lo + moment / area)
 }
 
 /// `n + 1` evenly spaced points from `lo` to `hi`: where the tests of fuzzy systems (the
@@ -916,12 +542,12 @@ pub(crate) fn grid(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> + Cl
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::seeding::{self, Stream};
     use rand::RngExt;
 
-    fn two_rule_system() -> MamdaniSystem {
+    pub(super) fn two_rule_system() -> MamdaniSystem {
         MamdaniSystem {
             default: None,
             inputs: vec![
@@ -985,29 +611,6 @@ mod tests {
         assert!(system.infer(&[f64::NAN, 1.0]).is_nan());
         let strengths = system.fire(&[f64::NAN, 1.0]);
         assert!(strengths[0].is_nan() && strengths[1].is_nan(), "{strengths:?}");
-    }
-
-    #[test]
-    fn symmetric_triangle_gives_its_apex() {
-        let triangle = MembershipFunction::Triangle { a: 2.0, b: 5.0, c: 8.0 };
-        for clip in [1.0, 0.7, 0.3, 1e-6] {
-            let y = clipped_centroid(&[(triangle, clip)], 0.0, 10.0).unwrap();
-            assert!((y - 5.0).abs() < 1e-12, "clip {clip}: {y}");
-        }
-        // A right-angled triangle: centroid one third from the vertical edge.
-        let shoulder = MembershipFunction::Triangle { a: 0.0, b: 0.0, c: 6.0 };
-        let y = clipped_centroid(&[(shoulder, 1.0)], 0.0, 10.0).unwrap();
-        assert!((y - 2.0).abs() < 1e-12, "{y}");
-    }
-
-    /// The trapezoid (0, 2, 6, 10) clipped at 1/2: rises on [0, 1], flat 1/2 on
-    /// [1, 8], falls on [8, 10]. Area 1/4 + 7/2 + 1/2 = 17/4; moment 1/6 + 63/4 + 13/3
-    /// = 81/4; centroid 81/17.
-    #[test]
-    fn clipped_trapezoid_matches_hand_centroid() {
-        let trapezoid = MembershipFunction::Trapezoid { a: 0.0, b: 2.0, c: 6.0, d: 10.0 };
-        let y = clipped_centroid(&[(trapezoid, 0.5)], 0.0, 10.0).unwrap();
-        assert!((y - 81.0 / 17.0).abs() < 1e-9, "{y}");
     }
 
     #[test]
@@ -1102,72 +705,10 @@ mod tests {
         assert!(checked >= 20, "only {checked} random systems fired");
     }
 
-    fn expect_field(system: &MamdaniSystem, field: &str) {
-        match system.validate("test.toml", "p") {
-            Err(Error::Config { file, field: got, .. }) => {
-                assert_eq!(file, "test.toml");
-                assert_eq!(got, field);
-            }
-            other => panic!("expected an error on {field}, got {other:?}"),
-        }
-    }
-
-    #[test]
-    fn validation_errors_name_the_field() {
-        let good = two_rule_system();
-        good.validate("test.toml", "p").unwrap();
-
-        let mut s = good.clone();
-        s.inputs[1].sets[0] = FuzzySet::triangle("near", 0.0, 5.0, 3.0);
-        expect_field(&s, "p.inputs[1].sets[0].points");
-
-        let mut s = good.clone();
-        s.output.sets[1] = FuzzySet::triangle("B", 4.0, 8.0, 13.0);
-        expect_field(&s, "p.output.sets[1].points");
-
-        let mut s = good.clone();
-        s.inputs[0].range = [10.0, 0.0];
-        expect_field(&s, "p.inputs[0].range");
-
-        let mut s = good.clone();
-        s.inputs[0].sets[1].name = "low".into();
-        expect_field(&s, "p.inputs[0].sets[1].name");
-
-        let mut s = good.clone();
-        s.rules[1] = Rule::new(&[("x", "medium")], "B");
-        expect_field(&s, "p.rules[1].if[0]");
-
-        let mut s = good.clone();
-        s.rules[0] = Rule::new(&[("x", "low"), ("w", "near")], "A");
-        expect_field(&s, "p.rules[0].if[1]");
-
-        let mut s = good.clone();
-        s.rules[0].then = "C".into();
-        expect_field(&s, "p.rules[0].then");
-
-        let mut s = good.clone();
-        s.default = Some(13.0);
-        expect_field(&s, "p.default");
-
-        // A gap between the input sets: nothing would fire at x = 5.
-        let mut s = good.clone();
-        s.inputs[0].sets = vec![
-            FuzzySet::triangle("low", 0.0, 0.0, 5.0),
-            FuzzySet::triangle("high", 5.0, 10.0, 10.0),
-        ];
-        expect_field(&s, "p.inputs[0].sets");
-        assert_eq!(first_uncovered(&s.inputs[0].sets, 0.0, 10.0), Some(5.0));
-        // Without a shoulder the range end has membership 0 everywhere.
-        s.inputs[0].sets = vec![FuzzySet::triangle("mid", 0.0, 5.0, 10.0)];
-        assert_eq!(first_uncovered(&s.inputs[0].sets, 0.0, 10.0), Some(0.0));
-        s.inputs[0].sets = vec![FuzzySet::trapezoid("all", 0.0, 0.0, 10.0, 10.0)];
-        assert_eq!(first_uncovered(&s.inputs[0].sets, 0.0, 10.0), None);
-    }
-
     /// The example in this module's documentation is a valid system.
     #[test]
     fn module_doc_example_parses_and_validates() {
-        let source = include_str!("mamdani.rs");
+        let source = include_str!("mod.rs");
         let example: String = source
             .lines()
             .skip_while(|line| *line != "//! ```toml")
