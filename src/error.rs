@@ -8,7 +8,8 @@ use std::path::PathBuf;
 pub enum Error {
     /// A configuration value is missing, unknown or outside its allowed range.
     Config {
-        /// The file the value came from (`<defaults>` or `<command line>` otherwise).
+        /// The file the value came from (`<defaults>`, or `<options>` for a value a caller
+        /// set).
         file: String,
         /// The dotted field name, e.g. `task.hole_diameter_mm`.
         field: String,

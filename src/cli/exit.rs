@@ -1,10 +1,15 @@
 //! A failure as the user sees it: its message, in the command line's words, and the exit
 //! status. The library's errors say what went wrong in its own terms; only here do they
 //! become flags and codes: 2 for a mistake on the command line (a flag's value the library
-//! refuses, as clap's own errors exit 2), 1 for everything else.
+//! refuses, or a configuration the flags made invalid, as clap's own errors exit 2), 1 for
+//! everything else.
 
 use pegrl::error::{Error, Remedy};
+use pegrl::experiment::options::SETTINGS;
 use std::process::ExitCode;
+
+/// What the command line calls the values of its flags in a configuration error.
+const COMMAND_LINE: &str = "<command line>";
 
 /// The flag of the library's argument `argument` (`sweep_grid` → `--sweep-grid`).
 fn flag(argument: &str) -> String {
@@ -27,6 +32,9 @@ pub(crate) fn message(e: &Error) -> String {
     match e {
         Error::Argument { argument, message } => format!("{}: {message}", flag(argument)),
         Error::Refused { message, remedy: Some(r) } => format!("{message}: {}", remedy(*r)),
+        Error::Config { file, field, message } if file == SETTINGS => {
+            format!("{COMMAND_LINE}: field `{field}`: {message}")
+        }
         other => other.to_string(),
     }
 }
@@ -35,6 +43,7 @@ pub(crate) fn message(e: &Error) -> String {
 pub(crate) fn code(e: &Error) -> ExitCode {
     match e {
         Error::Argument { .. } => ExitCode::from(2),
+        Error::Config { file, .. } if file == SETTINGS => ExitCode::from(2),
         _ => ExitCode::from(1),
     }
 }
@@ -52,6 +61,11 @@ mod tests {
         assert!(message(&e).contains("pass --force") && message(&e).contains("--out"));
         assert_eq!(code(&e), ExitCode::from(1));
         assert!(e.to_string().contains("replace it") && !e.to_string().contains("--"));
+        let e = Error::config(SETTINGS, "task.tilt_deg", "must be increasing");
+        assert_eq!(message(&e), "<command line>: field `task.tilt_deg`: must be increasing");
+        assert_eq!(code(&e), ExitCode::from(2));
+        let e = Error::config("o.toml", "task.tilt_deg", "must be increasing");
+        assert_eq!(code(&e), ExitCode::from(1));
         let e = Error::Other("x".into());
         assert_eq!((message(&e), code(&e)), ("x".to_string(), ExitCode::from(1)));
     }

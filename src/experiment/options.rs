@@ -11,8 +11,10 @@ use crate::experiment::policy::{Policy, load_policy};
 use crate::experiment::run::{Progress, RunResult, run_into, write_evaluation};
 use std::path::PathBuf;
 
-/// The file name errors give for what the caller set itself.
-const SETTINGS: &str = "<command line>";
+/// The source that configuration errors name for the values a caller set itself (the
+/// options below), as a file's name names the values of a file: a program that fills the
+/// options from its command line can say so.
+pub const SETTINGS: &str = "<options>";
 
 /// One training run.
 #[derive(Debug, Clone, PartialEq)]
