@@ -100,11 +100,6 @@ impl Progress {
         }
     }
 
-    /// The progress callback of a run or an evaluation, which says the successes so far.
-    pub(crate) fn episodes(&self) -> impl FnMut(usize, usize) + '_ {
-        |done, ok| self.set_with(done as u64, format!("success {ok}/{done}"))
-    }
-
     /// One more step done.
     pub(crate) fn inc(&self) {
         match &self.shape {
@@ -150,6 +145,19 @@ impl Progress {
             self.started.elapsed().as_secs_f64()
         );
     }
+}
+
+/// Run `work`, a run or an evaluation of `len` episodes, under a progress report named
+/// `what` that says the successes so far.
+pub(crate) fn episodes<T>(
+    len: usize,
+    what: &str,
+    work: impl FnOnce(&mut dyn FnMut(usize, usize)) -> T,
+) -> T {
+    let bar = Progress::new(len as u64, what);
+    let outcome = work(&mut |done, ok| bar.set_with(done as u64, format!("success {ok}/{done}")));
+    bar.finish();
+    outcome
 }
 
 /// The progress of a library workflow of several stages: one [`Progress`] per stage, the

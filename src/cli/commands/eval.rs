@@ -2,7 +2,7 @@
 
 use crate::cli::args::EvalArgs;
 use crate::cli::output::say;
-use crate::cli::progress::Progress;
+use crate::cli::progress::episodes;
 use pegrl::error::Result;
 use pegrl::experiment::options::EvalOptions;
 
@@ -18,9 +18,9 @@ pub(crate) fn run(args: EvalArgs) -> Result<()> {
         replace: args.output.force,
     };
     let evaluation = opts.resolve()?;
-    let bar = Progress::new(evaluation.config.run.episodes as u64, "eval");
-    let result = evaluation.run(opts.replace, &mut bar.episodes())?;
-    bar.finish();
+    let result = episodes(evaluation.config.run.episodes, "eval", |progress| {
+        evaluation.run(opts.replace, progress)
+    })?;
     let n = result.episodes.len();
     let ok = result.successes();
     say!(

@@ -2,7 +2,7 @@
 
 use crate::cli::args::{RunArgs, StiffnessList};
 use crate::cli::output::say;
-use crate::cli::progress::Progress;
+use crate::cli::progress::episodes;
 use pegrl::error::Result;
 use pegrl::experiment::options::RunOptions;
 
@@ -18,9 +18,7 @@ pub(crate) fn run(args: RunArgs) -> Result<()> {
     };
     let cfg = opts.config()?;
     let kind = opts.experiment;
-    let bar = Progress::new(cfg.run.episodes as u64, kind.name());
-    let (out, result) = opts.run(&mut bar.episodes())?;
-    bar.finish();
+    let (out, result) = episodes(cfg.run.episodes, kind.name(), |progress| opts.run(progress))?;
     let n = result.episodes.len();
     let ok = result.successes();
     say!(
