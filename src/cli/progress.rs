@@ -147,6 +147,53 @@ impl Progress {
     }
 }
 
+/// Run `work`, a run or an evaluation of `len` episodes, under a progress report named
+/// `what` that says the successes so far.
+pub(crate) fn episodes<T>(
+    len: usize,
+    what: &str,
+    work: impl FnOnce(&mut dyn FnMut(usize, usize)) -> T,
+) -> T {
+    let bar = Progress::new(len as u64, what);
+    let outcome = work(&mut |done, ok| bar.set_with(done as u64, format!("success {ok}/{done}")));
+    bar.finish();
+    outcome
+}
+
+/// The progress of a library workflow of several stages: one [`Progress`] per stage, the
+/// previous one finished when the next begins.
+pub(crate) struct Stages {
+    current: Mutex<Option<Progress>>,
+}
+
+impl Stages {
+    pub(crate) fn new() -> Self {
+        Stages { current: Mutex::new(None) }
+    }
+
+    /// Finish the stage under way, if any.
+    pub(crate) fn finish(&self) {
+        let mut current = self.current.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(bar) = current.take() {
+            bar.finish();
+        }
+    }
+}
+
+impl pegrl::workflow::Stages for Stages {
+    fn stage(&self, name: &'static str, total: usize) {
+        self.finish();
+        *self.current.lock().unwrap_or_else(|e| e.into_inner()) =
+            Some(Progress::new(total as u64, name));
+    }
+
+    fn advance(&self, done: usize, total: usize) {
+        if let Some(bar) = self.current.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            bar.set(done as u64, total as u64);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
