@@ -13,6 +13,7 @@
 pub mod check;
 mod outcome;
 pub mod peg;
+pub mod render;
 pub mod reward;
 pub mod runner;
 pub mod tasks;
