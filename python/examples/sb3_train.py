@@ -19,7 +19,10 @@ so σ is in units of half the stiffness range (and clipped back into it). Traini
 
 import argparse
 import sys
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib  # type: ignore[no-redef]
 
 import gymnasium
 import numpy as np

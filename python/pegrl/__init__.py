@@ -1,12 +1,16 @@
-"""pegrl from Python: the peg-in-hole simulator of the Rust crate as a Gymnasium environment.
+"""pegrl from Python: the peg-in-hole simulator of the Rust crate as Gymnasium environments.
 
     import gymnasium, pegrl
-    env = gymnasium.make("pegrl/PegInHole-v0")          # DDPG's continuous 8-D task
+    env = gymnasium.make("pegrl/PegInHole-v1")          # DDPG's 8-D task, actions in [-1, 1]^3
+    env = gymnasium.make("pegrl/PegInHole-v0")          # the same, actions the stiffness itself
     env = gymnasium.make("pegrl/PegInHoleDiscrete-v0")  # SARSA's depth-bin task
 
-See ``PegInHoleEnv`` for the seeding rules and ``RunRecorder`` for run folders that
-``pegrl compare`` reads.
+See ``PegInHoleEnv`` for the spaces, reward, episode end, seeding and rendering, and
+``RunRecorder`` for run folders that ``pegrl compare`` reads. Each id's behaviour changes
+are listed in ``python/CHANGELOG.md``.
 """
+
+from typing import Any, Dict, List
 
 import gymnasium
 
@@ -14,21 +18,28 @@ from . import _core
 from ._env import PegInHoleEnv, ResetNeeded, native_rollout
 from ._recorder import RunRecorder
 
-__all__ = ["PegInHoleEnv", "ResetNeeded", "RunRecorder", "native_rollout", "experiments"]
-__version__ = "0.1.0"
+__all__ = ["PegInHoleEnv", "ResetNeeded", "RunRecorder", "native_rollout", "experiments", "ENV_IDS"]
+
+# The one version: python/Cargo.toml's, which maturin also writes into the wheel's metadata
+# (pyproject.toml declares `dynamic = ["version"]`).
+__version__: str = _core.__version__
 
 
-def experiments():
+def experiments() -> List[str]:
     """The experiment names an environment can be built from."""
     return list(_core.experiments())
 
 
-_REGISTERED = {
+#: Every registered id and the keyword arguments it passes to ``PegInHoleEnv``.
+#: ``max_episode_steps`` is not registered: the simulator truncates at ``task.max_steps`` by
+#: itself, an overlay can change that, and ``env.spec.max_episode_steps`` after ``make``
+#: reports the resolved value (see ``PegInHoleEnv``).
+ENV_IDS: Dict[str, Dict[str, Any]] = {
     "pegrl/PegInHole-v0": {"experiment": "ddpg"},
+    "pegrl/PegInHole-v1": {"experiment": "ddpg", "normalized_actions": True},
     "pegrl/PegInHoleDiscrete-v0": {"experiment": "sarsa"},
 }
 
-for _id, _kwargs in _REGISTERED.items():
+for _id, _kwargs in ENV_IDS.items():
     if _id not in gymnasium.registry:
-        # No TimeLimit wrapper: the simulator truncates at the config's task.max_steps.
         gymnasium.register(id=_id, entry_point="pegrl._env:PegInHoleEnv", kwargs=_kwargs)

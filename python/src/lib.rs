@@ -5,8 +5,14 @@
 //! an optional overlay exactly as the CLI builds it. The Gymnasium class in
 //! `pegrl/_env.py` wraps it; [`native_rollout`] runs the same task in a pure Rust loop, the
 //! reference the tests compare the Python stepping path with and the benchmark's baseline.
+//!
+//! A continuous task can take *normalised* actions ([`Scale::Normalised`], the
+//! `pegrl/PegInHole-v1` id): each of [K1, K2, K3] as a value in [−1, 1], mapped affinely onto
+//! `continuous.stiffness_range`. [`Core::render`] draws the side view of
+//! `pegrl::env::render` for Gymnasium's `rgb_array` mode.
 
 use pegrl::env::peg::{PegAction, PegInHole, PegInfo};
+use pegrl::env::render::{self, Frame, SideView};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Environment, Space, Step};
 use pegrl::error::Error;
@@ -14,7 +20,7 @@ use pegrl::experiment::config_file;
 use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::{PyBool, PyByteArray, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -29,6 +35,42 @@ enum Task {
     Discrete(DepthBins),
     /// The scaled 8-D state and [K1, K2, K3] (ddpg, and constant/fuzzy as baselines).
     Continuous(ContinuousPeg),
+}
+
+/// How a continuous task reads its action vector.
+#[derive(Clone, Copy, PartialEq)]
+enum Scale {
+    /// [K1, K2, K3] themselves, within `continuous.stiffness_range` (v0).
+    Stiffness,
+    /// Each in [−1, 1], mapped onto the stiffness range (v1).
+    Normalised,
+}
+
+impl Scale {
+    /// The scale of `task` asked for with `normalised`; a discrete task has no vector to
+    /// normalise.
+    fn of(task: &Task, normalised: bool, experiment: &str) -> PyResult<Scale> {
+        match (task, normalised) {
+            (_, false) => Ok(Scale::Stiffness),
+            (Task::Continuous(_), true) => Ok(Scale::Normalised),
+            (Task::Discrete(_), true) => Err(PyValueError::new_err(format!(
+                "normalized_actions: the {experiment} experiment has discrete actions; \
+                 normalised actions need a continuous one (ddpg, constant, fuzzy)"
+            ))),
+        }
+    }
+}
+
+/// One float32 ulp at 1.0 (2⁻²³; the spacing below 1 is half of it). A
+/// normalised action this far outside ±1 is the bound rounded outward (float32 arithmetic of
+/// a wrapper such as `RescaleAction`) and is clamped onto it; anything farther is refused.
+const NORMALISED_SLACK: f64 = f32::EPSILON as f64;
+
+/// The stiffness of the normalised action `a` ∈ [−1, 1] in `[lo, hi]`: `lo` at −1 and `hi`
+/// at +1 exactly (the weights are 0 and 1 there), clamped against an f64 rounding past them.
+fn denormalise(a: f64, [lo, hi]: [f64; 2]) -> f64 {
+    let t = (a + 1.0) / 2.0;
+    ((1.0 - t) * lo + t * hi).clamp(lo, hi)
 }
 
 /// One action of a task, parsed from Python with the GIL held.
@@ -127,16 +169,23 @@ impl Task {
         }
     }
 
+    /// The simulator's action for the task's action `a`.
+    fn peg_action(&self, a: &Action) -> Option<PegAction> {
+        match (self, a) {
+            (Task::Discrete(t), Action::Index(i)) => t.action(*i),
+            (Task::Continuous(_), Action::Vector(v)) if v.len() == 3 => {
+                Some(PegAction::Stiffness { k_xy: v[0], k_z: v[1], k_rot: v[2] })
+            }
+            _ => None,
+        }
+    }
+
     /// The stiffness (K1, K2, K3) or x displacement the action `a` applies.
     fn applied(&self, a: &Action) -> Vec<f64> {
-        match (self, a) {
-            (Task::Discrete(t), Action::Index(i)) => match t.action(*i) {
-                Some(PegAction::Stiffness { k_xy, k_z, k_rot }) => vec![k_xy, k_z, k_rot],
-                Some(PegAction::PositionX { dx_mm }) => vec![dx_mm],
-                None => vec![],
-            },
-            (_, Action::Vector(v)) => v.clone(),
-            _ => vec![],
+        match self.peg_action(a) {
+            Some(PegAction::Stiffness { k_xy, k_z, k_rot }) => vec![k_xy, k_z, k_rot],
+            Some(PegAction::PositionX { dx_mm }) => vec![dx_mm],
+            None => vec![],
         }
     }
 }
@@ -233,9 +282,23 @@ fn space_tuple<'py>(py: Python<'py>, space: &Space) -> PyResult<Bound<'py, PyTup
     }
 }
 
-/// Parse a Python action for `task`: an index, or a vector of the box's dimension.
-fn parse_action(task: &Task, action: &Bound<'_, PyAny>) -> PyResult<Action> {
-    match task.action_space() {
+/// The action space `scale` declares for `task`: the task's own, or [−1, 1]³.
+fn declared_action_space(task: &Task, scale: Scale) -> Space {
+    match (task, scale) {
+        (Task::Continuous(_), Scale::Normalised) => Space::uniform_box(3, -1.0, 1.0),
+        _ => task.action_space(),
+    }
+}
+
+/// Parse a Python action for `task` read with `scale`: an index, or a vector of the box's
+/// dimension; a normalised vector comes back as the stiffness it maps to in `range`.
+fn parse_action(
+    task: &Task,
+    scale: Scale,
+    range: [f64; 2],
+    action: &Bound<'_, PyAny>,
+) -> PyResult<Action> {
+    match declared_action_space(task, scale) {
         Space::Discrete(n) => {
             if action.is_instance_of::<PyBool>() || action.is_instance_of::<PyFloat>() {
                 return Err(PyTypeError::new_err(format!(
@@ -255,7 +318,7 @@ fn parse_action(task: &Task, action: &Bound<'_, PyAny>) -> PyResult<Action> {
             })
         }
         Space::Box { low, high } => {
-            let v: Vec<f64> = action.extract().map_err(|_| {
+            let mut v: Vec<f64> = action.extract().map_err(|_| {
                 PyTypeError::new_err(format!(
                     "action: expected a sequence of {} floats, got a {}",
                     low.len(),
@@ -272,13 +335,25 @@ fn parse_action(task: &Task, action: &Bound<'_, PyAny>) -> PyResult<Action> {
             if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
                 return Err(PyValueError::new_err(format!("action[{i}]: {x} is not finite")));
             }
-            for (i, x) in v.iter().enumerate() {
-                if !(low[i] <= *x && *x <= high[i]) {
+            // v0 takes the box as it is (its float32 bounds are rounded inward); v1 clamps
+            // a bound rounded outward by one float32 ulp onto ±1.
+            let slack = if scale == Scale::Normalised { NORMALISED_SLACK } else { 0.0 };
+            for (i, x) in v.iter_mut().enumerate() {
+                if !(low[i] - slack <= *x && *x <= high[i] + slack) {
+                    let note = if slack > 0.0 {
+                        " (normalised stiffness; one float32 ulp beyond a bound is clamped onto it)"
+                    } else {
+                        ""
+                    };
                     return Err(PyValueError::new_err(format!(
-                        "action[{i}]: {x} is outside [{}, {}]",
+                        "action[{i}]: {x} is outside [{}, {}]{note}",
                         low[i], high[i]
                     )));
                 }
+                *x = x.clamp(low[i], high[i]);
+            }
+            if scale == Scale::Normalised {
+                v = v.iter().map(|&a| denormalise(a, range)).collect();
             }
             Ok(Action::Vector(v))
         }
@@ -309,25 +384,48 @@ fn step_values(step: &Step<Obs, PegInfo>, applied: Vec<f64>) -> StepTuple {
 struct Core {
     config: ExperimentConfig,
     task: Task,
+    /// How a continuous action vector is read.
+    scale: Scale,
     /// The run seed the task was built with.
     run_seed: u64,
     /// The index of the current episode within the run.
     episode: u64,
     /// Whether `reset` has been called.
     ready: bool,
+    /// The last step's diagnostics and the simulator action it applied, for `render`
+    /// (`None` after `reset`).
+    last: Option<(PegInfo, PegAction)>,
+}
+
+impl Core {
+    /// Rebuild the task for the run `seed` (calibration and sensor-noise stream included).
+    fn rebuild(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
+        let config = &self.config;
+        self.task = py.detach(|| Task::build(config, seed)).map_err(value_error)?;
+        self.run_seed = seed;
+        self.last = None;
+        Ok(())
+    }
 }
 
 #[pymethods]
 impl Core {
     /// Resolve `experiment` with `overlay` and build its task (seeded with the config's
-    /// run seed until the first `reset`).
+    /// run seed until the first `reset`). With `normalised`, a continuous task takes its
+    /// actions in [−1, 1]³ (refused for a discrete one).
     #[new]
-    #[pyo3(signature = (experiment, overlay=None))]
-    fn new(py: Python<'_>, experiment: &str, overlay: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (experiment, overlay=None, normalised=false))]
+    fn new(
+        py: Python<'_>,
+        experiment: &str,
+        overlay: Option<&Bound<'_, PyAny>>,
+        normalised: bool,
+    ) -> PyResult<Self> {
         let config = resolve(experiment, overlay)?;
         let run_seed = config.run.seed;
         let task = py.detach(|| Task::build(&config, run_seed)).map_err(value_error)?;
-        Ok(Core { config, task, run_seed, episode: 0, ready: false })
+        let scale = Scale::of(&task, normalised, experiment)?;
+        Ok(Core { config, task, scale, run_seed, episode: 0, ready: false, last: None })
     }
 
     /// "discrete" or "continuous".
@@ -368,7 +466,53 @@ impl Core {
     }
 
     fn action_space<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        space_tuple(py, &self.task.action_space())
+        space_tuple(py, &declared_action_space(&self.task, self.scale))
+    }
+
+    /// The configuration's `task.max_steps`: the simulator truncates an episode there.
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.config.task.max_steps
+    }
+
+    /// Simulated seconds of one adjustment step: `control.inner_cycles` ×
+    /// `control.translation.period_s`.
+    #[getter]
+    fn step_seconds(&self) -> f64 {
+        let c = &self.config.control;
+        c.inner_cycles as f64 * c.translation.period_s
+    }
+
+    /// The run seed and episode index as `resume` takes them back, and whether `reset` has
+    /// been called (pickling).
+    fn run_state(&self) -> (u64, u64, bool) {
+        (self.run_seed, self.episode, self.ready)
+    }
+
+    /// Continue the run `run_seed` after its episode `episode` (an unpickled env): the task
+    /// is rebuilt for that run, and the next `reset()` without a seed starts episode
+    /// `episode + 1` (episode 0 if `ready` is false). The sensor-noise stream restarts at
+    /// the run's beginning: start poses repeat, readings do not.
+    fn resume(&mut self, py: Python<'_>, run_seed: u64, episode: u64, ready: bool) -> PyResult<()> {
+        self.rebuild(py, run_seed)?;
+        self.episode = episode;
+        self.ready = ready;
+        Ok(())
+    }
+
+    /// The side view of the current state as RGB bytes, `height` rows of `width` × 3.
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, PyByteArray>> {
+        let env = self.task.inner();
+        let view = SideView::of(env, (width, height)).map_err(value_error)?;
+        let last = self.last.as_ref().map(|(info, action)| (info, action));
+        let frame = Frame::capture(env, last);
+        let rgb = py.detach(|| view.render_rgb(&frame)).map_err(value_error)?;
+        Ok(PyByteArray::new(py, &rgb))
     }
 
     /// Start an episode. With `run_seed`, a new run: the environment is rebuilt with that
@@ -384,9 +528,7 @@ impl Core {
     ) -> PyResult<(Bound<'py, PyAny>, f64, u64)> {
         match run_seed {
             Some(seed) => {
-                let config = &self.config;
-                self.task = py.detach(|| Task::build(config, seed)).map_err(value_error)?;
-                self.run_seed = seed;
+                self.rebuild(py, seed)?;
                 self.episode = 0;
             }
             None if self.ready => self.episode += 1,
@@ -396,6 +538,7 @@ impl Core {
         let task = &mut self.task;
         let obs = py.detach(|| task.reset(pose_seed));
         self.ready = true;
+        self.last = None;
         Ok((obs.into_pyobject(py)?, self.task.inner().pose().depth_mm(), pose_seed))
     }
 
@@ -410,12 +553,14 @@ impl Core {
         if !self.ready {
             return Err(PyValueError::new_err("step: call reset() before step()"));
         }
-        let action = parse_action(&self.task, action)?;
+        let range = self.config.continuous.stiffness_range;
+        let action = parse_action(&self.task, self.scale, range, action)?;
         let task = &mut self.task;
         let step = py
             .detach(|| task.step(&action))
             .map_err(|e| PyValueError::new_err(format!("action: {e}")))?;
         let values = step_values(&step, self.task.applied(&action));
+        self.last = self.task.peg_action(&action).map(|a| (step.info.clone(), a));
         Ok((step.observation.into_pyobject(py)?, values))
     }
 
@@ -430,13 +575,14 @@ impl Core {
     }
 }
 
-/// Run `episodes` episodes of `experiment` (with `overlay`) under `run_seed` in a pure
-/// Rust loop, taking `actions[i % len]` at step i of each episode. No Python runs while it
+/// Run `episodes` episodes of `experiment` (with `overlay`, actions read as `normalised`
+/// or not) under `run_seed` in a pure Rust loop, taking `actions[i % len]` at step i of
+/// each episode. No Python runs while it
 /// steps (the GIL is released). Returns (per-step rows, seconds each `step` took alone),
 /// each row (episode, step, observation, reward, terminated, truncated, depth_mm,
 /// max_force_n, outcome).
 #[pyfunction]
-#[pyo3(signature = (experiment, overlay, run_seed, episodes, actions))]
+#[pyo3(signature = (experiment, overlay, run_seed, episodes, actions, normalised=false))]
 #[allow(clippy::type_complexity)]
 fn native_rollout<'py>(
     py: Python<'py>,
@@ -445,10 +591,16 @@ fn native_rollout<'py>(
     run_seed: u64,
     episodes: u64,
     actions: &Bound<'py, PyList>,
+    normalised: bool,
 ) -> PyResult<(Vec<(u64, usize, Bound<'py, PyAny>, StepTuple)>, Vec<f64>)> {
     let config = resolve(experiment, overlay)?;
     let mut task = py.detach(|| Task::build(&config, run_seed)).map_err(value_error)?;
-    let actions = actions.iter().map(|a| parse_action(&task, &a)).collect::<PyResult<Vec<_>>>()?;
+    let (scale, range) =
+        (Scale::of(&task, normalised, experiment)?, config.continuous.stiffness_range);
+    let actions = actions
+        .iter()
+        .map(|a| parse_action(&task, scale, range, &a))
+        .collect::<PyResult<Vec<_>>>()?;
     if actions.is_empty() {
         return Err(PyValueError::new_err("actions: the list is empty"));
     }
@@ -496,5 +648,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Core>()?;
     m.add_function(wrap_pyfunction!(native_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(experiments, m)?)?;
+    m.add("RENDER_SIZE_RANGE", render::SIZE_RANGE)?;
+    m.add("RENDER_DEFAULT_SIZE", render::DEFAULT_SIZE)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -4,7 +4,10 @@ against a pure Rust loop and the CLI, seeding, isolation, vector envs, and error
 import csv
 import pickle
 import subprocess
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib  # type: ignore[no-redef]
 import warnings
 
 import gymnasium

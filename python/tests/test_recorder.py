@@ -2,7 +2,10 @@
 
 import csv
 import subprocess
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib  # type: ignore[no-redef]
 
 import pegrl
 
