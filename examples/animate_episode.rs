@@ -10,7 +10,7 @@
 //! `pegrl run constant --seed N` (or `fuzzy`) steps it as episode K + 1: the same
 //! configuration (the experiment's defaults, or `--config` laid over them), start pose and
 //! actions. The README's frame is
-//! `animate_episode target/episode.gif --png docs/figures/side_view.png --png-step 6`.
+//! `animate_episode target/episode.gif --png docs/figures/side_view.png --png-step 4`.
 
 use pegrl::env::Environment;
 use pegrl::env::peg::{PegAction, PegInHole};

@@ -262,7 +262,7 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
 
     # ---- spec: the registry's entry with the resolved episode length ----------------------
 
-    @property  # type: ignore[override]
+    @property
     def spec(self) -> Optional[EnvSpec]:
         """The ``EnvSpec`` this env was made from, its ``max_episode_steps`` the resolved
         ``task.max_steps`` (the registry's entry cannot know an overlay's)."""
@@ -456,7 +456,7 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
             self._needs_reset = True
         return self._obs(obs), float(reward), bool(terminated), bool(truncated), info
 
-    def render(self) -> Optional[npt.NDArray[np.uint8]]:  # type: ignore[override]
+    def render(self) -> Optional[npt.NDArray[np.uint8]]:
         """The side view of the current state as an ``(H, W, 3)`` uint8 array, with
         ``render_mode="rgb_array"`` (``render_size=(W, H)``); ``None`` with a warning
         naming ``render_mode`` when the env was made without one.
@@ -495,7 +495,7 @@ def native_rollout(
     starts like ``reset(seed=run_seed)`` then k plain ``reset()`` calls, and step i takes
     ``actions[i % len(actions)]``. Returns ``(rows, seconds)``: one dict per step and
     the time spent in the Rust ``step`` alone."""
-    acts = [np.asarray(a, dtype=np.float64).tolist() if not np.isscalar(a) else int(a) for a in actions]
+    acts = [int(a) if isinstance(a, (int, np.integer)) else np.asarray(a, dtype=np.float64).tolist() for a in actions]
     rows, seconds = _core.native_rollout(
         experiment, _core_overlay(overlay), int(run_seed), int(episodes), acts, bool(normalized_actions)
     )

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Optional
+from typing import Any, Dict, Optional, SupportsFloat, Tuple, Union
 
 import gymnasium
+
+from ._env import PegInHoleEnv
 
 EPISODE_COLUMNS = "episode,reward,steps,depth_mm,success,max_force_n,outcome"
 
@@ -30,7 +32,7 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-class RunRecorder(gymnasium.Wrapper):
+class RunRecorder(gymnasium.Wrapper[Any, Any, Any, Any]):
     """Record every finished episode of a ``PegInHoleEnv`` into a run folder.
 
     ``out`` is the folder ``pegrl compare`` is pointed at; the run goes to
@@ -41,10 +43,10 @@ class RunRecorder(gymnasium.Wrapper):
     the current folder and starts a new one.
     """
 
-    def __init__(self, env: gymnasium.Env, out, label: Optional[str] = None):
+    def __init__(self, env: gymnasium.Env[Any, Any], out: Union[str, "os.PathLike[str]"], label: Optional[str] = None) -> None:
         super().__init__(env)
         base = env.unwrapped
-        if not hasattr(base, "config_toml"):
+        if not isinstance(base, PegInHoleEnv):
             raise TypeError("env: RunRecorder needs a pegrl.PegInHoleEnv (possibly wrapped)")
         self._base = base
         self._out = Path(out)
@@ -62,13 +64,13 @@ class RunRecorder(gymnasium.Wrapper):
     def episodes(self) -> int:
         return self._episodes
 
-    def _new_episode(self):
+    def _new_episode(self) -> None:
         self._reward = 0.0
         self._steps = 0
         self._max_force = 0.0
         self._open = False
 
-    def _start_run(self):
+    def _start_run(self) -> None:
         folder = self._out / self._base.experiment / f"seed-{self._base.run_seed}"
         folder.mkdir(parents=True, exist_ok=True)
         for stale in ("DONE", "steps.csv", "qtable.json", "actor.json"):
@@ -77,7 +79,7 @@ class RunRecorder(gymnasium.Wrapper):
         self._folder = folder
         self._episodes = 0
 
-    def reset(self, *, seed=None, options=None):
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None) -> Tuple[Any, Dict[str, Any]]:
         if self._folder is not None and seed is not None and self._episodes > 0:
             self.finish()
         obs, info = self.env.reset(seed=seed, options=options)
@@ -87,10 +89,10 @@ class RunRecorder(gymnasium.Wrapper):
         self._open = True
         return obs, info
 
-    def step(self, action):
+    def step(self, action: Any) -> Tuple[Any, SupportsFloat, bool, bool, Dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         if self._open:
-            self._reward += reward
+            self._reward += float(reward)
             self._steps += 1
             self._max_force = max(self._max_force, info["max_force_n"])
             if terminated or truncated:
@@ -105,6 +107,8 @@ class RunRecorder(gymnasium.Wrapper):
                     repr(float(self._max_force)),
                     outcome,
                 ]
+                # An open episode began with reset(), which started the run folder.
+                assert self._folder is not None
                 with open(self._folder / "episodes.csv", "a", encoding="utf-8") as f:
                     f.write(",".join(row) + "\n")
                 self._new_episode()
@@ -128,6 +132,6 @@ class RunRecorder(gymnasium.Wrapper):
         self._folder = None
         return folder
 
-    def close(self):
+    def close(self) -> None:
         self.finish()
         super().close()

@@ -194,7 +194,9 @@ def test_rgb_array_frames_are_hw3_uint8_and_follow_the_episode():
     env.step(np.zeros(3, dtype=np.float32))
     second = env.render()
     assert second.shape == first.shape and not np.array_equal(first, second)
-    assert env.metadata["render_fps"] == 25  # one frame per 40 ms adjustment step
+    control = tomllib.loads(env.unwrapped.config_toml(1))["control"]
+    step_s = control["inner_cycles"] * control["translation"]["period_s"]
+    assert env.metadata["render_fps"] == max(1, round(1 / step_s))  # one frame per adjustment step
     assert env.unwrapped.metadata["render_modes"] == ["rgb_array"]
 
 
@@ -245,9 +247,10 @@ def test_record_video_writes_a_video_of_the_frames(tmp_path):
 # ---- 3. the spec and the docstrings ------------------------------------------------------------
 
 
-@pytest.mark.parametrize("env_id", sorted(pegrl.ENV_IDS))
+@pytest.mark.parametrize("env_id", ["pegrl/PegInHole-v0", "pegrl/PegInHole-v1", "pegrl/PegInHoleDiscrete-v0"])
 def test_spec_max_episode_steps_is_the_resolved_task_max_steps(env_id):
-    assert gymnasium.make(env_id).spec.max_episode_steps == 100
+    default = tomllib.loads(gymnasium.make(env_id).unwrapped.config_toml(1))["task"]["max_steps"]
+    assert gymnasium.make(env_id).spec.max_episode_steps == default
     env = gymnasium.make(env_id, overlay={"task": {"max_steps": 7}})
     assert env.spec.max_episode_steps == 7 == env.unwrapped.max_steps
     # No TimeLimit wrapper of its own: the simulator truncates at task.max_steps.
