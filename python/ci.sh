@@ -47,7 +47,10 @@ cargo build --release --quiet --bin pegrl
 phase "cargo build --release --bin pegrl"
 
 # mypy from the examples' folder: `import pegrl` is the installed wheel (py.typed, _core.pyi).
-(cd "$here/examples" && "$work/venv/bin/mypy" --strict --no-incremental typed_user.py && "$work/venv/bin/mypy" --strict --no-incremental -p pegrl && "$py" typed_user.py)
+# One cache for both runs (in $work: the tree stays clean): the second reuses numpy's and
+# gymnasium's analysis.
+mypy=("$work/venv/bin/mypy" --strict --cache-dir "$work/mypy-cache")
+(cd "$here/examples" && "${mypy[@]}" typed_user.py && "${mypy[@]}" -p pegrl && "$py" typed_user.py)
 phase "mypy --strict (typed_user.py, the installed package) and typed_user.py"
 
 # Run from the tests' folder so `import pegrl` is the installed package, not ./python/pegrl.

@@ -25,8 +25,8 @@ MESSAGE = (
     "pegrl: cargo (Rust) is not on PATH, and building pegrl's extension needs it.\n"
     "Install Rust >= 1.90 (https://rustup.rs or the system's packages), make sure `cargo --version`\n"
     "works in this shell, and run the install again. pegrl does not download a toolchain itself.\n"
-    "A cold release build takes about 6 to 15 minutes on 2 cores; `pip install -v ./python`\n"
-    "shows cargo's progress."
+    "A cold release build takes about 7 CPU-minutes (15 minutes measured on a busy 2-core machine);\n"
+    "`pip install -v ./python` shows cargo's progress."
 )
 
 

@@ -13,6 +13,8 @@ sweep``: run seed 1 000 000, episodes 0…99 of it (= episodes 1…100 of ``pegr
 ``discrete.stiffness_actions`` 0.1, 1, 1.5, 2, 4: 125 constants) runs the same episodes in
 the pure Rust loop (``pegrl.native_rollout``, bit-identical to stepping the env). Writes
 ``OUT/<algo>.csv`` (per seed), ``OUT/constants.csv`` (per constant) and ``OUT/summary.md``.
+With ``--reuse``, a CSV already in OUT for the same seeds, steps and episodes is read
+instead of run again (to finish an interrupted run, or to add an algorithm).
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ def constants(grid: Sequence[float], episodes: int) -> List[Dict[str, Any]]:
                 "k1": k[0],
                 "k2": k[1],
                 "k3": k[2],
+                "episodes": episodes,
                 "success_rate": sum(r["outcome"] == "success" for r in ends) / episodes,
                 "mean_reward": float(np.mean(list(totals.values()))),
                 "mean_steps": len(rows) / episodes,
@@ -93,6 +96,22 @@ def train(algo: str, seed: int, steps: int) -> Tuple[Any, float]:
     return model, time.perf_counter() - t0
 
 
+def read_csv(path: Path) -> List[Dict[str, Any]]:
+    """Rows written by ``write_csv``, numbers as numbers."""
+
+    def value(v: str) -> Any:
+        try:
+            return int(v)
+        except ValueError:
+            try:
+                return float(v)
+            except ValueError:
+                return v
+
+    with open(path, newline="") as f:
+        return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
 def write_csv(path: Path, rows: List[Dict[str, Any]]) -> None:
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -108,22 +127,33 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--grid", type=float, nargs="+", default=[0.1, 1.0, 1.5, 2.0, 4.0])
     p.add_argument("--out", type=Path, default=ROOT / "results" / "sb3")
+    p.add_argument("--reuse", action="store_true", help="read the CSVs already in OUT that match instead of running them again")
     a = p.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    table = constants(a.grid, a.episodes)
-    write_csv(a.out / "constants.csv", table)
+    grid = sorted(itertools.product(a.grid, repeat=3))
+    table = read_csv(a.out / "constants.csv") if a.reuse and (a.out / "constants.csv").exists() else []
+    if sorted((r["k1"], r["k2"], r["k3"]) for r in table) != grid or any(r["episodes"] != a.episodes for r in table):
+        table = constants(a.grid, a.episodes)
+        write_csv(a.out / "constants.csv", table)
     best = max(table, key=lambda r: (r["success_rate"], r["mean_reward"]))
     print(f"best constant {best['k1']}, {best['k2']}, {best['k3']}: success {best['success_rate']:.2f} ({time.perf_counter() - t0:.0f} s)")
 
     results: Dict[str, List[Dict[str, Any]]] = {}
     for algo in a.algos:
+        path = a.out / f"{algo}.csv"
+        if a.reuse and path.exists():
+            rows = read_csv(path)
+            if [r["seed"] for r in rows] == a.seeds and all(r["steps"] == a.steps and r["episodes"] == a.episodes for r in rows):
+                results[algo] = rows
+                print(f"{algo}: read {path}")
+                continue
         rows = []
         for seed in a.seeds:
             model, seconds = train(algo, seed, a.steps)
             scores = evaluate(lambda obs: model.predict(obs, deterministic=True)[0], a.episodes)
-            rows.append({"algo": algo, "seed": seed, "steps": a.steps, "train_seconds": round(seconds, 1), **scores})
+            rows.append({"algo": algo, "seed": seed, "steps": a.steps, "episodes": a.episodes, "train_seconds": round(seconds, 1), **scores})
             print(f"{algo} seed {seed}: success {scores['success_rate']:.2f}, reward {scores['mean_reward']:.2f}, {seconds:.0f} s")
         write_csv(a.out / f"{algo}.csv", rows)
         results[algo] = rows
