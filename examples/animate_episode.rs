@@ -48,7 +48,7 @@ fn parse_args() -> Result<Args> {
     let mut png_path = None;
     let mut png_step = None;
     let mut it = std::env::args().skip(1);
-    let usage = |m: String| Error::Usage(m);
+    let usage = |m: String| Error::Other(m);
     while let Some(arg) = it.next() {
         let mut value =
             |flag: &str| it.next().ok_or_else(|| usage(format!("{flag}: needs a value")));
@@ -80,7 +80,7 @@ fn parse_args() -> Result<Args> {
 }
 
 fn number<T: std::str::FromStr>(s: &str, flag: &str) -> Result<T> {
-    s.parse().map_err(|_| Error::Usage(format!("{flag}: `{s}` is not a non-negative integer")))
+    s.parse().map_err(|_| Error::Other(format!("{flag}: `{s}` is not a non-negative integer")))
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -112,7 +112,7 @@ fn run(a: &Args) -> Result<()> {
     println!("{}: {} frames, outcome {name}", a.out.display(), frames.len());
     if let Some((png, step)) = &a.png {
         let frame = frames.get(*step).ok_or_else(|| {
-            Error::Usage(format!(
+            Error::Other(format!(
                 "--png-step: {step} is past the episode's {} frames",
                 frames.len()
             ))

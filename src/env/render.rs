@@ -131,9 +131,10 @@ impl SideView {
         let (lo, hi) = SIZE_RANGE;
         for (side, v) in [("width", size.0), ("height", size.1)] {
             if !(lo..=hi).contains(&v) {
-                return Err(Error::Usage(format!(
-                    "render size: the {side} must be in [{lo}, {hi}] px, got {v}"
-                )));
+                return Err(Error::argument(
+                    "render size",
+                    format!("the {side} must be in [{lo}, {hi}] px, got {v}"),
+                ));
             }
         }
         Ok(SideView { geometry, success_depth_mm, size })
@@ -193,12 +194,16 @@ impl SideView {
     /// If `frames` is empty, `delay_ms` is not in [10, 60 000], or drawing or writing fails.
     pub fn write_gif(&self, frames: &[Frame], delay_ms: u32, path: &Path) -> Result<()> {
         if frames.is_empty() {
-            return Err(Error::Usage(format!("{}: no frames to animate", path.display())));
+            return Err(Error::argument(
+                "frames",
+                format!("{}: no frames to animate", path.display()),
+            ));
         }
         if !(10..=60_000).contains(&delay_ms) {
-            return Err(Error::Usage(format!(
-                "animation delay: must be in [10, 60000] ms, got {delay_ms}"
-            )));
+            return Err(Error::argument(
+                "animation delay",
+                format!("must be in [10, 60000] ms, got {delay_ms}"),
+            ));
         }
         register_font()?;
         let name = path.display().to_string();
