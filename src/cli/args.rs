@@ -3,7 +3,7 @@
 //! library's own constant, so that the command line and the library refuse the same values.
 
 use clap::{Args, Parser, Subcommand};
-use pegrl::experiment::config::{EVAL_EPISODES, EVAL_SEED, MAX_EPISODES, MAX_SEED};
+use pegrl::experiment::config::{EVAL_EPISODES, MAX_EPISODES, MAX_SEED, SELECTION_SEED};
 use pegrl::experiment::kind::ExperimentKind;
 use pegrl::experiment::layout::REPRODUCE_DIR;
 use pegrl::experiment::reproduce::{MAX_SEEDS, Shard};
@@ -140,9 +140,10 @@ pub(crate) struct SweepArgs {
     pub(crate) grid: Option<StiffnessList>,
     #[command(flatten)]
     pub(crate) episodes: EvaluationEpisodes,
-    /// Seed of the start poses and the sensor: that of `pegrl eval`'s default evaluation,
-    /// so the sweep and every saved policy's evaluation see the same starts.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED), default_value_t = EVAL_SEED)]
+    /// Seed of the start poses and the sensor on which the constants are compared and the
+    /// best chosen: the selection starts, held out from `pegrl eval`'s default evaluation
+    /// (seed 1 000 000), on which the two best are then scored (held_out.csv).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED), default_value_t = SELECTION_SEED)]
     pub(crate) seed: u64,
     #[command(flatten)]
     pub(crate) overlay: OverlayArg,
@@ -158,7 +159,8 @@ pub(crate) struct EvalArgs {
     #[command(flatten)]
     pub(crate) episodes: EvaluationEpisodes,
     /// Seed of the evaluation's random streams (default: 1 000 000, the held-out start set
-    /// that every default evaluation and `pegrl sweep` share; no training seed reaches it).
+    /// of every default evaluation and of the sweep's held-out scores; no training seed
+    /// reaches it).
     #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
     pub(crate) seed: Option<u64>,
     /// Initial tilt range, degrees.

@@ -313,6 +313,13 @@ pub const EVAL_EPISODES: usize = 100;
 /// training episode started from these poses.
 pub const EVAL_SEED: u64 = 1_000_000;
 
+/// The seed of the selection starts: the start poses (and calibration) on which the
+/// constant-stiffness sweep chooses the best constant, and on which docs/model.md §6
+/// identifies the numbers the paper leaves open from the fixed controllers. Held out from
+/// [`EVAL_SEED`], on which the chosen constant is then scored beside every saved policy, so
+/// that the baseline is not chosen on the episodes it is judged on.
+pub const SELECTION_SEED: u64 = 2_000_000;
+
 /// The default seed of the evaluation of a run of seed `run_seed`: [`EVAL_SEED`], whatever
 /// the run's seed.
 pub fn eval_seed(_run_seed: u64) -> u64 {

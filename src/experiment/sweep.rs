@@ -1,21 +1,29 @@
-//! `pegrl sweep`: every constant stiffness (K1, K2, K3) on a grid, on held-out start poses,
-//! so that a learned variable stiffness can be judged against the best fixed one.
+//! `pegrl sweep`: every constant stiffness (K1, K2, K3) on a grid, so that a learned
+//! variable stiffness can be judged against the best fixed one, chosen out of sample.
 //!
 //! Each constant is the `constant` experiment with `[constant] stiffness = [K1, K2, K3]`,
-//! run for `episodes` episodes with the evaluation seed: exactly what `pegrl eval --seed S`
-//! runs a saved policy on (the same calibration, the same start pose of episode k). A
-//! learner's evaluation and the sweep therefore differ only in the stiffness chosen.
+//! run for `episodes` episodes on the selection starts ([`SELECTION_SEED`] by default). The
+//! best constant of the grid and the best single stiffness are chosen there, then scored
+//! on the held-out evaluation starts ([`EVAL_SEED`], [`EVAL_EPISODES`] episodes): exactly
+//! what `pegrl eval` runs a saved policy on (the same calibration, the same start pose of
+//! episode k). A learner's evaluation and the baseline's score therefore differ only in the
+//! stiffness, and the baseline is not chosen on the episodes it is judged on (choosing the
+//! maximum of 125 noisy scores on the scoring episodes flatters it).
 //!
-//! Outputs: `sweep.csv` (columns [`SWEEP_CSV_HEADER`]) and `sweep.png`/`.svg`, a heat map
-//! of the mean reward over K1 × K3 with one panel per K2 and the constants that fail in
-//! some episodes outlined.
+//! Outputs: `sweep.csv` (columns [`SWEEP_CSV_HEADER`], the selection scores),
+//! `held_out.csv` (the same columns: the best constant, then the best single stiffness, on
+//! the evaluation starts) and `sweep.png`/`.svg`, a heat map of the selection's mean reward
+//! over K1 × K3 with one panel per K2 and the constants that fail in some episodes
+//! outlined.
 
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::config::{EVAL_EPISODES, EVAL_SEED, ExperimentConfig};
+use crate::experiment::config::{EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_SEED};
 use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
-use crate::experiment::layout::{CONFIG, FolderKind, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR};
+use crate::experiment::layout::{
+    CONFIG, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR,
+};
 use crate::experiment::manifest::{self, Depends, Trust};
 use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
 use crate::experiment::record::{
@@ -226,6 +234,52 @@ pub fn best_uniform(rows: &[SweepRow]) -> Option<&SweepRow> {
     best(rows.iter().filter(|r| r.is_uniform()))
 }
 
+/// The best constant of the grid and the best single stiffness of the sweep `rows` of
+/// `base` (chosen on the sweep's own starts), each scored on the held-out evaluation starts:
+/// [`EVAL_EPISODES`] episodes of seed [`EVAL_SEED`], with `base`'s task and physics. In
+/// that order; the same constant twice when the best of the grid is uniform.
+pub fn held_out(base: &ExperimentConfig, rows: &[SweepRow]) -> Result<Vec<SweepRow>> {
+    let chosen = [best(rows), best_uniform(rows)];
+    let [Some(best), Some(uniform)] = chosen else {
+        return Err(Error::Other(
+            "the sweep has no uniform constant to choose from: its grid is empty".into(),
+        ));
+    };
+    [best.stiffness(), uniform.stiffness()]
+        .par_iter()
+        .map(|&k| {
+            let config = constant_config(base, k, EVAL_EPISODES, EVAL_SEED);
+            config.validate("<sweep>")?;
+            let result = run(&config, &mut |_, _| {})?;
+            Ok(SweepRow::from_episodes(k, &result.episodes))
+        })
+        .collect()
+}
+
+/// Read `held_out.csv` of the sweep whose `sweep.csv` rows are `rows`: two rows of
+/// [`EVAL_EPISODES`] episodes, the constants [`best`] and [`best_uniform`] choose from
+/// `rows`, in that order. Anything else is refused: a held-out score of another constant
+/// than the selection's would be a baseline chosen on its own scoring episodes.
+pub fn read_held_out(path: &Path, rows: &[SweepRow]) -> Result<[SweepRow; 2]> {
+    let held: Vec<SweepRow> = read_rows_of(path, &SWEEP_CSV_HEADER, "constant")?;
+    for (i, row) in held.iter().enumerate() {
+        check_row(path, i + 1, row, EVAL_EPISODES)?;
+    }
+    let chosen = [best(rows).map(SweepRow::stiffness), best_uniform(rows).map(SweepRow::stiffness)];
+    let found: Vec<Option<[f64; 3]>> = held.iter().map(|r| Some(r.stiffness())).collect();
+    if found.as_slice() != chosen.as_slice() {
+        return Err(Error::format(
+            path,
+            format!(
+                "its constants {found:?} are not the best and the best single stiffness of \
+                 sweep.csv, {chosen:?}, in that order"
+            ),
+        ));
+    }
+    let [a, b] = <[SweepRow; 2]>::try_from(held).expect("two rows, checked above");
+    Ok([a, b])
+}
+
 /// The CSV text of the sweep.
 pub fn to_csv(rows: &[SweepRow], path: &Path) -> Result<Vec<u8>> {
     csv_bytes(path, &SWEEP_CSV_HEADER, rows)
@@ -364,7 +418,8 @@ pub fn heat_map(rows: &[SweepRow]) -> HeatMap {
         })
         .collect();
     HeatMap {
-        title: "Constant stiffness sweep: mean reward (and success) on held-out starts".to_string(),
+        title: "Constant stiffness sweep: mean reward (and success) on the selection starts"
+            .to_string(),
         x_label: "K1 (x, y), N/mm".to_string(),
         x_ticks: ticks.clone(),
         y_label: "K3 (rotation), N·m/rad".to_string(),
@@ -381,7 +436,8 @@ pub struct SweepOptions {
     pub grid: Option<Vec<f64>>,
     /// Episodes per constant.
     pub episodes: usize,
-    /// Seed of the start poses and the sensor.
+    /// Seed of the start poses and the sensor on which the constants are compared and the
+    /// best chosen (the held-out scores always use [`EVAL_SEED`]).
     pub seed: u64,
     /// An experiment file whose physics and task the constants run under.
     pub overlay: Option<PathBuf>,
@@ -392,12 +448,12 @@ pub struct SweepOptions {
 }
 
 impl SweepOptions {
-    /// The default grid, episodes and seed of a sweep on the held-out evaluation starts.
+    /// The default grid and episodes, on the selection starts ([`SELECTION_SEED`]).
     pub fn new() -> Self {
         SweepOptions {
             grid: None,
             episodes: EVAL_EPISODES,
-            seed: EVAL_SEED,
+            seed: SELECTION_SEED,
             overlay: None,
             out: None,
             replace: false,
@@ -448,7 +504,10 @@ pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool 
     let same_grid = read_csv(&dir.join(SWEEP_CSV)).is_ok_and(|rows| {
         grid_of(&rows) == grid && rows.iter().all(|r| r.episodes == cfg.run.episodes)
     });
-    m.depends == Depends::current() && same_config && same_grid
+    let held_out = read_csv(&dir.join(SWEEP_CSV))
+        .and_then(|rows| read_held_out(&dir.join(HELD_OUT_CSV), &rows))
+        .is_ok();
+    m.depends == Depends::current() && same_config && same_grid && held_out
 }
 
 /// Run the sweep of `cfg` over `grid` into `dir`: `config.toml`, `sweep.csv`, the heat map,
@@ -468,12 +527,15 @@ pub fn run_sweep(
     Ok(rows)
 }
 
-/// Write a sweep folder: `config.toml`, `sweep.csv` (with the heat map when `figure`: a
-/// shard's part has none), then `DONE`.
-fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], figure: bool) -> Result<()> {
+/// Write a sweep folder: `config.toml`, `sweep.csv` (with the heat map and the held-out
+/// scores of its best constants when `whole`: a shard's part has neither), then `DONE`.
+fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], whole: bool) -> Result<()> {
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
-    if figure {
+    if whole {
         write(dir, rows)?;
+        let held = held_out(cfg, rows)?;
+        let path = dir.join(HELD_OUT_CSV);
+        write_atomic(&path, &to_csv(&held, &path)?)?;
     } else {
         let csv_path = dir.join(SWEEP_CSV);
         write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;

@@ -21,7 +21,7 @@ use parry3d_f64::query::{
     ContactManifold, DefaultQueryDispatcher, PersistentQueryDispatcher, TrackedContact,
 };
 use parry3d_f64::shape::{
-    Cuboid, Cylinder, PackedFeatureId, PolygonalFeature, PolygonalFeatureMap,
+    Cuboid, Cylinder, PackedFeatureId, PolygonalFeature, PolygonalFeatureMap, SupportMap,
 };
 use serde::{Deserialize, Serialize};
 
@@ -418,7 +418,11 @@ impl ContactModel {
             }
             let pos12 = peg_pose.inv_mul(part_pose);
             // Zero prediction: only touching or penetrating pairs matter to a penalty model.
-            if let Some(cuboid) = shape.as_cuboid() {
+            if part == scene.floor_part
+                && let Some(cuboid) = shape.as_cuboid()
+            {
+                manifold_cylinder_floor(&pos12, &peg_pose, &scene.peg, cuboid, manifold);
+            } else if let Some(cuboid) = shape.as_cuboid() {
                 manifold_cylinder_cuboid(&pos12, &scene.peg, cuboid, manifold, &mut self.epa);
             } else {
                 let supported = DefaultQueryDispatcher.contact_manifold_convex_convex(
@@ -604,42 +608,90 @@ fn manifold_cylinder_cuboid(
     manifold.clear();
     match contact {
         GJKResult::ClosestPoints(p1, p2_1, dir) => {
-            let local_n1 = dir;
-            let local_n2 = pos12.rotation.inverse() * -dir;
-            let mut feature1 = PolygonalFeature::default();
-            let mut feature2 = PolygonalFeature::default();
-            cylinder.local_support_feature_toward(local_n1, p1, &mut feature1);
-            cuboid.local_support_feature_toward(
-                local_n2,
-                pos12.inverse_transform_point(p2_1),
-                &mut feature2,
-            );
-            PolygonalFeature::contacts(
-                pos12,
-                &pos12.inverse(),
-                local_n1,
-                local_n2,
-                &feature1,
-                &feature2,
-                manifold,
-                false,
-            );
-            // parry adds this point when `local_n1 == dir`, i.e. when no normal is NaN.
-            if !dir.is_nan() {
-                manifold.points.push(TrackedContact::new(
-                    p1,
-                    pos12.inverse_transform_point(p2_1),
-                    PackedFeatureId::UNKNOWN,
-                    PackedFeatureId::UNKNOWN,
-                    (p2_1 - p1).dot(local_n1),
-                ));
-            }
-            manifold.local_n1 = local_n1;
-            manifold.local_n2 = local_n2;
+            manifold_of_closest_points(pos12, cylinder, cuboid, p1, p2_1, dir, manifold);
         }
         GJKResult::NoIntersection(dir) => manifold.local_n1 = dir,
         _ => manifold.local_n1 = Vector::ZERO,
     }
+}
+
+/// The manifold between the peg's cylinder and the floor: its top face taken as the plane
+/// it is, the boundary of the block beneath the hole. GJK and EPA would find the same
+/// normal (straight up) and deepest point while the peg is shallow in it, but EPA converges
+/// slowly on the cylinder's round support map, and the floor takes the deepest penetrations
+/// of the task (tens of newtons at k_env = 2 N/mm are millimetres), so it dominated the cost
+/// of a settled step that presses on the floor. Past the floor cuboid's thickness EPA would
+/// also start to push the peg out sideways, which a block does not do. The deepest point is
+/// the cylinder's support point straight down; the manifold is then built from the two
+/// support features exactly as for any other pair.
+fn manifold_cylinder_floor(
+    pos12: &Pose,
+    peg_pose: &Pose,
+    cylinder: &Cylinder,
+    cuboid: &Cuboid,
+    manifold: &mut ContactManifold<(), ()>,
+) {
+    manifold.clear();
+    // The floor's top face, in the world: the cuboid's +z face.
+    let floor_pose = *peg_pose * *pos12;
+    let top_z = floor_pose.translation.z + cuboid.half_extents.z;
+    let down_local = peg_pose.rotation.inverse() * -Vector::Z;
+    let p1 = cylinder.local_support_point(down_local);
+    let p1_world = peg_pose.transform_point(p1);
+    if p1_world.z > top_z {
+        manifold.local_n1 = down_local;
+        return;
+    }
+    let p2_world = Vector::new(p1_world.x, p1_world.y, top_z);
+    let p2_1 = peg_pose.inverse_transform_point(p2_world);
+    manifold_of_closest_points(pos12, cylinder, cuboid, p1, p2_1, down_local, manifold);
+}
+
+/// Fill `manifold` from the closest (or deepest) points `p1` (on the cylinder) and `p2_1`
+/// (on the cuboid, in the cylinder's frame) and the normal `dir` from the cylinder, in its
+/// frame: the two support features toward each other, clipped, as parry's own
+/// support-map manifold does.
+fn manifold_of_closest_points(
+    pos12: &Pose,
+    cylinder: &Cylinder,
+    cuboid: &Cuboid,
+    p1: Vector,
+    p2_1: Vector,
+    dir: Vector,
+    manifold: &mut ContactManifold<(), ()>,
+) {
+    let local_n1 = dir;
+    let local_n2 = pos12.rotation.inverse() * -dir;
+    let mut feature1 = PolygonalFeature::default();
+    let mut feature2 = PolygonalFeature::default();
+    cylinder.local_support_feature_toward(local_n1, p1, &mut feature1);
+    cuboid.local_support_feature_toward(
+        local_n2,
+        pos12.inverse_transform_point(p2_1),
+        &mut feature2,
+    );
+    PolygonalFeature::contacts(
+        pos12,
+        &pos12.inverse(),
+        local_n1,
+        local_n2,
+        &feature1,
+        &feature2,
+        manifold,
+        false,
+    );
+    // parry adds this point when `local_n1 == dir`, i.e. when no normal is NaN.
+    if !dir.is_nan() {
+        manifold.points.push(TrackedContact::new(
+            p1,
+            pos12.inverse_transform_point(p2_1),
+            PackedFeatureId::UNKNOWN,
+            PackedFeatureId::UNKNOWN,
+            (p2_1 - p1).dot(local_n1),
+        ));
+    }
+    manifold.local_n1 = local_n1;
+    manifold.local_n2 = local_n2;
 }
 
 /// Append the penetrating, not yet reported points of `manifold` (between the peg at
@@ -684,6 +736,14 @@ mod tests {
         let mut out: Vec<ContactPoint> = Vec::new();
         for (part, (part_pose, shape)) in scene.hole.shapes().iter().enumerate() {
             let mut manifold = ContactManifold::<(), ()>::new();
+            if part == scene.floor_part {
+                // The floor is a plane (its own test compares it with GJK and EPA).
+                let pos12 = peg_pose.inv_mul(part_pose);
+                let cuboid = shape.as_cuboid().expect("the floor is a cuboid");
+                manifold_cylinder_floor(&pos12, &peg_pose, &scene.peg, cuboid, &mut manifold);
+                push_manifold_points(&mut out, &manifold, &peg_pose, part);
+                continue;
+            }
             DefaultQueryDispatcher
                 .contact_manifold_convex_convex(
                     &peg_pose.inv_mul(part_pose),
@@ -990,6 +1050,58 @@ mod tests {
             assert!(s.points.is_empty(), "depth {z}: {:?}", s.points);
             assert_eq!(s.wrench, Wrench::zero());
         }
+    }
+
+    /// The floor's plane contact is what GJK and EPA find while the peg is shallow in it:
+    /// the same normal, the same points and depths, over tilts and spins.
+    #[test]
+    fn the_floor_plane_is_the_floor_cuboid_near_its_top_face() {
+        let g = GeometryConfig::default();
+        let scene = Scene::new(&g);
+        let (floor_pose, floor) = &scene.hole.shapes()[scene.floor_part];
+        let cuboid = floor.as_cuboid().unwrap();
+        let mut epa = EPA::new();
+        let mut checked = 0;
+        for (i, tilt_deg) in [0.0, 0.5, 2.0, 6.0, 12.0].into_iter().enumerate() {
+            for spin in [0.0, 0.3, 1.1] {
+                for depth in [0.01, 0.3, 1.5] {
+                    let tilted =
+                        tilted(Vector::ZERO, f64::to_radians(tilt_deg), 0.7 * i as f64, spin);
+                    let tip = Vector::new(0.2, -0.1, -g.hole_depth_mm - depth);
+                    let pose = PegPose { tip, ..tilted };
+                    let peg_pose = scene.peg_shape_pose(&pose);
+                    let pos12 = peg_pose.inv_mul(floor_pose);
+                    let (mut by_epa, mut by_plane) =
+                        (ContactManifold::new(), ContactManifold::new());
+                    manifold_cylinder_cuboid(&pos12, &scene.peg, cuboid, &mut by_epa, &mut epa);
+                    manifold_cylinder_floor(&pos12, &peg_pose, &scene.peg, cuboid, &mut by_plane);
+                    let (mut a, mut b) = (Vec::new(), Vec::new());
+                    push_manifold_points(&mut a, &by_epa, &peg_pose, scene.floor_part);
+                    push_manifold_points(&mut b, &by_plane, &peg_pose, scene.floor_part);
+                    let push = |pts: &[ContactPoint]| {
+                        pts.iter().map(|p| p.weight * p.penetration_mm).sum::<f64>()
+                    };
+                    assert!((push(&a) - push(&b)).abs() < 1e-9, "{a:?} vs {b:?}");
+                    if tilt_deg == 0.0 {
+                        // A cap flat on the floor: parry adds the EPA point to the face's
+                        // clipped polygon, the plane adds a vertex of it again (dropped as a
+                        // duplicate); the push on the floor is the same.
+                        continue;
+                    }
+                    assert_eq!(a.len(), b.len(), "tilt {tilt_deg}°, depth {depth}: {a:?} vs {b:?}");
+                    for (p, q) in a.iter().zip(&b) {
+                        assert!((p.normal - q.normal).length() < 1e-6, "{p:?} vs {q:?}");
+                        assert!(
+                            (p.penetration_mm - q.penetration_mm).abs() < 1e-6,
+                            "{p:?} vs {q:?}"
+                        );
+                        assert!((p.point - q.point).length() < 1e-5, "{p:?} vs {q:?}");
+                    }
+                    checked += a.len();
+                }
+            }
+        }
+        assert!(checked > 36, "{checked} points compared");
     }
 
     #[test]

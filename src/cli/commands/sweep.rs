@@ -36,6 +36,8 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
     let empty = || Error::Other("empty sweep".into());
     let best = sweep::best(&rows).ok_or_else(empty)?;
     let uniform = sweep::best_uniform(&rows).ok_or_else(empty)?;
+    let [held_best, held_uniform] =
+        sweep::read_held_out(&out.join(pegrl::experiment::layout::HELD_OUT_CSV), &rows)?;
     say!(
         "sweep: {} constants × {} episodes (seed {}) in {:.1} s, results in {}",
         rows.len(),
@@ -45,5 +47,12 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
         out.display()
     )?;
     say!("{}", line("best constant", best))?;
-    say!("{}", line("best single stiffness", uniform))
+    say!("{}", line("best single stiffness", uniform))?;
+    say!(
+        "held out (seed {}, {} episodes; what Table 3 and check compare with):",
+        pegrl::experiment::EVAL_SEED,
+        pegrl::experiment::EVAL_EPISODES
+    )?;
+    say!("{}", line("  best constant", &held_best))?;
+    say!("{}", line("  best single stiffness", &held_uniform))
 }

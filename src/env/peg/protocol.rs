@@ -35,8 +35,11 @@ pub struct ControlConfig {
     pub contact_sampling: ContactSampling,
     /// Under [`ContactSampling::Adaptive`], in contact: the contact is evaluated again once
     /// a point of the peg may have moved this far, mm. The contact force changes by at most
-    /// about k_env times this between evaluations (0.04 N at 2 N/mm and 20 µm); the tests
-    /// hold it to the plain loop's outcomes (docs/measurements.md, "Settled steps").
+    /// about k_env times this between evaluations (0.2 N at 2 N/mm and 0.1 mm), and a force
+    /// limit crossed between two evaluations is found by bisection; the step's reading at
+    /// rest is exact whatever it is. 0.1 mm: against the plain per-cycle loop, outcomes and
+    /// step counts agreed at 0.02 and at 0.1 mm alike, at 2–5× less cost
+    /// (docs/measurements.md, "Settled steps"); the tests hold it to the plain loop.
     pub contact_resolution_mm: f64,
 }
 
@@ -170,7 +173,7 @@ impl Default for ControlConfig {
             max_rotation_step_deg: 5.0,
             step_reference: StepReference::Robot,
             contact_sampling: ContactSampling::Adaptive,
-            contact_resolution_mm: 0.02,
+            contact_resolution_mm: 0.1,
         }
     }
 }

@@ -40,6 +40,9 @@ pub const POLICY_SOURCE: &str = "policy.txt";
 
 /// The sweep's table.
 pub const SWEEP_CSV: &str = "sweep.csv";
+/// The sweep's best constants, chosen on its own starts, scored on the held-out evaluation
+/// starts ([`crate::experiment::sweep::held_out`]).
+pub const HELD_OUT_CSV: &str = "held_out.csv";
 /// Stem of the sweep's heat map (`sweep.png`, `sweep.svg`).
 pub const SWEEP_FIGURE: &str = "sweep";
 
@@ -161,7 +164,7 @@ impl FolderKind {
                 names
             }
             FolderKind::Sweep => {
-                let mut names = vec![CONFIG.into(), SWEEP_CSV.into()];
+                let mut names = vec![CONFIG.into(), SWEEP_CSV.into(), HELD_OUT_CSV.into()];
                 names.extend(figure_files(SWEEP_FIGURE));
                 names
             }

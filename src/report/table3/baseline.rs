@@ -1,25 +1,30 @@
 //! The honest baseline of Table 3: the best constant stiffnesses of the reproduction's
-//! sweep, on the start poses of every saved policy's evaluation.
+//! sweep, chosen on its selection starts and scored on the start poses of every saved
+//! policy's evaluation.
 
 use crate::error::{Error, Result};
 use crate::experiment::config::ExperimentConfig;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::scan::damaged;
-use crate::experiment::layout::{CONFIG, RunFolder, SWEEP_CSV, SWEEP_DIR};
+use crate::experiment::layout::{CONFIG, HELD_OUT_CSV, RunFolder, SWEEP_CSV, SWEEP_DIR};
 use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::sweep::{self, SweepRow};
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The honest baseline of Table 3: the best constant stiffnesses of the sweep
-/// (`<dir>/sweep/`, [`crate::experiment::sweep`]), on the start poses of every saved policy's
-/// evaluation.
+/// (`<dir>/sweep/`, [`crate::experiment::sweep`]), chosen on the sweep's selection starts,
+/// scored on the start poses of every saved policy's evaluation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Baseline {
-    /// The best constant of the whole grid (K1, K2, K3 free): DDPG's comparison.
+    /// The best constant of the whole grid (K1, K2, K3 free), scored on the evaluation
+    /// starts: DDPG's comparison.
     pub best: SweepRow,
-    /// The best constant with one stiffness on every axis: SARSA's comparison (its action).
+    /// The best constant with one stiffness on every axis, scored on the evaluation starts:
+    /// SARSA's comparison (its action).
     pub best_uniform: SweepRow,
+    /// The two as the sweep's selection scored them (on its own starts), in that order.
+    pub selected: [SweepRow; 2],
     /// Constants swept.
     pub constants: usize,
     /// Episodes per constant.
@@ -33,7 +38,7 @@ pub struct Baseline {
 
 impl Baseline {
     /// The baseline of the sweep in `dir/sweep/`, if it is finished; an unreadable
-    /// `sweep.csv` under a `DONE` is an error.
+    /// `sweep.csv` or `held_out.csv` under a `DONE` is an error.
     pub fn read(dir: &Path) -> Result<Option<Self>> {
         let sweep_dir = dir.join(SWEEP_DIR);
         match trust(&sweep_dir) {
@@ -42,8 +47,9 @@ impl Baseline {
             Trust::Intact(_) | Trust::Unrecorded => {}
         }
         let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
+        let [best, best_uniform] = sweep::read_held_out(&sweep_dir.join(HELD_OUT_CSV), &rows)?;
         let config = ExperimentConfig::load(&sweep_dir.join(CONFIG))?;
-        Ok(Self::of(&rows).map(|b| Baseline { config: Some(config), ..b }))
+        Ok(Self::of(&rows, [best, best_uniform]).map(|b| Baseline { config: Some(config), ..b }))
     }
 
     /// Refuse a sweep whose task or physics differ from the runs it is compared with (all
@@ -64,13 +70,15 @@ impl Baseline {
         Ok(())
     }
 
-    /// The baseline of sweep rows (none for no rows).
-    pub fn of(rows: &[SweepRow]) -> Option<Self> {
-        let best = sweep::best(rows)?.clone();
-        let best_uniform = sweep::best_uniform(rows)?.clone();
+    /// The baseline of the sweep rows `rows` whose choices scored `held_out` on the
+    /// evaluation starts (best, then best uniform; none for no rows).
+    pub fn of(rows: &[SweepRow], held_out: [SweepRow; 2]) -> Option<Self> {
+        let selected = [sweep::best(rows)?.clone(), sweep::best_uniform(rows)?.clone()];
+        let [best, best_uniform] = held_out;
         Some(Baseline {
             best,
             best_uniform,
+            selected,
             constants: rows.len(),
             episodes: rows[0].episodes,
             grid: sweep::grid_of(rows),
@@ -78,7 +86,7 @@ impl Baseline {
         })
     }
 
-    /// The seed of the sweep's start poses, when its configuration is known.
+    /// The seed of the sweep's selection starts, when its configuration is known.
     pub fn seed(&self) -> Option<u64> {
         self.config.as_ref().map(|c| c.run.seed)
     }

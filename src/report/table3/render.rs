@@ -118,24 +118,30 @@ impl Table3 {
     fn baseline_rows(&self) -> Option<(String, Vec<Vec<String>>)> {
         let b = self.baseline.as_ref()?;
         let k = |r: &SweepRow| format!("[{}, {}, {}]", r.k1, r.k2, r.k3);
+        let [sel_best, sel_uniform] = &b.selected;
         let intro = format!(
-            "The saved policies run greedily (`eval/`: {EVAL_EPISODES} episodes, seed {}), \
-             the constants by `pegrl sweep` ({} episodes each, seed {}; {} constants \
-             [K1 (x, y), K2 (z), K3 (rotation)] over the grid {:?}); the same seed gives the \
-             same start poses. SARSA is compared with the best constant it could choose \
-             itself (one stiffness on every axis), DDPG with the best of the whole grid. The \
-             best constant is chosen on the same episodes it is scored on, which flatters it \
-             a little.",
+            "The saved policies run greedily (`eval/`: {EVAL_EPISODES} episodes, seed {}). \
+             The constants are chosen out of sample: `pegrl sweep` runs {} constants \
+             [K1 (x, y), K2 (z), K3 (rotation)] over the grid {:?} for {} episodes each on the \
+             selection starts (seed {}), where the best of the grid scored {:.2} ({:.0} %) and \
+             the best single stiffness {:.2} ({:.0} %); both are then scored below on the \
+             evaluation starts, the same start poses as every saved policy's. SARSA is \
+             compared with the best constant it could choose itself (one stiffness on every \
+             axis), DDPG with the best of the whole grid.",
             EVAL_SEED,
+            b.constants,
+            b.grid,
             b.episodes,
             b.seed().map_or("unknown".to_string(), |s| s.to_string()),
-            b.constants,
-            b.grid
+            sel_best.mean_reward,
+            100.0 * sel_best.success_rate,
+            sel_uniform.mean_reward,
+            100.0 * sel_uniform.success_rate,
         );
         let mut rows = Vec::new();
         for (name, r) in [
-            ("Best constant admittance (ours, swept)", &b.best),
-            ("Best single-stiffness constant (ours, swept)", &b.best_uniform),
+            ("Best constant admittance (ours, chosen out of sample)", &b.best),
+            ("Best single-stiffness constant (ours, chosen out of sample)", &b.best_uniform),
         ] {
             rows.push(vec![
                 name.to_string(),
