@@ -22,6 +22,7 @@ fn dispatch(command: Command) -> pegrl::error::Result<ExitCode> {
         Command::Robustness(args) => done(commands::robustness::run(args)),
         Command::Merge(args) => done(commands::merge::run(args)),
         Command::Compare(args) => done(commands::compare::run(args)),
+        Command::Budget(args) => done(commands::budget::run(args)),
         Command::Check(args) => commands::check::run(args),
         Command::Config(args) => done(commands::config::run(args)),
     }
@@ -34,7 +35,11 @@ fn main() -> ExitCode {
     // other commands, which run on the main thread.
     let parallel = matches!(
         cli.command,
-        Command::Sweep(_) | Command::Reproduce(_) | Command::Robustness(_) | Command::Check(_)
+        Command::Sweep(_)
+            | Command::Reproduce(_)
+            | Command::Robustness(_)
+            | Command::Budget(_)
+            | Command::Check(_)
     );
     let threads = if parallel {
         cli::threads::configure(cli.threads.map(|n| n as usize)).map(Some)

@@ -3,7 +3,9 @@
 //! library's own constant, so that the command line and the library refuse the same values.
 
 use clap::{Args, Parser, Subcommand};
-use pegrl::experiment::config::{EVAL_EPISODES, MAX_EPISODES, MAX_SEED, SELECTION_SEED};
+use pegrl::experiment::config::{
+    EVAL_EPISODES, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES, SELECTION_SEED,
+};
 use pegrl::experiment::kind::ExperimentKind;
 use pegrl::experiment::layout::REPRODUCE_DIR;
 use pegrl::experiment::reproduce::{MAX_SEEDS, Shard};
@@ -48,9 +50,9 @@ pub(crate) enum Command {
     /// Identify payload and sensor bias (gravity compensation, paper Fig. 11), into
     /// runs/calibration/ (or --out).
     Calibrate(CalibrateArgs),
-    /// Every constant stiffness (K1, K2, K3) on a grid, on the held-out start poses of
-    /// `pegrl eval`: the honest baseline of every learned stiffness, into runs/sweep/ (or
-    /// --out).
+    /// Every constant stiffness (K1, K2, K3) on a grid, compared on the selection starts;
+    /// its best two scored on the held-out start poses of `pegrl eval`: the honest baseline
+    /// of every learned stiffness, into runs/sweep/ (or --out).
     Sweep(SweepArgs),
     /// Every experiment for N seeds, in parallel; the sweep, aggregate figures, Table 3 and
     /// the robustness table. --config is laid over every experiment's defaults, so it must
@@ -66,6 +68,9 @@ pub(crate) enum Command {
     /// terminal, else Markdown), then written to table3.md (with all its notes) and
     /// table3.csv in the folder.
     Compare(FolderArg),
+    /// SARSA and DDPG at the paper's budgets and multiples of them, each saved policy beside
+    /// the best constant of a reproduction's sweep: the budget curves, table and figure.
+    Budget(BudgetArgs),
     /// Regression guard: reproduce with fixed seeds and check every metric's bounds
     /// (--config is laid over every experiment's defaults).
     Check(CheckArgs),
@@ -138,8 +143,10 @@ pub(crate) struct SweepArgs {
     /// configuration's discrete.stiffness_actions, the paper's {0.1, 1, 1.5, 2, 4}).
     #[arg(long, value_name = "K,K,…")]
     pub(crate) grid: Option<StiffnessList>,
-    #[command(flatten)]
-    pub(crate) episodes: EvaluationEpisodes,
+    /// Episodes of each constant on the selection starts (its two best are scored on 100
+    /// held-out episodes whatever this is).
+    #[arg(long, default_value_t = SELECTION_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    pub(crate) episodes: u64,
     /// Seed of the start poses and the sensor on which the constants are compared and the
     /// best chosen: the selection starts, held out from `pegrl eval`'s default evaluation
     /// (seed 1 000 000), on which the two best are then scored (held_out.csv).
@@ -217,6 +224,26 @@ pub(crate) struct ReproduceArgs {
     /// Run no robustness table after the sweep (`pegrl robustness DIR` makes it later).
     #[arg(long)]
     pub(crate) no_robustness: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct BudgetArgs {
+    /// Number of seeds at every budget (1..=N).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=SEEDS))]
+    pub(crate) seeds: u64,
+    /// Multiples of each learner's paper budget (SARSA 30, DDPG 50 episodes), increasing.
+    #[arg(long, value_name = "M,M,…", value_delimiter = ',', default_value = "1,3,10")]
+    pub(crate) multiples: Vec<usize>,
+    /// Output folder: one reproduction per learner and budget, budget.csv, budget.md and
+    /// the figure.
+    #[arg(long, default_value = "runs/budget")]
+    pub(crate) out: PathBuf,
+    /// A finished reproduction whose sweep gives the best constants.
+    #[arg(long, default_value = REPRODUCE_DIR)]
+    pub(crate) baseline: PathBuf,
+    // Laid over both learners' defaults, so it must not set run.experiment.
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
 }
 
 #[derive(Args)]

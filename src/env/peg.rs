@@ -1,20 +1,23 @@
 //! The peg-in-hole insertion task as an [`Environment`] (paper §2.1, §3.1; docs/model.md §1–4).
 //!
-//! One adjustment step: the agent picks the admittance stiffness (or, in the position-control
-//! experiment, the x displacement), then the inner admittance loop runs `inner_cycles`
-//! cycles of period T against the contact simulator: contact wrench → F/T sensor → gravity
-//! compensation → force error → Tustin admittance per axis → commanded pose of the peg
-//! about its tip (the compliance centre) → the robot's servo ([`crate::sim::servo`]), which
-//! follows the command at its command rate, with its lag and under its speed and
-//! acceleration limits (paper §3.1).
+//! One adjustment step (docs/model.md §3.2), by default a *settled* step: the agent picks
+//! the admittance stiffness (or, in the position-control experiment, the x displacement);
+//! the admittance turns the force error read at rest at the end of the previous step
+//! (contact wrench → F/T sensor → gravity compensation → force error, held through the
+//! step) into a pose increment of the peg about its tip (the compliance centre), limited to
+//! 1 mm laterally on x and y and 5° of rotation about x and y (paper §3.1); the robot
+//! executes it within the paper's speed and acceleration limits ([`crate::sim::servo`]);
+//! the step ends when the robot and the command have settled, or at the longest duration,
+//! and its state, forces and success are read there, at rest. The motion is computed in
+//! closed form, the contact evaluated along it wherever the peg may touch
+//! (`closed_form`); the plain per-cycle loop (`inner_loop`) is its test reference.
 //!
-//! What carries over from one adjustment step to the next: the robot's pose and velocity,
-//! and the admittance's velocity and force history. What a step resets: the rest point of
-//! the admittance's spring moves to the current command, so the stiffness sets how far one
-//! step pulls the command (free-space travel ≈ desired force / K) and how readily the peg
-//! gives way to contact forces and straightens under contact torques. Each step's commanded
-//! motion is limited to 1 mm laterally on x and y and 5° of rotation about x and y (paper
-//! §3.1).
+//! Under `control.step_end = "fixed"` (experiments/fast-arm.toml) a step is instead
+//! `inner_cycles` cycles of the live loop, force error → Tustin admittance → command → the
+//! robot's servo with its command rate and lag, whose motion and the admittance's history
+//! carry over to the next step; the rest point of the admittance's spring moves to the
+//! command (or the robot) at each step, so the stiffness sets how far one step pulls
+//! (free-space travel ≈ desired force / K).
 
 use crate::env::Outcome;
 use crate::env::reward::{Reward, RewardConfig};

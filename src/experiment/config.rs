@@ -320,6 +320,13 @@ pub const EVAL_SEED: u64 = 1_000_000;
 /// that the baseline is not chosen on the episodes it is judged on.
 pub const SELECTION_SEED: u64 = 2_000_000;
 
+/// Episodes per constant of the sweep's selection: enough to rank the constants (the
+/// winner is then scored on [`EVAL_EPISODES`] held-out episodes, so the noise of the
+/// ranking cannot flatter it, only make it a little worse than the true best), at under a
+/// third of the cost of scoring all 125 on 100 episodes, which was most of a
+/// reproduction's time (docs/measurements.md, "Settled steps").
+pub const SELECTION_EPISODES: usize = 30;
+
 /// The default seed of the evaluation of a run of seed `run_seed`: [`EVAL_SEED`], whatever
 /// the run's seed.
 pub fn eval_seed(_run_seed: u64) -> u64 {

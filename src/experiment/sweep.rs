@@ -2,7 +2,8 @@
 //! variable stiffness can be judged against the best fixed one, chosen out of sample.
 //!
 //! Each constant is the `constant` experiment with `[constant] stiffness = [K1, K2, K3]`,
-//! run for `episodes` episodes on the selection starts ([`SELECTION_SEED`] by default). The
+//! run for `episodes` episodes ([`SELECTION_EPISODES`] by default) on the selection starts
+//! ([`SELECTION_SEED`] by default). The
 //! best constant of the grid and the best single stiffness are chosen there, then scored
 //! on the held-out evaluation starts ([`EVAL_SEED`], [`EVAL_EPISODES`] episodes): exactly
 //! what `pegrl eval` runs a saved policy on (the same calibration, the same start pose of
@@ -18,7 +19,9 @@
 
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::config::{EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_SEED};
+use crate::experiment::config::{
+    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED,
+};
 use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{
@@ -448,11 +451,12 @@ pub struct SweepOptions {
 }
 
 impl SweepOptions {
-    /// The default grid and episodes, on the selection starts ([`SELECTION_SEED`]).
+    /// The default grid, [`SELECTION_EPISODES`] episodes on the selection starts
+    /// ([`SELECTION_SEED`]).
     pub fn new() -> Self {
         SweepOptions {
             grid: None,
-            episodes: EVAL_EPISODES,
+            episodes: SELECTION_EPISODES,
             seed: SELECTION_SEED,
             overlay: None,
             out: None,

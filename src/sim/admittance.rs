@@ -44,7 +44,7 @@ impl Default for AdmittanceParams {
     /// Table 1 (M = 0.0001, B = 0.02, K = 1) with a 0.5 ms inner period, the one the
     /// experiments run. The force is measured at the pose commanded one cycle earlier, and
     /// that delay acts as a negative damping k_env·T that must stay well below B: against
-    /// the default 5 N/mm contact, 5 N/mm × 0.5 ms = 0.0025 < B = 0.02 N·s/mm, and the
+    /// the default 2 N/mm contact, 2 N/mm × 0.5 ms = 0.001 < B = 0.02 N·s/mm, and the
     /// period leaves room up to k_env = B/T = 40 N/mm (see [`loop_gain`]). The robot's
     /// lag comes on top of this one-cycle delay (crate::sim::servo).
     fn default() -> Self {

@@ -1,10 +1,16 @@
 //! Penalty contact between the peg and the hole (docs/model.md §2).
 //!
-//! Contacts come from parry3d's persistent contact manifolds between the peg cylinder and
-//! each convex part of the compound hole. Each contact point with penetration p > 0 pushes
-//! the peg back along the contact normal with k_env·p, and Coulomb friction μ·|Fn| opposes the tangential motion of
-//! that point of the peg since the previous control cycle. Forces and moments are summed at
-//! the F/T sensor origin (the peg's top-face centre) and expressed in the hole frame.
+//! Contacts come from parry3d's contact manifolds between the peg cylinder and each wall
+//! stave of the compound hole; the floor is the plane of the block's top face. Each
+//! contact point with penetration p > 0 pushes the peg back along the contact normal with
+//! k_env·p. Friction opposes the tangential motion of that point of the peg: by default
+//! ([`FrictionModel::Spring`]) a tangential spring per touched part, stretched by that
+//! motion since the part was first touched and capped at μ·|Fn| (so a peg at rest keeps
+//! the friction that holds it), or ([`FrictionModel::Regularised`]) Coulomb friction
+//! regularised in the sliding speed since the previous evaluation. Forces and moments are
+//! summed at the F/T sensor origin (the peg's top-face centre) and expressed in the hole
+//! frame. The contact is a function of the pose (and the springs' stretch): nothing of an
+//! earlier query but the cached normal, which only seeds GJK, is reused.
 //!
 //! parry reports, even with zero prediction, points that are separated (`dist > 0`), and a
 //! compound can report the same point twice (from the manifold of two staves that meet at a
@@ -140,7 +146,7 @@ impl ContactState {
 }
 
 /// The contact model with parry's persistent manifolds, one per part of the hole (reused
-/// between control cycles so parry can exploit temporal coherence).
+/// between evaluations, so their buffers are not allocated anew; their normal seeds GJK).
 ///
 /// parry's own compound query culls parts by bounding box, but a 40 mm peg tilted in a 13 mm
 /// hole has a box that overlaps every stave, so it would run a GJK query per stave per

@@ -22,7 +22,7 @@ fn line(what: &str, r: &SweepRow) -> String {
 pub(crate) fn run(args: SweepArgs) -> Result<()> {
     let opts = SweepOptions {
         grid: args.grid.map(|StiffnessList(g)| g),
-        episodes: args.episodes.episodes as usize,
+        episodes: args.episodes as usize,
         seed: args.seed,
         overlay: args.overlay.config,
         out: args.output.out,

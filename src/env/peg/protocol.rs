@@ -50,7 +50,8 @@ pub enum ContactSampling {
     /// When the peg may have reached the hole, or has moved by `contact_resolution_mm` in
     /// contact; the readings on the way are taken without noise (the default).
     Adaptive,
-    /// At every inner cycle, with noise: the plain time-stepped loop.
+    /// At every inner cycle: the plain time-stepped loop, the closed form's test reference
+    /// (its readings on the way are noiseless too: the step's force error is held).
     EveryCycle,
 }
 
@@ -75,9 +76,11 @@ pub enum StepEnd {
 /// (net displacement from the window's start to its end). The windows are consecutive
 /// slices of the step, from its start. Both must be still: a robot at rest whose command is
 /// still moving has not finished the increment, and a command at rest that the robot has not
-/// reached is still being executed. A net displacement, not an instantaneous speed: the F/T
-/// noise (σ = 4 mN) keeps the admittance's velocity jittering at ~0.03–0.2 mm/s even at rest,
-/// while its net drift over a window is a few µm at most.
+/// reached is still being executed. A net displacement, not an instantaneous speed: with the
+/// force fed back live (the probe that led to settled steps), the F/T noise (σ = 4 mN) kept
+/// the admittance creeping at ~0.03–0.2 mm/s at a wall, and a net displacement over a
+/// window tells such creep from motion; it also holds the ends of a profile, where the
+/// speed passes through zero, from counting as rest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SettleConfig {
@@ -159,7 +162,8 @@ impl Default for ControlConfig {
     fn default() -> Self {
         // T = 0.5 ms (AdmittanceParams::default): the force is measured at the pose reached
         // one cycle earlier, a negative damping k_env·T that must stay well below B (here
-        // 5 N/mm × 0.5 ms = 0.0025 against B = 0.02 N·s/mm). The robot's own lag
+        // 2 N/mm × 0.5 ms = 0.001 against B = 0.02 N·s/mm; the fast arm's 5 N/mm, 0.0025).
+        // In a settled step the error is held, so this delay acts only in fixed slices. The robot's own lag
         // (crate::sim::servo) comes on top of it.
         let translation = AdmittanceParams::default();
         ControlConfig {

@@ -95,6 +95,7 @@ pub(super) struct Line {
     label: String,
     color: RGBColor,
     dots: bool,
+    dashed: bool,
     points: Vec<(f64, f64)>,
 }
 
@@ -117,11 +118,16 @@ pub(super) type DrawResult<DB> =
 
 impl Line {
     pub(super) fn plain(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
-        Line { label: label.to_string(), color, dots: false, points }
+        Line { label: label.to_string(), color, dots: false, dashed: false, points }
     }
 
     pub(super) fn with_dots(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
-        Line { label: label.to_string(), color, dots: true, points }
+        Line { label: label.to_string(), color, dots: true, dashed: false, points }
+    }
+
+    /// A dashed line in `color`: a reference level of one series among several.
+    pub(super) fn dashed(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+        Line { label: label.to_string(), color, dots: false, dashed: true, points }
     }
 }
 
@@ -251,6 +257,12 @@ impl Panel {
                 .copied()
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
                 .collect();
+            if line.dashed {
+                let style = line.color.stroke_width(2);
+                chart.draw_series(DashedLineSeries::new(points.iter().copied(), 10, 6, style))?;
+                legend.push((line.label.as_str(), Swatch::DashedLine(line.color)));
+                continue;
+            }
             chart
                 .draw_series(LineSeries::new(points.iter().copied(), line.color.stroke_width(2)))?;
             if line.dots {
@@ -283,6 +295,7 @@ impl Panel {
 enum Swatch {
     Fill(RGBColor),
     Dashed,
+    DashedLine(RGBColor),
     Line(RGBColor, bool),
     Marker(RGBColor, Shape),
 }
@@ -310,6 +323,11 @@ fn draw_legend<DB: DrawingBackend>(
             Swatch::Dashed => {
                 area.draw(&PathElement::new([(x0, y), (x0 + 11, y)], reference_style()))?;
                 area.draw(&PathElement::new([(x0 + 17, y), (x1, y)], reference_style()))?;
+            }
+            Swatch::DashedLine(color) => {
+                let style = color.stroke_width(2);
+                area.draw(&PathElement::new([(x0, y), (x0 + 10, y)], style))?;
+                area.draw(&PathElement::new([(x0 + 16, y), (x1, y)], style))?;
             }
             Swatch::Line(color, dots) => {
                 area.draw(&PathElement::new([(x0, y), (x1, y)], color.stroke_width(2)))?;

@@ -542,3 +542,84 @@ mod tests {
         assert_eq!(padded(&[0.0, 10.0], 0.1), (-1.0, 11.0));
     }
 }
+
+/// One learner's budget curve ([`budget_figure`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BudgetSeries {
+    /// The learner's name, as the legend shows it.
+    pub learner: String,
+    /// Every saved policy: (training episodes, mean reward, success rate) of its evaluation.
+    pub seeds: Vec<(f64, f64, f64)>,
+    /// The constant compared with, as the legend shows it.
+    pub constant: String,
+    /// The constant's held-out mean reward.
+    pub constant_reward: f64,
+    /// The constant's held-out success rate.
+    pub constant_success: f64,
+}
+
+/// Pixel size of the budget figure.
+pub const BUDGET_FIGURE_SIZE: (u32, u32) = (1200, 900);
+
+/// The budget curves: (a) each saved policy's mean evaluation reward, (b) its success rate
+/// in %, against its training episodes; each seed a dot, the mean over seeds a line, the
+/// learner's constant a dashed line of its colour. Writes `<out_stem>.png` and `.svg`.
+pub fn budget_figure(series: &[BudgetSeries], out_stem: &Path) -> Result<()> {
+    let colours = [BLUE_700, ORANGE_800, GREEN_700];
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| s.seeds.iter().map(|p| p.0))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let mut panels = Vec::new();
+    for (caption, y_label, pick, constant_of, scale) in [
+        (
+            "(a) Mean reward of each saved policy under eval, against its training episodes",
+            "Mean cumulative reward",
+            (|p: &(f64, f64, f64)| p.1) as fn(&(f64, f64, f64)) -> f64,
+            (|s: &BudgetSeries| s.constant_reward) as fn(&BudgetSeries) -> f64,
+            1.0,
+        ),
+        (
+            "(b) Success rate of each saved policy under eval",
+            "Success (%)",
+            |p: &(f64, f64, f64)| p.2,
+            |s: &BudgetSeries| s.constant_success,
+            100.0,
+        ),
+    ] {
+        let mut panel = Panel::new(caption, "Training episodes", y_label);
+        for (s, &colour) in series.iter().zip(colours.iter().cycle()) {
+            let dots: Vec<(f64, f64)> = s.seeds.iter().map(|p| (p.0, scale * pick(p))).collect();
+            let mut budgets: Vec<f64> = s.seeds.iter().map(|p| p.0).collect();
+            budgets.sort_by(f64::total_cmp);
+            budgets.dedup();
+            let means = budgets
+                .iter()
+                .map(|&b| {
+                    let at: Vec<f64> = dots.iter().filter(|d| d.0 == b).map(|d| d.1).collect();
+                    (b, at.iter().sum::<f64>() / at.len().max(1) as f64)
+                })
+                .collect();
+            panel.markers.push(Markers::new(
+                &format!("{} (each seed)", s.learner),
+                colour,
+                Shape::Dot,
+                dots,
+            ));
+            panel.lines.push(Line::with_dots(&format!("{} (mean)", s.learner), colour, means));
+            let c = scale * constant_of(s);
+            panel.lines.push(Line::dashed(
+                &format!("{}'s constant {}", s.learner, s.constant),
+                colour,
+                vec![(lo, c), (hi, c)],
+            ));
+        }
+        panels.push(panel);
+    }
+    let figure = Figure {
+        title: "Saved policies against the best constant, by training budget".to_string(),
+        size: BUDGET_FIGURE_SIZE,
+        panels,
+    };
+    figure.write(out_stem)
+}

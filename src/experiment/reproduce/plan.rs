@@ -2,7 +2,7 @@
 //! record of them written to `DIR/reproduction.toml` when it starts ([`Reproduction`]).
 
 use crate::error::{Error, Remedy, Result};
-use crate::experiment::config::{EVAL_EPISODES, ExperimentConfig, SELECTION_SEED};
+use crate::experiment::config::{ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED};
 use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{RECORD_FILE, SWEEP_DIR};
@@ -117,11 +117,11 @@ impl Job {
 }
 
 /// The configuration of the reproduction's sweep: the `constant` experiment's defaults with
-/// `opts.overlay`, [`EVAL_EPISODES`] episodes on the selection starts ([`SELECTION_SEED`]);
+/// `opts.overlay`, [`SELECTION_EPISODES`] episodes on the selection starts ([`SELECTION_SEED`]);
 /// its best constants are then scored on the evaluation starts
 /// ([`crate::experiment::sweep::held_out`]). Its grid is `discrete.stiffness_actions`.
 pub fn sweep_config(opts: &ReproduceOptions) -> Result<ExperimentConfig> {
-    sweep::base_config(opts.overlay.as_deref(), EVAL_EPISODES, SELECTION_SEED)
+    sweep::base_config(opts.overlay.as_deref(), SELECTION_EPISODES, SELECTION_SEED)
 }
 
 /// Every job of `opts`, unsharded, in the fixed order: experiments as in

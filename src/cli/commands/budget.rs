@@ -1,0 +1,29 @@
+//! `pegrl budget`: the learners at several budgets beside the best constant.
+
+use crate::cli::args::BudgetArgs;
+use crate::cli::output::say;
+use crate::cli::progress::Stages;
+use pegrl::error::Result;
+use pegrl::workflow::budget::{self, BudgetOptions};
+
+pub(crate) fn run(args: BudgetArgs) -> Result<()> {
+    let opts = BudgetOptions {
+        seeds: args.seeds as usize,
+        multiples: args.multiples,
+        out: args.out,
+        baseline: args.baseline,
+        overlay: args.overlay.config,
+    };
+    let stages = Stages::new();
+    let started = std::time::Instant::now();
+    let outcome = budget::budget(&opts, &stages);
+    stages.finish();
+    let outcome = outcome?;
+    say!("{}", outcome.markdown.trim_end())?;
+    say!(
+        "\nbudget: {} saved policies in {:.1} s, results in {}",
+        outcome.rows.len(),
+        started.elapsed().as_secs_f64(),
+        opts.out.display()
+    )
+}
