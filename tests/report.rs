@@ -749,7 +749,7 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
         (baseline.seed(), baseline.episodes, baseline.grid.clone()),
         (Some(experiment::EVAL_SEED), 100, vec![1.0])
     );
-    assert!(table.markdown().contains("Best constant admittance (ours, swept) | [1, 1, 1]"));
+    assert!(table.markdown().contains("Best constant admittance (ours, chosen out of sample) | [1, 1, 1]"));
     let cfg_path = a.path().join(files::SWEEP_DIR).join(files::CONFIG);
     let text = std::fs::read_to_string(&cfg_path).unwrap();
     std::fs::write(&cfg_path, text.replace("friction = 0.3", "friction = 0.5")).unwrap();
