@@ -16,7 +16,7 @@ use cli_support::{fails, ok, pegrl, s, stderr, stdout, tiny_reproduction};
 
 const EPISODES_HEADER: &str = "episode,reward,steps,depth_mm,success,max_force_n,outcome";
 const STEPS_HEADER: &str =
-    "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,action,reward";
+    "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,action,reward,duration_s,settled";
 const QTABLE_HEADER: &str = "{\n  \"format\": \"pegrl-qtable\",\n  \"version\": 2,\n";
 
 /// File names directly in `dir`.
@@ -170,11 +170,13 @@ fn check_run_folder(dir: &Path, experiment: &str, episodes: usize) {
     assert_eq!(step_rows.len(), total, "{what}: steps.csv rows outside any episode");
     for r in &step_rows {
         for (j, v) in r.iter().enumerate() {
-            if j != 10 {
+            if j != 10 && j != 13 {
                 assert!(v.parse::<f64>().is_ok_and(f64::is_finite), "{what}: step row {r:?}");
             }
         }
         assert!(!r[10].is_empty(), "{what}: empty action in {r:?}");
+        assert!(r[12].parse::<f64>().is_ok_and(|d| d > 0.0), "{what}: duration in {r:?}");
+        assert!(r[13] == "true" || r[13] == "false", "{what}: settled in {r:?}");
     }
 
     assert_eq!(png_size(&dir.join("figure.png")), (1200, 1000), "{what}: figure.png size");

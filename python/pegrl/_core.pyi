@@ -7,8 +7,8 @@ from typing import Any, Dict, List, Optional, Tuple, Union
 SpaceTuple = Union[Tuple[str, int], Tuple[str, List[float], List[float]]]
 
 #: reward, terminated, truncated, depth_mm, max_force_n, outcome, action label, step,
-#: applied stiffness [K1, K2, K3] (or [dx_mm] for position control).
-StepTuple = Tuple[float, bool, bool, float, float, Optional[str], str, int, List[float]]
+#: applied stiffness [K1, K2, K3] (or [dx_mm] for position control), duration_s, settled.
+StepTuple = Tuple[float, bool, bool, float, float, Optional[str], str, int, List[float], float, bool]
 
 #: The smallest and largest side of a rendered frame, px.
 RENDER_SIZE_RANGE: Tuple[int, int]

@@ -430,7 +430,12 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
             - ``stiffness`` (``np.ndarray`` float64, shape (3,)): K1, K2 (N/mm), K3
               (N·m/rad) applied; for the ``position`` experiment ``dx_mm`` (float) instead;
             - ``action_label`` (str): the action as ``steps.csv`` of ``pegrl run`` writes it;
-            - ``step`` (int): the step's number in the episode, from 1.
+            - ``step`` (int): the step's number in the episode, from 1;
+            - ``duration_s`` (float): how long the adjustment step lasted, s (its inner
+              cycles × the inner period);
+            - ``settled`` (bool): whether the step came to rest by the settling rule (False
+              for a step cut at ``control.settle.max_duration_s`` or by the failure force;
+              always True for the fixed slices of ``experiments/fast-arm.toml``).
 
         Raises:
             ResetNeeded: before the first ``reset`` or after the episode ended.
@@ -438,8 +443,8 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
         """
         if self._needs_reset:
             raise ResetNeeded("step: call reset() before step()")
-        obs, (reward, terminated, truncated, depth, max_force, outcome, label, step, applied) = self._core.step(
-            self._action(action)
+        obs, (reward, terminated, truncated, depth, max_force, outcome, label, step, applied, duration, settled) = (
+            self._core.step(self._action(action))
         )
         info: Dict[str, Any] = {
             "depth_mm": depth,
@@ -447,6 +452,8 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
             "outcome": outcome,
             "action_label": label,
             "step": step,
+            "duration_s": duration,
+            "settled": settled,
         }
         if self.experiment == "position":
             info["dx_mm"] = applied[0]
@@ -500,7 +507,7 @@ def native_rollout(
         experiment, _core_overlay(overlay), int(run_seed), int(episodes), acts, bool(normalized_actions)
     )
     out = []
-    for episode, step, obs, (reward, terminated, truncated, depth, max_force, outcome, label, _, applied) in rows:
+    for episode, step, obs, (reward, terminated, truncated, depth, max_force, outcome, label, _, applied, duration, settled) in rows:
         out.append(
             {
                 "episode": episode,
@@ -514,6 +521,8 @@ def native_rollout(
                 "outcome": outcome,
                 "action_label": label,
                 "applied": applied,
+                "duration_s": duration,
+                "settled": settled,
             }
         )
     return out, list(seconds)

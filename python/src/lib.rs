@@ -361,8 +361,10 @@ fn parse_action(
     }
 }
 
-/// The per-step values the Python side turns into `info`.
-type StepTuple = (f64, bool, bool, f64, f64, Option<&'static str>, String, usize, Vec<f64>);
+/// The per-step values the Python side turns into `info`: reward, terminated, truncated,
+/// depth_mm, max_force_n, outcome, action label, step, applied action, duration_s, settled.
+type StepTuple =
+    (f64, bool, bool, f64, f64, Option<&'static str>, String, usize, Vec<f64>, f64, bool);
 
 fn step_values(step: &Step<Obs, PegInfo>, applied: Vec<f64>) -> StepTuple {
     let i = &step.info;
@@ -376,6 +378,8 @@ fn step_values(step: &Step<Obs, PegInfo>, applied: Vec<f64>) -> StepTuple {
         i.action.clone(),
         i.step,
         applied,
+        i.duration_s,
+        i.settled,
     )
 }
 
@@ -544,7 +548,7 @@ impl Core {
 
     /// One step; the GIL is released while the simulator runs. Returns (observation,
     /// reward, terminated, truncated, depth_mm, max_force_n, outcome, action label, step,
-    /// applied stiffness or displacement).
+    /// applied stiffness or displacement, duration_s, settled).
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -579,8 +583,7 @@ impl Core {
 /// or not) under `run_seed` in a pure Rust loop, taking `actions[i % len]` at step i of
 /// each episode. No Python runs while it
 /// steps (the GIL is released). Returns (per-step rows, seconds each `step` took alone),
-/// each row (episode, step, observation, reward, terminated, truncated, depth_mm,
-/// max_force_n, outcome).
+/// each row (episode, step, observation, and the values of `Core.step`).
 #[pyfunction]
 #[pyo3(signature = (experiment, overlay, run_seed, episodes, actions, normalised=false))]
 #[allow(clippy::type_complexity)]

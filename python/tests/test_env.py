@@ -75,6 +75,8 @@ def test_same_physics_as_the_native_rust_loop(experiment, actions):
         assert info["depth_mm"].hex() == n["depth_mm"].hex()
         assert info["max_force_n"].hex() == n["max_force_n"].hex()
         assert info["outcome"] == n["outcome"]
+        assert info["duration_s"].hex() == n["duration_s"].hex() and info["duration_s"] > 0.0
+        assert info["settled"] is n["settled"]
         assert (terminated, truncated) == (n["terminated"], n["truncated"])
         if experiment == "ddpg":
             assert np.array_equal(obs, np.asarray(n["observation"], dtype=np.float32))
@@ -105,6 +107,10 @@ def test_same_episodes_as_the_cli(pegrl_cli, tmp_path):
         assert ep[-1][6]["depth_mm"] == float(row["depth_mm"])
         assert max(r[6]["max_force_n"] for r in ep) == float(row["max_force_n"])
         assert (ep[-1][6]["outcome"] or "step_limit") == row["outcome"]
+    with open(out / "steps.csv") as f:
+        steps = list(csv.DictReader(f))
+    assert [float(s["duration_s"]) for s in steps] == [r[6]["duration_s"] for r in rows]
+    assert [s["settled"] == "true" for s in steps] == [r[6]["settled"] for r in rows]
 
 
 def test_reset_seed_is_deterministic():

@@ -130,6 +130,12 @@ pub(crate) struct RunArgs {
     /// action, e.g. 4,1,0.1; each within continuous.stiffness_range.
     #[arg(long, value_name = "K1,K2,K3")]
     pub(crate) stiffness: Option<StiffnessList>,
+    /// Record every inner cycle of episode N (from 1, at most --episodes) into trace.csv
+    /// in the run folder, drawn in trace.png/.svg: the depth, the commanded and the robot's
+    /// z, the forces and the robot's speed within each adjustment step. One row per cycle
+    /// (2000 per simulated second), so a long episode makes a large file.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    pub(crate) trace_episode: Option<u64>,
 }
 
 #[derive(Args)]

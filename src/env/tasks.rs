@@ -49,6 +49,12 @@ impl DepthBins {
         &self.env
     }
 
+    /// The wrapped environment, mutably: to record its inner cycles
+    /// ([`PegInHole::record_cycles`]) while a learner acts on the view.
+    pub fn inner_mut(&mut self) -> &mut PegInHole {
+        &mut self.env
+    }
+
     /// The action of index `a`, if there is one.
     pub fn action(&self, a: usize) -> Option<PegAction> {
         self.actions.get(a).copied()
@@ -176,6 +182,12 @@ impl ContinuousPeg {
     /// The wrapped environment.
     pub fn inner(&self) -> &PegInHole {
         &self.env
+    }
+
+    /// The wrapped environment, mutably: to record its inner cycles
+    /// ([`PegInHole::record_cycles`]) while a learner acts on the view.
+    pub fn inner_mut(&mut self) -> &mut PegInHole {
+        &mut self.env
     }
 }
 

@@ -8,7 +8,9 @@ use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{CONFIG, EVAL_DIR, default_run_dir};
 use crate::experiment::policy::{Policy, load_policy};
-use crate::experiment::run::{Progress, RunResult, run_into, write_evaluation};
+use crate::experiment::run::{
+    Progress, RunResult, check_trace_episode, run_into, write_evaluation,
+};
 use std::path::PathBuf;
 
 /// The source that configuration errors name for the values a caller set itself (the
@@ -33,6 +35,9 @@ pub struct RunOptions {
     pub out: Option<PathBuf>,
     /// Replace a run already in the folder (only the files pegrl wrote there).
     pub replace: bool,
+    /// The episode (from 1) whose inner cycles are written to `trace.csv` and drawn in
+    /// `trace.png`/`.svg`; none by default.
+    pub trace_episode: Option<usize>,
 }
 
 impl RunOptions {
@@ -40,7 +45,8 @@ impl RunOptions {
     ///
     /// # Errors
     /// [`Error::Argument`] `stiffness` when it is not three values inside
-    /// `continuous.stiffness_range`, or set for an experiment that chooses its own; what
+    /// `continuous.stiffness_range`, or set for an experiment that chooses its own;
+    /// [`Error::Argument`] `trace_episode` when it is not an episode of the run; what
     /// [`config_file::resolve`] and [`ExperimentConfig::validate`] refuse.
     pub fn config(&self) -> Result<ExperimentConfig> {
         let kind = self.experiment;
@@ -73,6 +79,7 @@ impl RunOptions {
             cfg.constant.stiffness = [k1, k2, k3];
         }
         cfg.validate(SETTINGS)?;
+        check_trace_episode(self.trace_episode, cfg.run.episodes)?;
         Ok(cfg)
     }
 
@@ -85,7 +92,7 @@ impl RunOptions {
     pub fn run(&self, progress: Progress<'_>) -> Result<(PathBuf, RunResult)> {
         let cfg = self.config()?;
         let out = self.out_dir(&cfg);
-        let result = run_into(&out, &cfg, self.replace, progress)?;
+        let result = run_into(&out, &cfg, self.replace, self.trace_episode, progress)?;
         Ok((out, result))
     }
 }
@@ -170,6 +177,7 @@ mod tests {
             stiffness,
             out: None,
             replace: false,
+            trace_episode: None,
         }
     }
 
@@ -189,6 +197,16 @@ mod tests {
         let sarsa =
             RunOptions { experiment: ExperimentKind::Sarsa, ..constant(Some(vec![1.0; 3])) };
         refused(sarsa, "sarsa");
+        let traced = |k| RunOptions { trace_episode: Some(k), ..constant(None) };
+        assert_eq!(traced(2).config().unwrap().run.episodes, 2);
+        for k in [0, 3] {
+            match traced(k).config() {
+                Err(Error::Argument { argument: "trace_episode", message }) => {
+                    assert!(message.contains("1..=2") && message.contains(&k.to_string()))
+                }
+                other => panic!("expected a trace_episode error for {k}, got {other:?}"),
+            }
+        }
         assert_eq!(
             constant(None).out_dir(&cfg),
             PathBuf::from("runs").join("constant").join("seed-4")

@@ -1,7 +1,8 @@
 //! What a run records, and the one reader and writer of every CSV of records.
 //!
 //! The rows of `episodes.csv` and `steps.csv` ([`EpisodeRecord`], [`StepRecord`]) are what
-//! figures and statistics read. Every table of rows pegrl writes — these two, `sweep.csv`,
+//! figures and statistics read; [`TraceRecord`] is a row of the within-step trace
+//! (`trace.csv`). Every table of rows pegrl writes — these, `sweep.csv`,
 //! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] / [`write_csv`] under
 //! its header, and every one it reads back is read by [`parse_csv`] / [`read_csv`], which
 //! refuse another header and a file without rows; [`require_finite`] and [`require_rows`]
@@ -62,6 +63,12 @@ pub struct StepRecord {
     pub action: String,
     /// Reward of the step.
     pub reward: f64,
+    /// How long the step lasted, s: inner cycles × the inner period.
+    pub duration_s: f64,
+    /// Whether the step came to rest by the settling rule; false for a settled step cut at
+    /// `control.settle.max_duration_s` or by the failure force, whose state was read in
+    /// motion. Always true for the fixed slices of the fast-arm overlay.
+    pub settled: bool,
 }
 
 /// The header of `episodes.csv`: the fields of [`EpisodeRecord`].
@@ -69,7 +76,7 @@ pub const EPISODES_HEADER: [&str; 7] =
     ["episode", "reward", "steps", "depth_mm", "success", "max_force_n", "outcome"];
 
 /// The header of `steps.csv`: the fields of [`StepRecord`].
-pub const STEPS_HEADER: [&str; 12] = [
+pub const STEPS_HEADER: [&str; 14] = [
     "episode",
     "step",
     "depth_mm",
@@ -82,7 +89,97 @@ pub const STEPS_HEADER: [&str; 12] = [
     "theta_y_deg",
     "action",
     "reward",
+    "duration_s",
+    "settled",
 ];
+
+/// One row of `trace.csv`: one inner cycle of the traced episode of `pegrl run
+/// --trace-episode`, what the admittance commanded and where the robot went.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceRecord {
+    /// Episode number, from 1.
+    pub episode: usize,
+    /// Adjustment step within the episode, from 1.
+    pub step: usize,
+    /// Inner cycle within the step, from 1.
+    pub cycle: usize,
+    /// Time since the adjustment step began, s.
+    pub time_s: f64,
+    /// Time since the episode began, s: the steps' durations end to end.
+    pub t_s: f64,
+    /// Insertion depth after the cycle, mm.
+    pub depth_mm: f64,
+    /// Compensated contact force of the last contact evaluation, hole frame, N.
+    pub fx_n: f64,
+    /// See `fx_n`.
+    pub fy_n: f64,
+    /// See `fx_n`.
+    pub fz_n: f64,
+    /// Compensated contact torque about the tip (the compliance centre), N·m.
+    pub mx_nm: f64,
+    /// See `mx_nm`.
+    pub my_nm: f64,
+    /// Commanded displacement from the episode's start pose, mm.
+    pub command_x_mm: f64,
+    /// See `command_x_mm`.
+    pub command_y_mm: f64,
+    /// See `command_x_mm`; negative is into the hole.
+    pub command_z_mm: f64,
+    /// Commanded rotation about the hole-frame x axis from the start pose, degrees.
+    pub command_rx_deg: f64,
+    /// See `command_rx_deg`, about y.
+    pub command_ry_deg: f64,
+    /// The robot's displacement from the start pose, mm.
+    pub robot_x_mm: f64,
+    /// See `robot_x_mm`.
+    pub robot_y_mm: f64,
+    /// See `robot_x_mm`; negative is into the hole.
+    pub robot_z_mm: f64,
+    /// The robot's rotation about x from the start pose, degrees.
+    pub robot_rx_deg: f64,
+    /// See `robot_rx_deg`, about y.
+    pub robot_ry_deg: f64,
+    /// The robot's translation speed, the norm of its x, y, z velocity, mm/s.
+    pub robot_speed_mm_s: f64,
+    /// Contact points at the last contact evaluation.
+    pub contact_points: usize,
+    /// Whether the contact was evaluated in this cycle (every cycle of a fixed slice; only
+    /// where it can matter in a settled step's closed form).
+    pub evaluated: bool,
+}
+
+/// The header of `trace.csv`: the fields of [`TraceRecord`].
+pub const TRACE_HEADER: [&str; 24] = [
+    "episode",
+    "step",
+    "cycle",
+    "time_s",
+    "t_s",
+    "depth_mm",
+    "fx_n",
+    "fy_n",
+    "fz_n",
+    "mx_nm",
+    "my_nm",
+    "command_x_mm",
+    "command_y_mm",
+    "command_z_mm",
+    "command_rx_deg",
+    "command_ry_deg",
+    "robot_x_mm",
+    "robot_y_mm",
+    "robot_z_mm",
+    "robot_rx_deg",
+    "robot_ry_deg",
+    "robot_speed_mm_s",
+    "contact_points",
+    "evaluated",
+];
+
+/// Write `trace.csv` at `path`.
+pub fn write_trace(path: &Path, rows: &[TraceRecord]) -> Result<()> {
+    write_csv(path, &TRACE_HEADER, rows)
+}
 
 /// The CSV bytes of `header` and then one line per row; `path` only names the file in
 /// errors. Rows are structs whose fields are the header's columns, in order, or lists of
@@ -282,7 +379,7 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>> {
 ///
 /// The header is the one pegrl writes, and there is at least one row. Episodes start at 1
 /// and never decrease; within an episode the steps count 1, 2, 3 …; every number is
-/// finite.
+/// finite, and every step lasted a positive time.
 ///
 /// # Errors
 /// [`Error::Format`] naming the file, the row and the field.
@@ -319,8 +416,15 @@ pub fn parse_steps(bytes: &[u8], path: &Path) -> Result<Vec<StepRecord>> {
             ("theta_x_deg", s.theta_x_deg),
             ("theta_y_deg", s.theta_y_deg),
             ("reward", s.reward),
+            ("duration_s", s.duration_s),
         ];
         require_finite(path, i + 1, &values)?;
+        if s.duration_s <= 0.0 {
+            return Err(row(format!(
+                "field `duration_s` is {}: a step lasts at least one inner cycle",
+                s.duration_s
+            )));
+        }
         previous = Some(s);
     }
     Ok(rows)
@@ -371,8 +475,37 @@ mod tests {
             theta_y_deg: 0.0,
             action: "1".into(),
             reward: 0.0,
+            duration_s: 0.04,
+            settled: true,
         };
         assert_eq!(derived(&s), STEPS_HEADER.join(","));
+        let t = TraceRecord {
+            episode: 1,
+            step: 1,
+            cycle: 1,
+            time_s: 0.0005,
+            t_s: 0.0005,
+            depth_mm: 0.0,
+            fx_n: 0.0,
+            fy_n: 0.0,
+            fz_n: 0.0,
+            mx_nm: 0.0,
+            my_nm: 0.0,
+            command_x_mm: 0.0,
+            command_y_mm: 0.0,
+            command_z_mm: 0.0,
+            command_rx_deg: 0.0,
+            command_ry_deg: 0.0,
+            robot_x_mm: 0.0,
+            robot_y_mm: 0.0,
+            robot_z_mm: 0.0,
+            robot_rx_deg: 0.0,
+            robot_ry_deg: 0.0,
+            robot_speed_mm_s: 0.0,
+            contact_points: 0,
+            evaluated: true,
+        };
+        assert_eq!(derived(&t), TRACE_HEADER.join(","));
         let path = Path::new("episodes.csv");
         let bytes = csv_bytes(path, &EPISODES_HEADER, std::slice::from_ref(&e)).unwrap();
         assert_eq!(parse_episodes(&bytes, path).unwrap(), [e]);

@@ -1,24 +1,27 @@
 //! One experiment run end to end: the episode loop of a training run or of a saved policy's
 //! greedy evaluation, and the run folder it writes (`config.toml`, `episodes.csv`,
-//! `steps.csv`, the paper-style figure, the saved policy, then `DONE`).
+//! `steps.csv`, the paper-style figure, the saved policy, the trace of one episode when
+//! asked, then `DONE`).
 
 use crate::agents::ddpg::Ddpg;
 use crate::agents::sarsa::{QTable, Sarsa};
-use crate::env::peg::{PegAction, PegInfo};
+use crate::env::peg::{CycleRecord, PegAction, PegInHole, PegInfo, StepEnd};
 use crate::env::runner::{ConstantAgent, run_episode};
-use crate::env::tasks::FuzzyAgent;
+use crate::env::tasks::{ContinuousPeg, DepthBins, FuzzyAgent};
 use crate::env::{Agent, Environment, Outcome, Step};
 use crate::error::{Error, Result};
 use crate::experiment::claim::{self, claim_evaluation};
 use crate::experiment::config::eval_config;
 use crate::experiment::envs::{continuous_env, depth_bins_env, discrete_values, labels, peg_env};
 use crate::experiment::layout::{
-    CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS,
+    CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
 };
 use crate::experiment::manifest;
 use crate::experiment::plot;
 use crate::experiment::policy::{Policy, check_policy, policy_sha256};
-use crate::experiment::record::{EpisodeRecord, StepRecord, write_episodes, write_steps};
+use crate::experiment::record::{
+    EpisodeRecord, StepRecord, TraceRecord, write_episodes, write_steps, write_trace,
+};
 use crate::fuzzy::controller::FuzzyStiffness;
 use crate::io::{create_dir_all, write_atomic};
 use crate::seeding::{self, Stream};
@@ -37,6 +40,9 @@ pub struct RunResult {
     pub steps: Vec<StepRecord>,
     /// The learned policy, when the experiment learns.
     pub policy: Option<Policy>,
+    /// One record per inner cycle of the traced episode ([`run_traced`]); empty when no
+    /// episode was traced.
+    pub trace: Vec<TraceRecord>,
 }
 
 impl RunResult {
@@ -82,6 +88,8 @@ fn records(
             theta_y_deg: s.info.tilt.1.to_degrees(),
             action: s.info.action.clone(),
             reward: s.reward,
+            duration_s: s.info.duration_s,
+            settled: s.info.settled,
         });
     }
     let last = steps.last().expect("an episode has at least one step");
@@ -98,52 +106,165 @@ fn records(
     (record, rows)
 }
 
+/// The rows of `trace.csv` of episode `episode` from its inner cycles `cycles`, in order;
+/// `period` is the inner period, s. The episode's time counts the cycles of every step so
+/// far, so that it is the steps' durations end to end, as `steps.csv` gives them.
+fn trace_rows(episode: usize, cycles: &[CycleRecord], period: f64) -> Vec<TraceRecord> {
+    let mut before = 0;
+    let mut current = (0, 0);
+    cycles
+        .iter()
+        .map(|c| {
+            if c.step != current.0 {
+                before += current.1;
+                current = (c.step, 0);
+            }
+            current.1 = c.cycle;
+            let [vx, vy, vz, _, _] = c.robot_velocity;
+            TraceRecord {
+                episode,
+                step: c.step,
+                cycle: c.cycle,
+                time_s: c.time_s,
+                t_s: (before + c.cycle) as f64 * period,
+                depth_mm: c.depth_mm,
+                fx_n: c.force_n[0],
+                fy_n: c.force_n[1],
+                fz_n: c.force_n[2],
+                mx_nm: c.torque_nm[0],
+                my_nm: c.torque_nm[1],
+                command_x_mm: c.command[0],
+                command_y_mm: c.command[1],
+                command_z_mm: c.command[2],
+                command_rx_deg: c.command[3].to_degrees(),
+                command_ry_deg: c.command[4].to_degrees(),
+                robot_x_mm: c.robot[0],
+                robot_y_mm: c.robot[1],
+                robot_z_mm: c.robot[2],
+                robot_rx_deg: c.robot[3].to_degrees(),
+                robot_ry_deg: c.robot[4].to_degrees(),
+                robot_speed_mm_s: (vx * vx + vy * vy + vz * vz).sqrt(),
+                contact_points: c.contact_points,
+                evaluated: c.evaluated,
+            }
+        })
+        .collect()
+}
+
+/// The peg-in-hole task under each learner's view, whose inner cycles a traced episode
+/// records.
+trait PegTask {
+    fn peg(&mut self) -> &mut PegInHole;
+}
+
+impl PegTask for PegInHole {
+    fn peg(&mut self) -> &mut PegInHole {
+        self
+    }
+}
+
+impl PegTask for DepthBins {
+    fn peg(&mut self) -> &mut PegInHole {
+        self.inner_mut()
+    }
+}
+
+impl PegTask for ContinuousPeg {
+    fn peg(&mut self) -> &mut PegInHole {
+        self.inner_mut()
+    }
+}
+
+/// `Ok` when `trace_episode`, if any, is an episode of a run of `episodes` (from 1).
+///
+/// # Errors
+/// [`Error::Argument`] `trace_episode`, naming the range.
+pub fn check_trace_episode(trace_episode: Option<usize>, episodes: usize) -> Result<()> {
+    match trace_episode {
+        Some(k) if !(1..=episodes).contains(&k) => Err(Error::argument(
+            "trace_episode",
+            format!(
+                "episode {k} is not an episode of this run: must be in 1..={episodes} (episodes \
+                 count from 1)"
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Run `agent` for `episodes` episodes on `env`, episode k starting from the seed
-/// `seeding::derive(seed, InitialPose, k)`.
+/// `seeding::derive(seed, InitialPose, k)`, recording the inner cycles of episode `trace`
+/// (from 1) if any. Recording only copies what the inner loop computes, so the episodes are
+/// the same with or without it.
 fn drive<E, A>(
     env: &mut E,
     agent: &mut A,
-    episodes: usize,
-    seed: u64,
-    train: bool,
+    (episodes, seed, train): (usize, u64, bool),
+    trace: Option<usize>,
     progress: Progress<'_>,
-) -> Result<(Vec<EpisodeRecord>, Vec<StepRecord>)>
+) -> Result<(Vec<EpisodeRecord>, Vec<StepRecord>, Vec<TraceRecord>)>
 where
-    E: Environment<Info = PegInfo>,
+    E: Environment<Info = PegInfo> + PegTask,
     A: Agent<E>,
 {
     let mut eps = Vec::with_capacity(episodes);
     let mut rows = Vec::new();
+    let mut traced = Vec::new();
     let mut successes = 0;
     for k in 0..episodes {
+        let tracing = trace == Some(k + 1);
+        if tracing {
+            env.peg().record_cycles(true);
+        }
         let steps =
             run_episode(env, agent, seeding::derive(seed, Stream::InitialPose, k as u64), train)?;
+        if tracing {
+            let cycles = env.peg().take_trace();
+            env.peg().record_cycles(false);
+            let period = env.peg().config().control.translation.period_s;
+            traced = trace_rows(k + 1, &cycles, period);
+        }
         let (record, mut step_rows) = records(k + 1, &steps);
         successes += usize::from(record.success);
         eps.push(record);
         rows.append(&mut step_rows);
         progress(k + 1, successes);
     }
-    Ok((eps, rows))
+    Ok((eps, rows, traced))
 }
 
 /// Run the experiment described by `config` (validated), training where it learns.
 pub fn run(config: &ExperimentConfig, progress: Progress<'_>) -> Result<RunResult> {
+    run_traced(config, None, progress)
+}
+
+/// [`run`], recording every inner cycle of episode `trace_episode` (from 1) into
+/// [`RunResult::trace`]. The episodes are those of [`run`], bit for bit.
+///
+/// # Errors
+/// What [`check_trace_episode`] refuses, before any episode runs; what [`run`] fails with.
+pub fn run_traced(
+    config: &ExperimentConfig,
+    trace_episode: Option<usize>,
+    progress: Progress<'_>,
+) -> Result<RunResult> {
+    check_trace_episode(trace_episode, config.run.episodes)?;
     let seed = config.run.seed;
-    let episodes = config.run.episodes;
+    let how = (config.run.episodes, seed, true);
+    let trace = trace_episode;
     match config.run.experiment {
         ExperimentKind::Constant => {
             let mut env = peg_env(config)?;
             let [k_xy, k_z, k_rot] = config.constant.stiffness;
             let mut agent = ConstantAgent(PegAction::Stiffness { k_xy, k_z, k_rot });
-            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress)?;
-            Ok(RunResult { episodes, steps, policy: None })
+            let (episodes, steps, trace) = drive(&mut env, &mut agent, how, trace, progress)?;
+            Ok(RunResult { episodes, steps, policy: None, trace })
         }
         ExperimentKind::Fuzzy => {
             let mut env = peg_env(config)?;
             let mut agent = FuzzyAgent(FuzzyStiffness::new(config.fuzzy.clone()));
-            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress)?;
-            Ok(RunResult { episodes, steps, policy: None })
+            let (episodes, steps, trace) = drive(&mut env, &mut agent, how, trace, progress)?;
+            Ok(RunResult { episodes, steps, policy: None, trace })
         }
         kind @ (ExperimentKind::Sarsa | ExperimentKind::Position) => {
             let bins = &config.discrete.depth_bins_mm;
@@ -152,14 +273,16 @@ pub fn run(config: &ExperimentConfig, progress: Progress<'_>) -> Result<RunResul
             let mut table = QTable::with_labels(labels(bins), labels(values))?;
             table.set_meta("experiment", kind.name())?;
             let mut agent = Sarsa::from_table(table, config.sarsa.clone(), seed);
-            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress)?;
-            Ok(RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())) })
+            let (episodes, steps, trace) = drive(&mut env, &mut agent, how, trace, progress)?;
+            let policy = Some(Policy::QTable(agent.into_table()));
+            Ok(RunResult { episodes, steps, policy, trace })
         }
         ExperimentKind::Ddpg => {
             let mut env = continuous_env(config)?;
             let mut agent = Ddpg::for_env(&env, &config.ddpg, seed)?;
-            let (episodes, steps) = drive(&mut env, &mut agent, episodes, seed, true, progress)?;
-            Ok(RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent.actor()))) })
+            let (episodes, steps, trace) = drive(&mut env, &mut agent, how, trace, progress)?;
+            let policy = Some(Policy::Actor(Box::new(agent.actor())));
+            Ok(RunResult { episodes, steps, policy, trace })
         }
     }
 }
@@ -190,16 +313,16 @@ pub fn evaluate(
             let values = parse(table.action_labels(), "action")?;
             let mut env = depth_bins_env(config, bins, &values)?;
             let mut agent = Sarsa::from_table(table.clone(), config.sarsa.clone(), seed);
-            let (episodes, steps) =
-                drive(&mut env, &mut agent, config.run.episodes, seed, false, progress)?;
-            RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())) }
+            let how = (config.run.episodes, seed, false);
+            let (episodes, steps, trace) = drive(&mut env, &mut agent, how, None, progress)?;
+            RunResult { episodes, steps, policy: Some(Policy::QTable(agent.into_table())), trace }
         }
         Policy::Actor(actor) => {
             let mut env = continuous_env(config)?;
             let mut agent = (**actor).clone();
-            let (episodes, steps) =
-                drive(&mut env, &mut agent, config.run.episodes, seed, false, progress)?;
-            RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent))) }
+            let how = (config.run.episodes, seed, false);
+            let (episodes, steps, trace) = drive(&mut env, &mut agent, how, None, progress)?;
+            RunResult { episodes, steps, policy: Some(Policy::Actor(Box::new(agent))), trace }
         }
     };
     refuse_non_finite(&result.episodes)?;
@@ -295,6 +418,22 @@ fn write_files(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Res
     write_atomic(&dir.join(CONFIG), config.to_toml().as_bytes())?;
     write_episodes(&dir.join(EPISODES), &result.episodes)?;
     write_steps(&dir.join(STEPS), &result.steps)?;
+    if let Some(first) = result.trace.first() {
+        write_trace(&dir.join(TRACE), &result.trace)?;
+        let c = &config.control;
+        let protocol = match c.step_end {
+            StepEnd::Settled => "settled adjustment steps".to_string(),
+            StepEnd::Fixed => format!(
+                "fixed slices of {} inner cycles ({} ms)",
+                c.inner_cycles,
+                c.inner_cycles as f64 * c.translation.period_s * 1e3
+            ),
+        };
+        let title =
+            format!("{}, episode {}: {protocol}", config.run.experiment.name(), first.episode);
+        let threshold = (c.step_end == StepEnd::Settled).then_some(c.settle.speed_mm_s);
+        plot::trace_figure(&result.trace, &title, threshold, &dir.join(TRACE_FIGURE))?;
+    }
     plot::episode_figure_with_success_depth(
         &result.episodes,
         config.run.experiment.figure_title(),
@@ -308,16 +447,19 @@ fn write_files(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Res
 }
 
 /// Claim `out` for a training run ([`claim::claim`], `replace` as asked), run `config`
-/// and write its run folder: what `pegrl run` does once its configuration is resolved.
+/// (tracing episode `trace_episode`, if any: [`run_traced`]) and write its run folder:
+/// what `pegrl run` does once its configuration is resolved.
 pub fn run_into(
     out: &Path,
     config: &ExperimentConfig,
     replace: bool,
+    trace_episode: Option<usize>,
     progress: Progress<'_>,
 ) -> Result<RunResult> {
+    check_trace_episode(trace_episode, config.run.episodes)?;
     claim::claim(out, FolderKind::Run, replace, None)?;
     crate::io::prepare_out_dir(out)?;
-    let result = run(config, progress)?;
+    let result = run_traced(config, trace_episode, progress)?;
     write_run(out, config, &result)?;
     Ok(result)
 }
@@ -370,6 +512,7 @@ mod tests {
                 .collect(),
             steps: Vec::new(),
             policy: None,
+            trace: Vec::new(),
         };
         assert_eq!(result(&[9, 1, 4, 7]).median_steps(), 7);
         assert_eq!(result(&[9, 1, 4]).successes(), 2);

@@ -4,6 +4,7 @@ use crate::cli::args::{RunArgs, StiffnessList};
 use crate::cli::output::say;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
+use pegrl::experiment::layout::{TRACE, TRACE_FIGURE};
 use pegrl::experiment::options::RunOptions;
 
 pub(crate) fn run(args: RunArgs) -> Result<()> {
@@ -15,6 +16,7 @@ pub(crate) fn run(args: RunArgs) -> Result<()> {
         stiffness: args.stiffness.map(|StiffnessList(k)| k),
         out: args.output.out,
         replace: args.output.force,
+        trace_episode: args.trace_episode.map(|k| k as usize),
     };
     let cfg = opts.config()?;
     let kind = opts.experiment;
@@ -26,5 +28,16 @@ pub(crate) fn run(args: RunArgs) -> Result<()> {
         100.0 * ok as f64 / n as f64,
         result.median_steps(),
         out.display()
-    )
+    )?;
+    match (opts.trace_episode, result.trace.last()) {
+        (Some(k), Some(last)) => say!(
+            "trace: episode {k}, {} adjustment steps, {} inner cycles over {:.2} s, in {} and {}",
+            last.step,
+            result.trace.len(),
+            last.t_s,
+            out.join(TRACE).display(),
+            out.join(format!("{TRACE_FIGURE}.png")).display()
+        ),
+        _ => Ok(()),
+    }
 }

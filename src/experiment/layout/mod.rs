@@ -20,6 +20,10 @@ pub const CONFIG: &str = "config.toml";
 pub const EPISODES: &str = "episodes.csv";
 /// One row per adjustment step.
 pub const STEPS: &str = "steps.csv";
+/// One row per inner cycle of the episode `pegrl run --trace-episode` traced.
+pub const TRACE: &str = "trace.csv";
+/// Stem of the figure of the traced episode (`trace.png`, `trace.svg`).
+pub const TRACE_FIGURE: &str = "trace";
 /// Stem of the paper-style figure of a run or evaluation (`figure.png`, `figure.svg`).
 pub const FIGURE_STEM: &str = "figure";
 /// Written last, the manifest of the folder ([`crate::experiment::manifest`]): its presence
@@ -151,6 +155,8 @@ impl FolderKind {
                 let mut names = vec![CONFIG.into(), EPISODES.into(), STEPS.into()];
                 names.extend(figure_files(FIGURE_STEM));
                 names.extend([QTABLE_FILE.into(), ACTOR_FILE.into()]);
+                names.push(TRACE.into());
+                names.extend(figure_files(TRACE_FIGURE));
                 names
             }
             FolderKind::Evaluation => {
@@ -227,6 +233,9 @@ mod tests {
             ]
         );
         assert!(FolderKind::Run.owns("actor.txt") && !FolderKind::Run.owns("policy.txt"));
+        for trace in ["trace.csv", "trace.png", "trace.svg"] {
+            assert!(FolderKind::Run.owns(trace) && !FolderKind::Evaluation.owns(trace), "{trace}");
+        }
         assert_eq!(
             FolderKind::Robustness.files(),
             ["robustness.csv", "robustness.md", "robustness.png", "robustness.svg", "DONE"]

@@ -80,6 +80,8 @@ pub(super) struct Panel {
     pub(super) markers: Vec<Markers>,
     /// A dashed horizontal reference line: (y, legend label).
     reference: Option<(f64, String)>,
+    /// Thin vertical lines at these x, with one legend label (the trace's step boundaries).
+    verticals: Option<(Vec<f64>, String)>,
 }
 
 /// A shaded interval: (x, lo, hi) per point.
@@ -141,12 +143,22 @@ impl Panel {
             lines: Vec::new(),
             markers: Vec::new(),
             reference: None,
+            verticals: None,
         }
     }
 
+    /// Mark every x of `xs` with a thin vertical line, under one legend `label`.
+    pub(super) fn set_verticals(&mut self, xs: Vec<f64>, label: &str) {
+        self.verticals = Some((xs, label.to_string()));
+    }
+
     pub(super) fn set_success_depth(&mut self, depth_mm: f64) {
-        self.reference =
-            depth_mm.is_finite().then(|| (depth_mm, format!("success depth {depth_mm} mm")));
+        self.set_reference(depth_mm, &format!("success depth {depth_mm} mm"));
+    }
+
+    /// A dashed horizontal line at `y` (none if it is not finite), under `label`.
+    pub(super) fn set_reference(&mut self, y: f64, label: &str) {
+        self.reference = y.is_finite().then(|| (y, label.to_string()));
     }
 
     /// Axis ranges covering every finite value, padded so points do not sit on the frame.
@@ -209,19 +221,26 @@ impl Panel {
             .light_line_style(WHITE.mix(0.0))
             .bold_line_style(BLACK.mix(0.08))
             .draw()?;
-        let mut legend = self.draw_series(&mut chart, (x0, x1))?;
+        let mut legend = self.draw_series(&mut chart, (x0, x1), (y0, y1))?;
         legend.retain(|(label, _)| !label.is_empty());
         draw_legend(&legend_area, &legend)
     }
 
-    /// The bands, the reference line, the lines and the markers on `chart`, whose x range
-    /// is `x`, in that order; their legend entries.
+    /// The vertical lines, the bands, the reference line, the lines and the markers on
+    /// `chart`, whose ranges are `x` and `y`, in that order; their legend entries.
     fn draw_series<DB: DrawingBackend>(
         &self,
         chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
         (x0, x1): (f64, f64),
+        (y0, y1): (f64, f64),
     ) -> std::result::Result<Vec<(&str, Swatch)>, DrawingAreaErrorKind<DB::ErrorType>> {
         let mut legend = Vec::new();
+        if let Some((xs, label)) = &self.verticals {
+            let style = vertical_style();
+            let inside = xs.iter().copied().filter(|x| x.is_finite() && (x0..=x1).contains(x));
+            chart.draw_series(inside.map(|x| PathElement::new([(x, y0), (x, y1)], style)))?;
+            legend.push((label.as_str(), Swatch::Vertical));
+        }
         for band in &self.bands {
             let inside: Vec<_> = band
                 .area
@@ -283,8 +302,13 @@ impl Panel {
 enum Swatch {
     Fill(RGBColor),
     Dashed,
+    Vertical,
     Line(RGBColor, bool),
     Marker(RGBColor, Shape),
+}
+
+fn vertical_style() -> ShapeStyle {
+    ShapeStyle { color: BLACK.mix(0.3), filled: false, stroke_width: 1 }
 }
 
 fn reference_style() -> ShapeStyle {
@@ -310,6 +334,10 @@ fn draw_legend<DB: DrawingBackend>(
             Swatch::Dashed => {
                 area.draw(&PathElement::new([(x0, y), (x0 + 11, y)], reference_style()))?;
                 area.draw(&PathElement::new([(x0 + 17, y), (x1, y)], reference_style()))?;
+            }
+            Swatch::Vertical => {
+                let x = (x0 + x1) / 2;
+                area.draw(&PathElement::new([(x, y - 9), (x, y + 9)], vertical_style()))?;
             }
             Swatch::Line(color, dots) => {
                 area.draw(&PathElement::new([(x0, y), (x1, y)], color.stroke_width(2)))?;

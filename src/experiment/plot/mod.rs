@@ -1,6 +1,6 @@
 //! The paper's figures, drawn with plotters: per-episode results (Figs 7, 8, 9, 12), their
 //! mean across seeds with a bootstrap band, the force and depth trajectory of one episode,
-//! and the gravity-compensation check (Fig. 11).
+//! the inner cycles of a traced episode, and the gravity-compensation check (Fig. 11).
 //!
 //! Every figure is written twice, `<stem>.png` and `<stem>.svg`: the suffix is appended to
 //! the whole file name of `out_stem`, so a stem such as `figs/fig9.sarsa` keeps its dot.
@@ -22,7 +22,7 @@ pub use heat::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
 
 use crate::error::Result;
 use crate::experiment::plot::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
-use crate::experiment::record::{EpisodeRecord, StepRecord};
+use crate::experiment::record::{EpisodeRecord, StepRecord, TraceRecord};
 use plotters::style::full_palette::{BLUE_700, GREEN_700, GREY_500, ORANGE_800};
 use plotters::style::{BLACK, RED};
 use std::path::Path;
@@ -195,6 +195,93 @@ pub fn trajectory_figure_with_success_depth(
     figure.write(out_stem)
 }
 
+/// Pixel size of the four-panel figure of a traced episode ([`trace_figure`]).
+pub const TRACE_FIGURE_SIZE: (u32, u32) = (1200, 1300);
+
+/// Points drawn per series of [`trace_figure`] at most: about two per pixel column, so the
+/// SVG of an episode of 10⁵ inner cycles stays small while every peak is still drawn.
+const TRACE_POINTS: usize = 2400;
+
+/// `points` (in x order) thinned to at most `most` by keeping, of each of `most / 2` runs
+/// of consecutive points, the lowest and the highest in their order: the envelope a line
+/// of that many points draws at this width, extremes included (an overshoot or a bounce
+/// is never smoothed away).
+fn envelope(points: Vec<(f64, f64)>, most: usize) -> Vec<(f64, f64)> {
+    let buckets = most / 2;
+    if points.len() <= most || buckets == 0 {
+        return points;
+    }
+    let size = points.len().div_ceil(buckets);
+    let mut out = Vec::with_capacity(2 * buckets);
+    for chunk in points.chunks(size) {
+        let by_y = |a: &&(f64, f64), b: &&(f64, f64)| a.1.total_cmp(&b.1);
+        let lo = chunk.iter().enumerate().min_by(|a, b| by_y(&a.1, &b.1)).map(|(i, _)| i);
+        let hi = chunk.iter().enumerate().max_by(|a, b| by_y(&a.1, &b.1)).map(|(i, _)| i);
+        if let (Some(lo), Some(hi)) = (lo, hi) {
+            let (first, second) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+            out.push(chunk[first]);
+            if second != first {
+                out.push(chunk[second]);
+            }
+        }
+    }
+    out
+}
+
+/// The inner cycles of one traced episode (`trace.csv`) against the episode's time, with
+/// the boundaries of its adjustment steps: (a) the insertion depth beside the commanded and
+/// the robot's descent (−z), (b) Fz and the lateral force, (c) the robot's speed, with the
+/// settling threshold `settle_speed_mm_s` dashed when the steps settle (`None` for fixed
+/// slices), (d) the commanded and the robot's lateral position. Rows of another episode
+/// than the first row's are left out. Writes `<out_stem>.png` (1200 × 1300 px) and `.svg`.
+pub fn trace_figure(
+    rows: &[TraceRecord],
+    title: &str,
+    settle_speed_mm_s: Option<f64>,
+    out_stem: &Path,
+) -> Result<()> {
+    let episode = rows.first().map(|r| r.episode);
+    let rows: Vec<&TraceRecord> = rows.iter().filter(|r| Some(r.episode) == episode).collect();
+    let series = |value: &dyn Fn(&TraceRecord) -> f64| -> Vec<(f64, f64)> {
+        envelope(rows.iter().map(|r| (r.t_s, value(r))).collect(), TRACE_POINTS)
+    };
+    // A step ends where the next begins: its last cycle's time.
+    let boundaries: Vec<f64> =
+        rows.windows(2).filter(|w| w[0].step != w[1].step).map(|w| w[0].t_s).collect();
+    let x_label = "Time in the episode (s)";
+    let boundary = "adjustment step ends";
+    let mut depth =
+        Panel::new("(a) Insertion depth, commanded and robot descent", x_label, "Depth, −z (mm)");
+    depth.lines = vec![
+        Line::plain("commanded −z", BLUE_700, series(&|r| -r.command_z_mm)),
+        Line::plain("robot −z", BLACK, series(&|r| -r.robot_z_mm)),
+        Line::plain("insertion depth (over robot −z)", ORANGE_800, series(&|r| r.depth_mm)),
+    ];
+    let mut force = Panel::new("(b) Contact force", x_label, "Force (N)");
+    force.lines = vec![
+        Line::plain("Fz", BLUE_700, series(&|r| r.fz_n)),
+        Line::plain("lateral |Fxy|", RED, series(&|r| r.fx_n.hypot(r.fy_n))),
+    ];
+    let mut speed = Panel::new("(c) Robot speed", x_label, "Speed (mm/s)");
+    speed.lines = vec![Line::plain("robot speed", BLACK, series(&|r| r.robot_speed_mm_s))];
+    if let Some(v) = settle_speed_mm_s {
+        speed.set_reference(v, &format!("settled below {v} mm/s"));
+    }
+    let mut lateral = Panel::new("(d) Lateral position", x_label, "Displacement (mm)");
+    lateral.lines = vec![
+        Line::plain("commanded x", RED, series(&|r| r.command_x_mm)),
+        Line::plain("robot x", ORANGE_800, series(&|r| r.robot_x_mm)),
+        Line::plain("commanded y", BLUE_700, series(&|r| r.command_y_mm)),
+        Line::plain("robot y", GREEN_700, series(&|r| r.robot_y_mm)),
+    ];
+    let mut panels = vec![depth, force, speed, lateral];
+    for panel in &mut panels {
+        panel.set_verticals(boundaries.clone(), boundary);
+    }
+    let figure = Figure { title: title.to_string(), size: TRACE_FIGURE_SIZE, panels };
+    figure.write(out_stem)
+}
+
 /// The stiffness an action label of `steps.csv` sets: [K1, K2, K3] from `k` (one stiffness
 /// on every axis) or `k1;k2;k3`; `None` for a position-control label (`x+0.5`).
 pub fn stiffness_of_label(label: &str) -> Option<[f64; 3]> {
@@ -332,6 +419,8 @@ mod tests {
                 theta_y_deg: 0.0,
                 action: "1".into(),
                 reward: -0.1,
+                duration_s: 2.5,
+                settled: true,
             })
             .collect()
     }
@@ -468,6 +557,19 @@ mod tests {
         }
         // The stray 1e6 N would stretch the force axis to hundreds of thousands.
         assert!(!svg.contains("1000000") && !svg.contains(">200000<"));
+    }
+
+    /// The thinned series keeps every peak and trough, in time order.
+    #[test]
+    fn the_envelope_keeps_the_extremes() {
+        let points: Vec<(f64, f64)> = (0..10_000).map(|i| (i as f64, (i as f64).sin())).collect();
+        let thin = envelope(points.clone(), 200);
+        assert!(thin.len() <= 200 && thin.len() > 100, "{}", thin.len());
+        assert!(thin.windows(2).all(|w| w[0].0 < w[1].0));
+        let max = |p: &[(f64, f64)]| p.iter().map(|q| q.1).fold(f64::MIN, f64::max);
+        let min = |p: &[(f64, f64)]| p.iter().map(|q| q.1).fold(f64::MAX, f64::min);
+        assert_eq!((max(&thin), min(&thin)), (max(&points), min(&points)));
+        assert_eq!(envelope(points[..150].to_vec(), 200), points[..150]);
     }
 
     #[test]
