@@ -24,6 +24,7 @@ fn dispatch(command: Command) -> pegrl::error::Result<ExitCode> {
         Command::Compare(args) => done(commands::compare::run(args)),
         Command::Check(args) => commands::check::run(args),
         Command::Config(args) => done(commands::config::run(args)),
+        Command::Animate(args) => done(commands::animate::run(args)),
     }
 }
 

@@ -72,6 +72,10 @@ pub(crate) enum Command {
     /// Print the resolved configuration of an experiment: the built-in defaults, or
     /// `--config` laid over them (`experiments/defaults.toml` is this output for constant).
     Config(ConfigArgs),
+    /// Draw one episode as an animated GIF of the side view, one frame per adjustment step,
+    /// into runs/animation/<experiment>-seed-<seed>-episode-<K>/ (or --out): episode K of
+    /// `pegrl run constant|fuzzy`, or of `pegrl eval` of a saved policy, step for step.
+    Animate(AnimateArgs),
 }
 
 /// The experiment file of a command.
@@ -263,6 +267,50 @@ pub(crate) struct ConfigArgs {
     /// configuration.
     #[arg(long)]
     pub(crate) reference: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct AnimateArgs {
+    /// `constant` or `fuzzy`, or a saved policy: policy.qtable (position, sarsa),
+    /// actor.txt (ddpg), or a run folder holding one (run greedily, as `pegrl eval`).
+    #[arg(value_name = "EXPERIMENT|POLICY")]
+    pub(crate) source: String,
+    /// The episode drawn, from 1; the episodes before it are run undrawn, so that it is the
+    /// run's (or the evaluation's) episode K.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    pub(crate) episode: u64,
+    /// Run seed (default: the configuration's for an experiment; for a policy the held-out
+    /// evaluation seed, as `pegrl eval`).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
+    pub(crate) seed: Option<u64>,
+    /// Frame size in px, each side in 160..=4096.
+    #[arg(long, value_name = "WxH", default_value = "480x480")]
+    pub(crate) size: Size,
+    /// Time each frame is shown, ms (GIF counts in 10 ms).
+    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(10..=60_000))]
+    pub(crate) delay_ms: u32,
+    /// Also write the frame after adjustment step N (0: the start pose) as frame.png.
+    #[arg(long, value_name = "N")]
+    pub(crate) frame: Option<usize>,
+    // For a policy, the file defaults to the config.toml beside it.
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    #[command(flatten)]
+    pub(crate) output: OutputArgs,
+}
+
+/// A frame size `WxH` in pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Size(pub(crate) u32, pub(crate) u32);
+
+impl FromStr for Size {
+    type Err = String;
+
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        let bad = || format!("expected WxH in pixels, e.g. 480x480, got `{text}`");
+        let (w, h) = text.split_once('x').ok_or_else(bad)?;
+        Ok(Size(w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
+    }
 }
 
 /// A closed interval `A..B` of finite numbers with A ≤ B, as the range flags take it.

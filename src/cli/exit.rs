@@ -11,9 +11,17 @@ use std::process::ExitCode;
 /// What the command line calls the values of its flags in a configuration error.
 const COMMAND_LINE: &str = "<command line>";
 
-/// The flag of the library's argument `argument` (`sweep_grid` → `--sweep-grid`).
+/// The library's arguments that the command line takes as a positional value, by the name
+/// its usage line gives them.
+const POSITIONAL: [(&str, &str); 1] = [("source", "EXPERIMENT|POLICY")];
+
+/// The flag of the library's argument `argument` (`sweep_grid` → `--sweep-grid`), or the
+/// name of the positional value that sets it.
 fn flag(argument: &str) -> String {
-    format!("--{}", argument.replace('_', "-"))
+    match POSITIONAL.iter().find(|(name, _)| *name == argument) {
+        Some((_, value)) => format!("<{value}>"),
+        None => format!("--{}", argument.replace('_', "-")),
+    }
 }
 
 /// What to do about a refusal, in flags.
@@ -56,6 +64,8 @@ mod tests {
     fn arguments_name_their_flag_and_exit_two_and_refusals_say_the_flag_to_pass() {
         let e = Error::argument("sweep_grid", "the grid is empty");
         assert_eq!(message(&e), "--sweep-grid: the grid is empty");
+        let e = Error::argument("source", "no such file");
+        assert_eq!(message(&e), "<EXPERIMENT|POLICY>: no such file");
         assert_eq!(code(&e), ExitCode::from(2));
         let e = Error::refused("r holds a finished training run", Some(Remedy::Replace));
         assert!(message(&e).contains("pass --force") && message(&e).contains("--out"));

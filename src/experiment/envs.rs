@@ -2,7 +2,8 @@
 //! task itself (constant, fuzzy), the depth-state view of the SARSA experiments and the
 //! continuous view of DDPG.
 
-use crate::env::peg::{PegAction, PegInHole};
+use crate::env::Environment;
+use crate::env::peg::{PegAction, PegInHole, PegInfo};
 use crate::env::tasks::{ContinuousPeg, DepthBins};
 use crate::error::{Error, Result};
 use crate::experiment::config::ExperimentConfig;
@@ -66,4 +67,44 @@ pub(crate) fn discrete_values(config: &ExperimentConfig) -> (&[f64], &'static st
 /// The labels a Q-table stores for the values `values`: their shortest round-trip text.
 pub(crate) fn labels(values: &[f64]) -> Vec<String> {
     values.iter().map(|v| format!("{v}")).collect()
+}
+
+/// The peg-in-hole task under each learner's view: what a traced episode records the inner
+/// cycles of and an animation draws, and the simulator's action of a view's action.
+pub(crate) trait PegTask: Environment<Info = PegInfo> {
+    fn peg(&mut self) -> &mut PegInHole;
+    fn peg_action(&self, action: &Self::Action) -> Option<PegAction>;
+}
+
+impl PegTask for PegInHole {
+    fn peg(&mut self) -> &mut PegInHole {
+        self
+    }
+
+    fn peg_action(&self, action: &PegAction) -> Option<PegAction> {
+        Some(*action)
+    }
+}
+
+impl PegTask for DepthBins {
+    fn peg(&mut self) -> &mut PegInHole {
+        self.inner_mut()
+    }
+
+    fn peg_action(&self, action: &usize) -> Option<PegAction> {
+        self.action(*action)
+    }
+}
+
+impl PegTask for ContinuousPeg {
+    fn peg(&mut self) -> &mut PegInHole {
+        self.inner_mut()
+    }
+
+    fn peg_action(&self, action: &Vec<f64>) -> Option<PegAction> {
+        match action.as_slice() {
+            &[k_xy, k_z, k_rot] => Some(PegAction::Stiffness { k_xy, k_z, k_rot }),
+            _ => None,
+        }
+    }
 }

@@ -5,10 +5,12 @@
 //! saved policies ([`policy`]), the rows a run records and the one CSV reader and writer
 //! ([`record`]), the figures drawn from them ([`plot`]), the manifest of a finished
 //! folder ([`manifest`]) and the write-once rules ([`claim`]), the gravity-compensation
-//! calibration ([`calibration`]), the constant-stiffness sweep ([`sweep`]), the parallel
+//! calibration ([`calibration`]), the side-view animation of one episode ([`animation`]),
+//! the constant-stiffness sweep ([`sweep`]), the parallel
 //! reproduction over seeds with its checker ([`reproduce`]) and the robustness
 //! evaluations ([`robustness`]).
 
+pub mod animation;
 pub mod calibration;
 pub mod claim;
 pub mod config;

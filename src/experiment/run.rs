@@ -5,14 +5,16 @@
 
 use crate::agents::ddpg::Ddpg;
 use crate::agents::sarsa::{QTable, Sarsa};
-use crate::env::peg::{CycleRecord, PegAction, PegInHole, PegInfo, StepEnd};
+use crate::env::peg::{CycleRecord, PegAction, PegInfo, StepEnd};
 use crate::env::runner::{ConstantAgent, run_episode};
-use crate::env::tasks::{ContinuousPeg, DepthBins, FuzzyAgent};
-use crate::env::{Agent, Environment, Outcome, Step};
+use crate::env::tasks::{DepthBins, FuzzyAgent};
+use crate::env::{Agent, Outcome, Step};
 use crate::error::{Error, Result};
 use crate::experiment::claim::{self, claim_evaluation};
 use crate::experiment::config::eval_config;
-use crate::experiment::envs::{continuous_env, depth_bins_env, discrete_values, labels, peg_env};
+use crate::experiment::envs::{
+    PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
+};
 use crate::experiment::layout::{
     CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
 };
@@ -151,30 +153,6 @@ fn trace_rows(episode: usize, cycles: &[CycleRecord], period: f64) -> Vec<TraceR
         .collect()
 }
 
-/// The peg-in-hole task under each learner's view, whose inner cycles a traced episode
-/// records.
-trait PegTask {
-    fn peg(&mut self) -> &mut PegInHole;
-}
-
-impl PegTask for PegInHole {
-    fn peg(&mut self) -> &mut PegInHole {
-        self
-    }
-}
-
-impl PegTask for DepthBins {
-    fn peg(&mut self) -> &mut PegInHole {
-        self.inner_mut()
-    }
-}
-
-impl PegTask for ContinuousPeg {
-    fn peg(&mut self) -> &mut PegInHole {
-        self.inner_mut()
-    }
-}
-
 /// `Ok` when `trace_episode`, if any, is an episode of a run of `episodes` (from 1).
 ///
 /// # Errors
@@ -204,7 +182,7 @@ fn drive<E, A>(
     progress: Progress<'_>,
 ) -> Result<(Vec<EpisodeRecord>, Vec<StepRecord>, Vec<TraceRecord>)>
 where
-    E: Environment<Info = PegInfo> + PegTask,
+    E: PegTask,
     A: Agent<E>,
 {
     let mut eps = Vec::with_capacity(episodes);
@@ -299,19 +277,7 @@ pub fn evaluate(
     let seed = config.run.seed;
     let result = match policy {
         Policy::QTable(table) => {
-            let parse = |labels: &[String], what: &str| -> Result<Vec<f64>> {
-                labels
-                    .iter()
-                    .map(|l| {
-                        l.parse::<f64>().map_err(|_| {
-                            Error::Other(format!("Q-table {what} label `{l}` is not a number"))
-                        })
-                    })
-                    .collect()
-            };
-            let bins = parse(table.state_labels(), "state")?;
-            let values = parse(table.action_labels(), "action")?;
-            let mut env = depth_bins_env(config, bins, &values)?;
+            let mut env = qtable_env(config, table)?;
             let mut agent = Sarsa::from_table(table.clone(), config.sarsa.clone(), seed);
             let how = (config.run.episodes, seed, false);
             let (episodes, steps, trace) = drive(&mut env, &mut agent, how, None, progress)?;
@@ -327,6 +293,24 @@ pub fn evaluate(
     };
     refuse_non_finite(&result.episodes)?;
     Ok(result)
+}
+
+/// The depth-state view a Q-table acts on under `config`: its own depth bins and actions,
+/// read from its labels.
+pub(crate) fn qtable_env(config: &ExperimentConfig, table: &QTable) -> Result<DepthBins> {
+    let parse = |labels: &[String], what: &str| -> Result<Vec<f64>> {
+        labels
+            .iter()
+            .map(|l| {
+                l.parse::<f64>().map_err(|_| {
+                    Error::Other(format!("Q-table {what} label `{l}` is not a number"))
+                })
+            })
+            .collect()
+    };
+    let bins = parse(table.state_labels(), "state")?;
+    let values = parse(table.action_labels(), "action")?;
+    depth_bins_env(config, bins, &values)
 }
 
 /// A finite policy can still overflow (an actor with weights near f32::MAX gives NaN

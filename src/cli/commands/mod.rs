@@ -1,6 +1,7 @@
 //! One file per command: each turns its arguments into the library's options, calls the
 //! library, and prints what it returns.
 
+pub(crate) mod animate;
 pub(crate) mod calibrate;
 pub(crate) mod check;
 pub(crate) mod compare;

@@ -42,6 +42,11 @@ pub const SCHEDULE_FIGURE: &str = "schedule";
 /// Names the evaluated policy file and its content hash in a robustness evaluation folder.
 pub const POLICY_SOURCE: &str = "policy.txt";
 
+/// The side-view animation of one episode (`pegrl animate`).
+pub const ANIMATION_GIF: &str = "animation.gif";
+/// One frame of the animation as a still (`pegrl animate --frame`).
+pub const ANIMATION_FRAME: &str = "frame.png";
+
 /// The sweep's table.
 pub const SWEEP_CSV: &str = "sweep.csv";
 /// Stem of the sweep's heat map (`sweep.png`, `sweep.svg`).
@@ -86,6 +91,8 @@ pub const CHECK_DIR: &str = "runs/check";
 pub const SWEEP_OUT_DIR: &str = "runs/sweep";
 /// The default folder of a calibration.
 pub const CALIBRATION_OUT_DIR: &str = "runs/calibration";
+/// Where `pegrl animate` writes unless told otherwise ([`default_animation_dir`]).
+pub const ANIMATION_OUT_DIR: &str = "runs/animation";
 
 /// The name of the folder of seed `seed`: `seed-<seed>`.
 pub fn seed_folder(seed: u64) -> String {
@@ -106,6 +113,16 @@ pub fn run_dir(dir: &Path, kind: ExperimentKind, seed: u64) -> PathBuf {
 /// The default folder of a single run: `runs/<experiment>/seed-<seed>`.
 pub fn default_run_dir(kind: ExperimentKind, seed: u64) -> PathBuf {
     run_dir(Path::new(RUNS_DIR), kind, seed)
+}
+
+/// The default folder of the animation of episode `episode` (from 1) of `kind` under run
+/// seed `seed`: `runs/animation/<experiment>-seed-<seed>-episode-<episode>`.
+pub fn default_animation_dir(kind: ExperimentKind, seed: u64, episode: usize) -> PathBuf {
+    Path::new(ANIMATION_OUT_DIR).join(format!(
+        "{}-{}-episode-{episode}",
+        kind.name(),
+        seed_folder(seed)
+    ))
 }
 
 /// The folder of the part of the sweep that shard `index` of `count` runs.
@@ -134,6 +151,8 @@ pub enum FolderKind {
     /// The robustness table of a reproduction (`DIR/robustness/`; its evaluation folders
     /// are [`FolderKind::Evaluation`]s of their own).
     Robustness,
+    /// The side-view animation of one episode (`pegrl animate`).
+    Animation,
 }
 
 impl FolderKind {
@@ -145,6 +164,7 @@ impl FolderKind {
             FolderKind::Sweep => "constant-stiffness sweep",
             FolderKind::Calibration => "calibration",
             FolderKind::Robustness => "robustness table",
+            FolderKind::Animation => "animation",
         }
     }
 
@@ -180,6 +200,9 @@ impl FolderKind {
                 let mut names = vec![ROBUSTNESS_CSV.into(), ROBUSTNESS_MD.into()];
                 names.extend(figure_files(ROBUSTNESS_FIGURE));
                 names
+            }
+            FolderKind::Animation => {
+                vec![CONFIG.into(), ANIMATION_GIF.into(), ANIMATION_FRAME.into()]
             }
         };
         names.into_iter().chain([DONE.to_string()]).collect()
