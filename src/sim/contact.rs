@@ -364,7 +364,7 @@ impl ContactModel {
     }
 
     /// A distance (mm) within which no part of the hole comes near the peg at `pose`: the
-    /// largest of [`CLEARANCE_LADDER_MM`] that [`PegBound`] proves, 0 when it proves none. A
+    /// largest of [`CLEARANCE_LADDER_MM`] that `PegBound` proves, 0 when it proves none. A
     /// peg that moves less than this (every one of its points) cannot have touched the hole.
     pub fn clearance(&self, scene: &Scene, pose: &PegPose) -> f64 {
         self.clearance_of_others(scene, pose, &[])
