@@ -25,6 +25,7 @@ fn dispatch(command: Command) -> pegrl::error::Result<ExitCode> {
         Command::Budget(args) => done(commands::budget::run(args)),
         Command::Check(args) => commands::check::run(args),
         Command::Config(args) => done(commands::config::run(args)),
+        Command::Animate(args) => done(commands::animate::run(args)),
     }
 }
 

@@ -20,6 +20,10 @@ pub const CONFIG: &str = "config.toml";
 pub const EPISODES: &str = "episodes.csv";
 /// One row per adjustment step.
 pub const STEPS: &str = "steps.csv";
+/// One row per inner cycle of the episode `pegrl run --trace-episode` traced.
+pub const TRACE: &str = "trace.csv";
+/// Stem of the figure of the traced episode (`trace.png`, `trace.svg`).
+pub const TRACE_FIGURE: &str = "trace";
 /// Stem of the paper-style figure of a run or evaluation (`figure.png`, `figure.svg`).
 pub const FIGURE_STEM: &str = "figure";
 /// Written last, the manifest of the folder ([`crate::experiment::manifest`]): its presence
@@ -37,6 +41,11 @@ pub const METHOD_FILE: &str = "method.toml";
 pub const SCHEDULE_FIGURE: &str = "schedule";
 /// Names the evaluated policy file and its content hash in a robustness evaluation folder.
 pub const POLICY_SOURCE: &str = "policy.txt";
+
+/// The side-view animation of one episode (`pegrl animate`).
+pub const ANIMATION_GIF: &str = "animation.gif";
+/// One frame of the animation as a still (`pegrl animate --frame`).
+pub const ANIMATION_FRAME: &str = "frame.png";
 
 /// The sweep's table.
 pub const SWEEP_CSV: &str = "sweep.csv";
@@ -85,6 +94,8 @@ pub const CHECK_DIR: &str = "runs/check";
 pub const SWEEP_OUT_DIR: &str = "runs/sweep";
 /// The default folder of a calibration.
 pub const CALIBRATION_OUT_DIR: &str = "runs/calibration";
+/// Where `pegrl animate` writes unless told otherwise ([`default_animation_dir`]).
+pub const ANIMATION_OUT_DIR: &str = "runs/animation";
 
 /// The name of the folder of seed `seed`: `seed-<seed>`.
 pub fn seed_folder(seed: u64) -> String {
@@ -105,6 +116,16 @@ pub fn run_dir(dir: &Path, kind: ExperimentKind, seed: u64) -> PathBuf {
 /// The default folder of a single run: `runs/<experiment>/seed-<seed>`.
 pub fn default_run_dir(kind: ExperimentKind, seed: u64) -> PathBuf {
     run_dir(Path::new(RUNS_DIR), kind, seed)
+}
+
+/// The default folder of the animation of episode `episode` (from 1) of `kind` under run
+/// seed `seed`: `runs/animation/<experiment>-seed-<seed>-episode-<episode>`.
+pub fn default_animation_dir(kind: ExperimentKind, seed: u64, episode: usize) -> PathBuf {
+    Path::new(ANIMATION_OUT_DIR).join(format!(
+        "{}-{}-episode-{episode}",
+        kind.name(),
+        seed_folder(seed)
+    ))
 }
 
 /// The folder of the part of the sweep that shard `index` of `count` runs.
@@ -133,6 +154,8 @@ pub enum FolderKind {
     /// The robustness table of a reproduction (`DIR/robustness/`; its evaluation folders
     /// are [`FolderKind::Evaluation`]s of their own).
     Robustness,
+    /// The side-view animation of one episode (`pegrl animate`).
+    Animation,
 }
 
 impl FolderKind {
@@ -144,6 +167,7 @@ impl FolderKind {
             FolderKind::Sweep => "constant-stiffness sweep",
             FolderKind::Calibration => "calibration",
             FolderKind::Robustness => "robustness table",
+            FolderKind::Animation => "animation",
         }
     }
 
@@ -154,6 +178,8 @@ impl FolderKind {
                 let mut names = vec![CONFIG.into(), EPISODES.into(), STEPS.into()];
                 names.extend(figure_files(FIGURE_STEM));
                 names.extend([QTABLE_FILE.into(), ACTOR_FILE.into()]);
+                names.push(TRACE.into());
+                names.extend(figure_files(TRACE_FIGURE));
                 names
             }
             FolderKind::Evaluation => {
@@ -177,6 +203,9 @@ impl FolderKind {
                 let mut names = vec![ROBUSTNESS_CSV.into(), ROBUSTNESS_MD.into()];
                 names.extend(figure_files(ROBUSTNESS_FIGURE));
                 names
+            }
+            FolderKind::Animation => {
+                vec![CONFIG.into(), ANIMATION_GIF.into(), ANIMATION_FRAME.into()]
             }
         };
         names.into_iter().chain([DONE.to_string()]).collect()
@@ -230,6 +259,9 @@ mod tests {
             ]
         );
         assert!(FolderKind::Run.owns("actor.txt") && !FolderKind::Run.owns("policy.txt"));
+        for trace in ["trace.csv", "trace.png", "trace.svg"] {
+            assert!(FolderKind::Run.owns(trace) && !FolderKind::Evaluation.owns(trace), "{trace}");
+        }
         assert_eq!(
             FolderKind::Robustness.files(),
             ["robustness.csv", "robustness.md", "robustness.png", "robustness.svg", "DONE"]
