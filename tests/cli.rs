@@ -799,7 +799,7 @@ fn constant_stiffness_flag_sets_k1_k2_k3_and_bad_values_are_refused_without_file
 }
 
 #[test]
-fn sweep_runs_every_constant_on_the_eval_starts_and_prints_the_best() {
+fn sweep_selects_on_its_starts_scores_the_best_on_the_eval_starts_and_prints_them() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("sw");
     let text = ok(
@@ -810,7 +810,7 @@ fn sweep_runs_every_constant_on_the_eval_starts_and_prints_the_best() {
         text.contains("best constant: K1 = ") && text.contains("best single stiffness"),
         "{text}"
     );
-    for f in ["sweep.csv", "sweep.png", "sweep.svg", "config.toml", "DONE"] {
+    for f in ["sweep.csv", "held_out.csv", "sweep.png", "sweep.svg", "config.toml", "DONE"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     assert_no_temp_files(&out);
@@ -821,30 +821,37 @@ fn sweep_runs_every_constant_on_the_eval_starts_and_prints_the_best() {
     );
     assert_eq!(rows.len(), 8, "2³ constants");
     assert!(rows.iter().all(|r| r[3] == "3"));
-    // One cell of the sweep is `pegrl run constant` with that stiffness on the eval seed.
-    let one = tmp.path().join("one");
-    ok(
-        pegrl(
-            tmp.path(),
-            &[
-                "run",
-                "constant",
-                "--episodes",
-                "3",
-                "--seed",
-                "1000000",
-                "--stiffness",
-                "4,1,4",
-                "--out",
-                s(&one),
-            ],
-        ),
-        "run constant on the sweep's seed",
-    );
-    let (_, episodes) = csv(&one.join("episodes.csv"));
-    let reward: f64 = episodes.iter().map(|r| r[1].parse::<f64>().unwrap()).sum::<f64>() / 3.0;
+    // One cell of the sweep is `pegrl run constant` with that stiffness on the selection
+    // seed; its best constant's held-out score is that constant's run on the eval seed.
+    let run_constant = |seed: &str, episodes: &str, k: &str, dir: &str| {
+        let one = tmp.path().join(dir);
+        let args = [
+            "run",
+            "constant",
+            "--episodes",
+            episodes,
+            "--seed",
+            seed,
+            "--stiffness",
+            k,
+            "--out",
+            s(&one),
+        ];
+        ok(pegrl(tmp.path(), &args), "run constant on the sweep's seed");
+        let (_, episodes) = csv(&one.join("episodes.csv"));
+        episodes.iter().map(|r| r[1].parse::<f64>().unwrap()).sum::<f64>() / episodes.len() as f64
+    };
+    let reward = run_constant("2000000", "3", "4,1,4", "one");
     let cell = rows.iter().find(|r| r[0] == "4.0" && r[1] == "1.0" && r[2] == "4.0").unwrap();
-    assert_eq!(cell[6].parse::<f64>().unwrap(), reward, "the sweep's starts are not eval's");
+    assert_eq!(cell[6].parse::<f64>().unwrap(), reward, "the sweep's starts are not selection's");
+    let (_, held) = csv(&out.join("held_out.csv"));
+    assert_eq!(held.len(), 2, "the best and the best single stiffness");
+    assert!(held.iter().all(|r| r[3] == "100"), "{held:?}");
+    let best = &held[0];
+    let k = format!("{},{},{}", best[0], best[1], best[2]);
+    let held_reward = run_constant("1000000", "100", &k, "best-on-eval");
+    assert_eq!(best[6].parse::<f64>().unwrap(), held_reward, "held out is not eval's starts");
+    assert!(text.contains("held out (seed 1000000, 100 episodes"), "{text}");
 
     for (grid, needle) in [
         ("2,1", "increasing"),

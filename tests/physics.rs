@@ -8,6 +8,7 @@ use pegrl::env::Environment;
 use pegrl::env::Outcome;
 use pegrl::env::peg::{PegAction, PegEnvConfig, PegInHole, PegInfo};
 use pegrl::env::runner::{ConstantAgent, run_episode};
+use pegrl::experiment::{ExperimentKind, config_file};
 use pegrl::seeding::{self, Stream};
 use pegrl::sim::calibrate::{random_free_space_pose, run_calibration};
 use pegrl::sim::contact::{ContactConfig, ContactModel};
@@ -269,15 +270,31 @@ fn a_rigidly_held_ten_degree_peg_jams_before_whitneys_depth() {
     }
 }
 
-/// Everything in one step's info and observation is finite and physically bounded.
-fn assert_sane(info: &PegInfo, hole_depth: f64, context: &str) {
+/// The fast-arm overlay's task and physics (experiments/fast-arm.toml): fixed 40 ms slices
+/// of the live loop, where what is tested here (the loop's own dynamics: lag, bounce,
+/// a one-cycle step) exists.
+fn fast_arm() -> PegEnvConfig {
+    let overlay =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/fast-arm.toml");
+    config_file::resolve(Some(ExperimentKind::Constant), Some(&overlay)).unwrap().env_config()
+}
+
+/// Everything in one step's info and observation is finite and physically bounded: the
+/// peg no deeper than the floor plus the penalty contact's give at the failure force.
+fn assert_sane(info: &PegInfo, floor_give: (f64, f64), context: &str) {
+    let (hole_depth, give) = floor_give;
     let values = [info.depth_mm, info.max_force_n, info.tilt.0, info.tilt.1];
     assert!(values.iter().all(|v| v.is_finite()), "{context}: {info:?}");
     assert!(info.wrench.is_finite() && info.contact.is_finite(), "{context}: {info:?}");
-    assert!((-5.0..=hole_depth + 5.0).contains(&info.depth_mm), "{context}: {info:?}");
+    assert!((-5.0..=hole_depth + give + 1.0).contains(&info.depth_mm), "{context}: {info:?}");
     assert!(info.max_force_n < 1000.0, "{context}: {info:?}");
     assert!(info.wrench.force_norm() < 1000.0 && info.contact.force_norm() < 1000.0);
     assert!(info.wrench.torque.norm() < 100.0 && info.contact.torque.norm() < 100.0);
+}
+
+/// What [`random_stiffness_soak`] counts a settled step as: `control.inner_cycles`.
+fn settled_cycles() -> usize {
+    PegEnvConfig::default().control.inner_cycles
 }
 
 /// Drive `config` with random stiffness actions over random starts until `inner_cycles`
@@ -285,7 +302,10 @@ fn assert_sane(info: &PegInfo, hole_depth: f64, context: &str) {
 fn random_stiffness_soak(config: PegEnvConfig, seed: u64, inner_cycles: usize) -> usize {
     config.validate("test").unwrap();
     let per_step = config.control.inner_cycles;
-    let hole_depth = config.geometry.hole_depth_mm;
+    let floor_give = (
+        config.geometry.hole_depth_mm,
+        config.task.failure_force_n / config.contact.stiffness_n_per_mm,
+    );
     let mut env = PegInHole::new(config, seed).unwrap();
     let mut actions = seeding::rng(seed, Stream::Exploration, 0);
     let (mut cycles, mut episodes) = (0, 0);
@@ -299,7 +319,7 @@ fn random_stiffness_soak(config: PegEnvConfig, seed: u64, inner_cycles: usize) -
             let step = env.step(&action).unwrap();
             cycles += per_step;
             let context = format!("seed {seed}, episode {episodes}, {action:?}");
-            assert_sane(&step.info, hole_depth, &context);
+            assert_sane(&step.info, floor_give, &context);
             let o = &step.observation;
             assert!(o.wrench.is_finite() && o.tilt.0.is_finite() && o.tilt.1.is_finite());
             assert!(step.reward.is_finite(), "{context}: reward {}", step.reward);
@@ -320,15 +340,24 @@ fn random_stiffness_never_explodes() {
     // steps (a stiffness switch and filter reset every 10 cycles, mid-motion), all over
     // wider starts than the task's (up to 15° and 1.5 mm off-axis, some starting in
     // contact with the hole's edge).
-    let mut wide = PegEnvConfig::default();
+    // The live loop of fixed slices (the fast arm) is where it could; the settled steps of
+    // the default are soaked too, 500 of them (counted as 80 cycles each).
+    let mut wide = fast_arm();
     wide.task.tilt_deg = [0.0, 15.0];
     wide.task.offset_mm = [0.0, 1.5];
     let full = random_stiffness_soak(wide.clone(), 11, 50_000);
     let mut short = wide;
     short.control.inner_cycles = 10;
     let brief = random_stiffness_soak(short, 12, 50_000);
-    eprintln!("random stiffness: {full} episodes of 100-cycle steps, {brief} of 10-cycle steps");
-    assert!(full >= 5 && brief >= 5, "starts were varied: {full}, {brief} episodes");
+    let mut settled = PegEnvConfig::default();
+    settled.task.tilt_deg = [0.0, 15.0];
+    settled.task.offset_mm = [0.0, 1.5];
+    let rest = random_stiffness_soak(settled, 13, 500 * settled_cycles());
+    eprintln!(
+        "random stiffness: {full} episodes of 80-cycle steps, {brief} of 10-cycle steps, \
+         {rest} of settled steps"
+    );
+    assert!(full >= 5 && brief >= 5 && rest >= 5, "starts were varied: {full}, {brief}, {rest}");
 }
 
 /// Eight steps of Table 1's K = 1 pressing on the floor from 0.2 mm above it: (Fz at the
@@ -361,15 +390,15 @@ fn trace(log: &[(f64, f64, f64)]) -> String {
 
 /// The floor test of the admittance and the arm together. An arm that follows its command
 /// at once (a target every inner cycle, a 1 ms servo, no braking limit) lets Table 1's
-/// admittance settle on the floor at the desired force. The UR10-class arm of the defaults
-/// (a target every 8 ms, a 5 ms servo, 1.2 m/s²) cannot: the admittance commands the
+/// admittance settle on the floor at the desired force. The UR10-class arm of the fast-arm
+/// overlay (a target every 8 ms, a 5 ms servo, 1.2 m/s²) cannot: the admittance commands the
 /// retreat at (F − F_d)/B, 50 mm/s per newton, long before the arm has answered, and the
 /// peg bounces off the floor. That lag is what makes speed cost something near the bottom
 /// (docs/model.md §3.3).
 #[test]
 fn pressing_on_the_floor_settles_with_an_instant_arm_and_bounces_with_a_lagging_one() {
-    let desired = PegEnvConfig::default().control.desired_force_n;
-    let mut instant = PegEnvConfig::default();
+    let desired = fast_arm().control.desired_force_n;
+    let mut instant = fast_arm();
     instant.robot.command_period_s = instant.control.translation.period_s;
     instant.robot.servo_time_constant_s = 2.0 * instant.control.translation.period_s;
     instant.robot.max_acceleration_mm_s2 = 1e6;
@@ -385,17 +414,18 @@ fn pressing_on_the_floor_settles_with_an_instant_arm_and_bounces_with_a_lagging_
     let swing = |(fz, peak, _): (f64, f64, f64)| peak - fz.abs();
     assert!(swing(log[log.len() - 1]) < 0.1 * desired, "still swinging:{}", trace(&log));
 
-    let log = press_on_the_floor(PegEnvConfig::default());
+    let log = press_on_the_floor(fast_arm());
     let peak = log.iter().map(|l| l.1).fold(0.0, f64::max);
     let lifted = log.iter().map(|l| l.2).fold(f64::INFINITY, f64::min);
-    let floor = PegEnvConfig::default().geometry.hole_depth_mm;
+    let floor = fast_arm().geometry.hole_depth_mm;
     assert!(peak > 2.0 * desired, "no overshoot with the lagging arm:{}", trace(&log));
     assert!(lifted < floor - 1.0, "the peg never left the floor:{}", trace(&log));
 }
 
 #[test]
 fn a_peg_pressed_onto_the_floor_ends_the_episode_bottomed() {
-    let mut config = PegEnvConfig::default();
+    // One-cycle slices: the fast arm's protocol.
+    let mut config = fast_arm();
     let floor = config.geometry.hole_depth_mm;
     let penalty = config.reward.bottomed_penalty;
     // A one-cycle step that starts 0.6 mm into the floor ends pressing it at ≈ 3 N. With the

@@ -481,8 +481,13 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     let n = episodes.len() as f64;
     let reward = episodes.iter().map(|e| e.reward).sum::<f64>() / n;
     let steps = episodes.iter().map(|e| e.steps as f64).sum::<f64>() / n;
-    assert_eq!(rows[0].episodes, episodes.len());
-    assert_eq!((rows[0].mean_reward, rows[0].mean_steps), (reward, steps), "other start poses");
+    // The sweep chose on its own starts; the constant's held-out score is on eval's.
+    assert_eq!(rows[0].episodes, experiment::SELECTION_EPISODES);
+    let sweep_dir = opts.out.join(files::SWEEP_DIR);
+    let [held, _] =
+        pegrl::experiment::sweep::read_held_out(&sweep_dir.join("held_out.csv"), &rows).unwrap();
+    assert_eq!(held.episodes, episodes.len());
+    assert_eq!((held.mean_reward, held.mean_steps), (reward, steps), "other start poses");
 
     let bound = |metric: &str, min: f64| {
         format!("seeds = 1\n[[bound]]\nmetric = \"{metric}\"\nmin = {min}\nwhy = \"test\"\n")
@@ -747,12 +752,17 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     let baseline = table.baseline.as_ref().expect("the sweep is the baseline");
     assert_eq!(
         (baseline.seed(), baseline.episodes, baseline.grid.clone()),
-        (Some(experiment::EVAL_SEED), 100, vec![1.0])
+        (Some(experiment::SELECTION_SEED), experiment::SELECTION_EPISODES, vec![1.0])
     );
-    assert!(table.markdown().contains("Best constant admittance (ours, chosen out of sample) | [1, 1, 1]"));
+    assert!(
+        table
+            .markdown()
+            .contains("Best constant admittance (ours, chosen out of sample) | [1, 1, 1]")
+    );
     let cfg_path = a.path().join(files::SWEEP_DIR).join(files::CONFIG);
     let text = std::fs::read_to_string(&cfg_path).unwrap();
-    std::fs::write(&cfg_path, text.replace("friction = 0.3", "friction = 0.5")).unwrap();
+    assert!(text.contains("friction = 0.5"), "{text}");
+    std::fs::write(&cfg_path, text.replace("friction = 0.5", "friction = 0.3")).unwrap();
     // Edited under its manifest, the sweep is damaged, and refused as such.
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(

@@ -204,7 +204,7 @@ fn unstable_contact_loops_are_refused_with_the_formula() {
             &[
                 "bad.toml: field `control.translation.damping`",
                 rule,
-                "5 N/mm × 0.0005 s = 0.0025 N·s/mm is not below control.translation.damping = 0",
+                "2 N/mm × 0.0005 s = 0.001 N·s/mm is not below control.translation.damping = 0",
             ][..],
         ),
         (

@@ -142,7 +142,10 @@ def test_two_envs_do_not_share_state():
     rewards = []
     i = 0
     while True:
-        b.step(CONTINUOUS_ACTIONS[(i + 1) % 4])
+        # b may end its episode first: it starts another, which must not touch a either.
+        _, _, b_te, b_tr, _ = b.step(CONTINUOUS_ACTIONS[(i + 1) % 4])
+        if b_te or b_tr:
+            b.reset()
         _, r, te, tr, _ = a.step(CONTINUOUS_ACTIONS[i % 4])
         rewards.append(r)
         i += 1

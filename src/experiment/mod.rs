@@ -30,8 +30,8 @@ pub mod sweep;
 
 // The names the fuzz targets and other users of the library reach from here.
 pub use config::{
-    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES, SELECTION_SEED,
-    eval_config, eval_seed,
+    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES,
+    SELECTION_SEED, eval_config, eval_seed,
 };
 pub use kind::ExperimentKind;
 pub use policy::{Policy, check_policy, load_policy, parse_policy, policy_path, policy_sha256};

@@ -148,7 +148,11 @@ impl Table3 {
         let mut rows: Vec<Vec<String>> = self.ours.iter().map(our_row).collect();
         if let Some(b) = &self.baseline {
             let clearance = self.ours.first().map_or(f64::NAN, |o| o.clearance_mm);
-            rows.push(sweep_row("Best constant admittance (ours, chosen out of sample)", &b.best, clearance));
+            rows.push(sweep_row(
+                "Best constant admittance (ours, chosen out of sample)",
+                &b.best,
+                clearance,
+            ));
             rows.push(sweep_row(
                 "Best single-stiffness constant (ours, chosen out of sample)",
                 &b.best_uniform,
