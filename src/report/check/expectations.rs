@@ -593,7 +593,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/expectations.toml");
         let e = Expectations::load(&path).unwrap();
         assert_eq!(e.seeds, 10);
-        assert_eq!(e.bounds.len(), 23);
+        assert_eq!(e.bounds.len(), 24);
         assert!(e.needs_robustness());
     }
 
