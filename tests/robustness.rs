@@ -190,7 +190,7 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     std::fs::remove_file(&mine).unwrap();
 
     // An evaluation folder whose files fail its manifest is evaluated again.
-    let edited = eval_dir(&dir, "friction_0.5", "fuzzy").join("episodes.csv");
+    let edited = eval_dir(&dir, "friction_0.2", "fuzzy").join("episodes.csv");
     let before = read(&edited);
     std::fs::write(&edited, before.replacen('0', "1", 1)).unwrap();
     let again = robustness(tmp.path(), &dir);
