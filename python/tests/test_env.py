@@ -187,8 +187,13 @@ def test_vector_env_of_two(vector):
 def test_gymnasium_make_takes_overrides():
     env = gymnasium.make("pegrl/PegInHole-v0", overlay={"task": {"max_steps": 3}})
     env.reset(seed=0)
+    env.action_space.seed(0)
+    # A soft action can end the episode in one settled step (onto the floor); the overlay's
+    # limit ends it after 3 at the latest.
     for _ in range(3):
         _, _, te, tr, info = env.step(env.action_space.sample())
+        if te or tr:
+            break
     assert te or tr
     assert set(info) >= {"depth_mm", "max_force_n", "outcome", "stiffness"}
 
