@@ -82,7 +82,8 @@ pub struct SweepRow {
 }
 
 impl SweepRow {
-    fn from_episodes(k: [f64; 3], episodes: &[EpisodeRecord]) -> Self {
+    /// The row of constant `k` from its episodes.
+    pub(crate) fn from_episodes(k: [f64; 3], episodes: &[EpisodeRecord]) -> Self {
         let n = episodes.len().max(1) as f64;
         let count = |o: Outcome| episodes.iter().filter(|e| e.outcome == o).count();
         SweepRow {
@@ -248,15 +249,8 @@ pub fn held_out(base: &ExperimentConfig, rows: &[SweepRow]) -> Result<Vec<SweepR
             "the sweep has no uniform constant to choose from: its grid is empty".into(),
         ));
     };
-    [best.stiffness(), uniform.stiffness()]
-        .par_iter()
-        .map(|&k| {
-            let config = constant_config(base, k, EVAL_EPISODES, EVAL_SEED);
-            config.validate("<sweep>")?;
-            let result = run(&config, &mut |_, _| {})?;
-            Ok(SweepRow::from_episodes(k, &result.episodes))
-        })
-        .collect()
+    let on_eval_starts = constant_config(base, base.constant.stiffness, EVAL_EPISODES, EVAL_SEED);
+    sweep_cells(&on_eval_starts, &[best.stiffness(), uniform.stiffness()], &|| {})
 }
 
 /// Read `held_out.csv` of the sweep whose `sweep.csv` rows are `rows`: two rows of

@@ -265,11 +265,9 @@ pub fn budget(opts: &BudgetOptions, stages: &dyn Stages) -> Result<BudgetOutcome
                     ),
                 ));
             }
-            let n = episodes_of.len() as f64;
-            let success = episodes_of.iter().filter(|e| e.success).count() as f64 / n;
-            let steps = episodes_of.iter().map(|e| e.steps as f64).sum::<f64>() / n;
-            let reward = episodes_of.iter().map(|e| e.reward).sum::<f64>() / n;
-            rows.push(row(learner, episodes, seed, success, steps, reward, constant));
+            // The policy's evaluation summarised as a sweep summarises a constant's.
+            let policy = SweepRow::from_episodes([f64::NAN; 3], &episodes_of);
+            rows.push(row(learner, episodes, seed, &policy, constant));
         }
     }
     let markdown = markdown(&rows, opts, &baseline);
@@ -284,17 +282,16 @@ fn row(
     learner: ExperimentKind,
     episodes: usize,
     seed: u64,
-    success: f64,
-    steps: f64,
-    reward: f64,
+    policy: &SweepRow,
     constant: &SweepRow,
 ) -> BudgetRow {
+    let (success, reward) = (policy.success_rate, policy.mean_reward);
     BudgetRow {
         learner: learner.name().to_string(),
         episodes,
         seed,
         policy_success: success,
-        policy_steps: steps,
+        policy_steps: policy.mean_steps,
         policy_reward: reward,
         constant_k1: constant.k1,
         constant_k2: constant.k2,
