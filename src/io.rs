@@ -27,15 +27,86 @@ pub fn write_atomic_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -
         _ => Path::new("."),
     };
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = tempfile::Builder::new()
-        .prefix(&format!("{TEMP_PREFIX}{}-", std::process::id()))
-        .suffix(&format!("-{name}"))
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(path, e))?;
+    let (prefix, suffix) = temp_affixes(&name);
+    let tmp = temp_builder(&prefix, &suffix).tempfile_in(dir).map_err(|e| Error::io(path, e))?;
     // Dropping `tmp` on the error path removes the file.
     write(tmp.path())?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// The prefix and suffix of a temporary name of pegrl's for `name`: `.pegrl-tmp-<pid>-` and
+/// `-<name>`, tempfile's random part between them.
+fn temp_affixes(name: &str) -> (String, String) {
+    (format!("{TEMP_PREFIX}{}-", std::process::id()), format!("-{name}"))
+}
+
+/// A builder of pegrl's temporary names ([`TEMP_PREFIX`]) ending with `-<name>`. A file it
+/// makes gets the mode `File::create` would give (0o666 less the umask), not tempfile's
+/// owner-only 0o600: the temporary file becomes the result, and a colleague, or a shared
+/// folder of a cluster, must be able to read it as the umask allows.
+fn temp_builder<'a>(prefix: &'a str, suffix: &'a str) -> tempfile::Builder<'a, 'a> {
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(prefix).suffix(suffix);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    builder
+}
+
+/// A new, empty folder beside `target`, named as pegrl's temporary files are, in which a
+/// folder replacing `target` is built whole before [`swap_in`] puts it in place. It gets
+/// the mode `create_dir` would give. Dropped without `keep`, it is removed with what was
+/// written into it; left behind by a killed process, [`remove_stale_temporaries`] of its
+/// parent removes it.
+pub fn staging_dir(target: &Path) -> Result<tempfile::TempDir> {
+    let parent = match target.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    create_dir_all(parent)?;
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (prefix, suffix) = temp_affixes(&name);
+    tempfile::Builder::new()
+        .prefix(&prefix)
+        .suffix(&suffix)
+        .tempdir_in(parent)
+        .map_err(|e| Error::io(target, e))
+}
+
+/// The name beside `target` under which [`swap_in`] keeps the folder it replaces until the
+/// new one is in place. Not a temporary name: nothing removes it but `swap_in` itself.
+pub fn replaced_name(target: &Path) -> std::path::PathBuf {
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    target.with_file_name(format!(".pegrl-replaced-{}-{name}", std::process::id()))
+}
+
+/// Put the finished folder `staged` in place of `target`: `target` is renamed aside
+/// ([`replaced_name`]), `staged` renamed to `target`, and the old folder is then removed by
+/// `remove_old`. Until the first rename the old folder is untouched; if the second fails,
+/// the old one is renamed back.
+pub fn swap_in(
+    staged: tempfile::TempDir,
+    target: &Path,
+    remove_old: impl FnOnce(&Path) -> Result<()>,
+) -> Result<()> {
+    let aside = replaced_name(target);
+    let had_old = target.exists();
+    if had_old {
+        std::fs::rename(target, &aside).map_err(|e| Error::io(target, e))?;
+    }
+    let staged_path = staged.path().to_path_buf();
+    if let Err(e) = std::fs::rename(&staged_path, target) {
+        if had_old {
+            let _ = std::fs::rename(&aside, target);
+        }
+        return Err(Error::io(target, e));
+    }
+    // The staging folder is the target now: it must not be removed with `staged`.
+    let _ = staged.keep();
+    if had_old { remove_old(&aside) } else { Ok(()) }
 }
 
 /// Create `dir` and its parents, with the error naming the folder.
@@ -48,11 +119,8 @@ pub fn create_dir_all(dir: &Path) -> Result<()> {
 /// file of that name is ever overwritten or removed.
 pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     create_dir_all(dir)?;
-    tempfile::Builder::new()
-        .prefix(&format!("{TEMP_PREFIX}{}-", std::process::id()))
-        .suffix("-write-test")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(dir, e))?;
+    let (prefix, suffix) = temp_affixes("write-test");
+    temp_builder(&prefix, &suffix).tempfile_in(dir).map_err(|e| Error::io(dir, e))?;
     Ok(())
 }
 
@@ -83,19 +151,29 @@ fn may_be_running(pid: u32) -> bool {
     proc.join("self").exists() && proc.join(pid.to_string()).exists()
 }
 
-/// Remove from `dir` (not below it) the temporary files pegrl's naming marks as its own
-/// ([`temp_file_pid`]) whose process no longer runs; returns how many. Nothing else is
-/// touched, and a folder that cannot be read is left alone.
+/// Remove from `dir` (not below it) the temporary files and staging folders pegrl's naming
+/// marks as its own ([`temp_file_pid`]) whose process no longer runs; returns how many.
+/// Nothing else is touched, and a folder that cannot be read is left alone.
 pub fn remove_stale_temporaries(dir: &Path) -> usize {
     let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
     let mut removed = 0;
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
         let Some(pid) = temp_file_pid(&name) else { continue };
-        if entry.file_type().is_ok_and(|t| t.is_file())
-            && !may_be_running(pid)
-            && std::fs::remove_file(entry.path()).is_ok()
-        {
+        if may_be_running(pid) {
+            continue;
+        }
+        let Ok(kind) = entry.file_type() else { continue };
+        // A folder of pegrl's temporary naming is a staging folder ([`staging_dir`]) that
+        // never replaced its target: only pegrl wrote into it.
+        let gone = if kind.is_file() {
+            std::fs::remove_file(entry.path()).is_ok()
+        } else {
+            kind.is_dir()
+                && name.starts_with(TEMP_PREFIX)
+                && std::fs::remove_dir_all(entry.path()).is_ok()
+        };
+        if gone {
             removed += 1;
         }
     }

@@ -98,6 +98,118 @@ fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothi
     assert_same_tree(&tree(&fresh), &tree(&r), "forced and fresh run");
 }
 
+/// The hidden entries of `dir` (pegrl's staging folders and temporary files among them).
+fn hidden(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
+
+#[test]
+fn an_interrupted_force_loses_nothing_of_the_run_it_was_replacing() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]), "eval into r/eval");
+    let before = tree(&r);
+    // A long replacement, interrupted (SIGINT, as Ctrl-C) once it has begun writing.
+    let mut child = cli_support::pegrl_cmd(
+        root.path(),
+        &["run", "sarsa", "--episodes", "5000", "--seed", "4", "--force", "--out", s(&r)],
+    )
+    .stdout(std::process::Stdio::null())
+    .stderr(std::process::Stdio::null())
+    .spawn()
+    .unwrap();
+    let start = std::time::Instant::now();
+    while hidden(root.path()).is_empty() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(!hidden(root.path()).is_empty(), "the replacement is built beside the run");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "interrupted: {status:?}");
+    assert_same_tree(&before, &tree(&r), "the old run after the interrupted --force");
+    // The next claim removes the killed replacement's staging folder, and only that.
+    ok(run(root.path(), "constant", 3, &r, &["--force"]), "run --force again");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    assert!(!r.join("policy.qtable").exists() && r.join("DONE").is_file());
+}
+
+#[cfg(unix)]
+#[test]
+fn result_files_get_the_umask_mode_not_owner_only() {
+    use std::os::unix::fs::PermissionsExt;
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    let bin = env!("CARGO_BIN_EXE_pegrl");
+    for (umask, want) in [("022", 0o644), ("077", 0o600)] {
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg(format!("umask {umask} && exec \"$0\" \"$@\""))
+            .arg(bin)
+            .args(["run", "constant", "--episodes", "1", "--force", "--out", s(&r)])
+            .current_dir(root.path())
+            .output()
+            .unwrap();
+        ok(out, "run constant under a umask");
+        for name in ["DONE", "config.toml", "episodes.csv", "figure.png"] {
+            let mode = std::fs::metadata(r.join(name)).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, want, "{name} under umask {umask}: {mode:o}");
+        }
+        let mode = std::fs::metadata(&r).unwrap().permissions().mode() & 0o777;
+        assert_eq!(
+            mode,
+            want | 0o100 | (want & 0o040) >> 2 | (want & 0o004) >> 2,
+            "folder {mode:o}"
+        );
+    }
+}
+
+#[test]
+fn an_emptied_done_is_damage_inside_a_reproduction_and_beside_manifests() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("rep");
+    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
+    let job = d.join("sarsa").join("seed-1");
+    // The audit's forgery: DONE emptied, then an episode turned into a success.
+    std::fs::write(job.join("DONE"), b"").unwrap();
+    let episodes = std::fs::read_to_string(job.join("episodes.csv")).unwrap();
+    let forged = episodes.replacen(",false,", ",true,", 1);
+    std::fs::write(job.join("episodes.csv"), forged).unwrap();
+    let expect = root.path().join("easy.toml");
+    std::fs::write(
+        &expect,
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0.0\nwhy = \"holds\"\n",
+    )
+    .unwrap();
+    for (args, what) in [
+        (vec!["compare", s(&d)], "compare"),
+        (vec!["robustness", s(&d), "--episodes", "1"], "robustness"),
+        (vec!["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)], "check --reuse"),
+    ] {
+        let err = fails(pegrl(root.path(), &args), what);
+        assert!(
+            err.contains(s(&job)) && err.contains("DONE is empty") && err.contains("reproduction"),
+            "{what}: {err}"
+        );
+    }
+    // Outside a reproduction, beside runs with manifests, the same.
+    std::fs::remove_file(d.join("reproduction.toml")).unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare without the record");
+    assert!(err.contains("DONE is empty") && err.contains("has a manifest"), "{err}");
+    // Its own eval/ has a manifest too: alone in a folder, the run is still refused.
+    let alone = root.path().join("alone");
+    std::fs::create_dir_all(alone.join("sarsa")).unwrap();
+    std::fs::rename(&job, alone.join("sarsa").join("seed-1")).unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&alone)]), "compare of the lone run");
+    assert!(err.contains("DONE is empty") && err.contains("eval/ has a manifest"), "{err}");
+}
+
 #[test]
 fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
     let root = TempDir::new().unwrap();

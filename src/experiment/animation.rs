@@ -14,7 +14,7 @@ use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::FuzzyAgent;
 use crate::env::{Agent, Outcome};
 use crate::error::{Error, Result};
-use crate::experiment::claim::claim;
+use crate::experiment::claim::claim_beside;
 use crate::experiment::config::ExperimentConfig;
 use crate::experiment::config_file;
 use crate::experiment::envs::{PegTask, continuous_env, peg_env};
@@ -187,8 +187,9 @@ impl AnimateOptions {
             .out
             .clone()
             .unwrap_or_else(|| default_animation_dir(kind, config.run.seed, self.episode));
-        claim(&out, FolderKind::Animation, self.replace, None)?;
-        crate::io::prepare_out_dir(&out)?;
+        let claimed = claim_beside(&out, FolderKind::Animation, self.replace, None)?;
+        let dir = claimed.dir().to_path_buf();
+        crate::io::prepare_out_dir(&dir)?;
         let (frames, outcome, view) = match &policy {
             None if kind == ExperimentKind::Fuzzy => {
                 let agent = FuzzyAgent(FuzzyStiffness::new(config.fuzzy.clone()));
@@ -226,14 +227,15 @@ impl AnimateOptions {
             None => None,
         };
         let mut files = vec![out.join(CONFIG), out.join(ANIMATION_GIF)];
-        write_atomic(&files[0], config.to_toml().as_bytes())?;
-        view.write_gif(&frames, self.delay_ms, &files[1])?;
+        write_atomic(&dir.join(CONFIG), config.to_toml().as_bytes())?;
+        view.write_gif(&frames, self.delay_ms, &dir.join(ANIMATION_GIF))?;
         if let Some((_, frame)) = still {
             files.push(out.join(ANIMATION_FRAME));
-            view.write_png(frame, &out.join(ANIMATION_FRAME))?;
+            view.write_png(frame, &dir.join(ANIMATION_FRAME))?;
         }
         let hash = policy.as_ref().map(policy_sha256).transpose()?;
-        manifest::write(&out, FolderKind::Animation, hash)?;
+        manifest::write(&dir, FolderKind::Animation, hash)?;
+        claimed.commit()?;
         files.push(out.join(crate::experiment::layout::DONE));
         Ok(Animation { out, frames: frames.len(), outcome, files })
     }

@@ -2,7 +2,7 @@
 //! written alike by `pegrl calibrate` into its own folder and by every reproduction.
 
 use crate::error::Result;
-use crate::experiment::claim::claim;
+use crate::experiment::claim::claim_beside;
 use crate::experiment::config_file;
 use crate::experiment::layout::{CALIBRATION_CSV, CALIBRATION_OUT_DIR, FIG11_STEM, FolderKind};
 use crate::experiment::manifest;
@@ -50,11 +50,13 @@ impl CalibrateOptions {
     pub fn run(&self) -> Result<CalibrationReport> {
         let cfg = config_file::resolve(None, self.overlay.as_deref())?;
         let out = self.out_dir();
-        claim(&out, FolderKind::Calibration, self.replace, None)?;
-        crate::io::prepare_out_dir(&out)?;
+        let claimed = claim_beside(&out, FolderKind::Calibration, self.replace, None)?;
+        let dir = claimed.dir();
+        crate::io::prepare_out_dir(dir)?;
         let report = run_calibration(&cfg.sensor, &cfg.calibration, self.seed)?;
-        write_files(&report, &out.join(CALIBRATION_CSV), &out.join(FIG11_STEM))?;
-        manifest::write(&out, FolderKind::Calibration, None)?;
+        write_files(&report, &dir.join(CALIBRATION_CSV), &dir.join(FIG11_STEM))?;
+        manifest::write(dir, FolderKind::Calibration, None)?;
+        claimed.commit()?;
         Ok(report)
     }
 }

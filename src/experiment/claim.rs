@@ -9,7 +9,9 @@ use crate::error::{Error, Remedy, Result};
 use crate::experiment::config::ExperimentConfig;
 use crate::experiment::layout::{ACTOR_FILE, CONFIG, DONE, EVAL_DIR, FolderKind, QTABLE_FILE};
 use crate::experiment::manifest::{self, Done};
-use crate::io::{create_dir_all, remove_stale_temporaries, temp_file_pid};
+use crate::io::{
+    TEMP_PREFIX, create_dir_all, remove_stale_temporaries, staging_dir, swap_in, temp_file_pid,
+};
 use std::path::{Path, PathBuf};
 
 /// Make `dir` ready for a `kind` folder, written once. Refused, with the folder untouched:
@@ -54,8 +56,111 @@ fn claim_with(
     replace: bool,
     evaluation: Evaluated<'_>,
 ) -> Result<()> {
+    match check_claim(dir, kind, replace, evaluation)? {
+        None => create_dir_all(dir),
+        Some(owned) => remove_owned(dir, kind, owned),
+    }
+}
+
+/// A folder claimed by [`claim_beside`]: the new folder is written into [`Claimed::dir`]
+/// and put in place by [`Claimed::commit`] once it is whole. Until then the folder it
+/// replaces is untouched, so a run that fails, panics or is interrupted loses nothing;
+/// dropped without `commit`, what was written is removed.
+#[derive(Debug)]
+pub struct Claimed {
+    target: PathBuf,
+    kind: FolderKind,
+    staging: Option<tempfile::TempDir>,
+}
+
+impl Claimed {
+    /// Where the new folder is written: the target itself when it held nothing of pegrl's,
+    /// else a staging folder beside it ([`crate::io::staging_dir`]).
+    pub fn dir(&self) -> &Path {
+        self.staging.as_ref().map_or(self.target.as_path(), |s| s.path())
+    }
+
+    /// The folder being written, as its readers will find it.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Put the finished folder in place of the one it replaces, then remove the files pegrl
+    /// wrote in the old one (and only those: a file that appeared there since the claim is
+    /// left, with the old folder, under [`crate::io::replaced_name`]).
+    pub fn commit(self) -> Result<()> {
+        let Some(staging) = self.staging else { return Ok(()) };
+        let kind = self.kind;
+        swap_in(staging, &self.target, |old| {
+            let mut owned = Vec::new();
+            let mut foreign = Vec::new();
+            classify(old, kind, &mut owned, &mut foreign)?;
+            remove_owned(old, kind, owned)?;
+            if foreign.is_empty() {
+                std::fs::remove_dir(old).map_err(|e| Error::io(old, e))?;
+            }
+            Ok(())
+        })
+    }
+}
+
+/// [`claim`], but the folder is built beside what it replaces ([`Claimed`]): the same
+/// checks and refusals, nothing removed before the new folder is whole.
+pub fn claim_beside(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    policy_sha256: Option<&str>,
+) -> Result<Claimed> {
+    claim_beside_with(dir, kind, replace, policy_sha256.map(|p| (p, None)))
+}
+
+/// [`claim_evaluation`], built beside what it replaces ([`claim_beside`]).
+pub fn claim_evaluation_beside(
+    dir: &Path,
+    replace: bool,
+    policy_sha256: &str,
+    config: &ExperimentConfig,
+) -> Result<Claimed> {
+    claim_beside_with(dir, FolderKind::Evaluation, replace, Some((policy_sha256, Some(config))))
+}
+
+fn claim_beside_with(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    evaluation: Evaluated<'_>,
+) -> Result<Claimed> {
+    let target = dir.to_path_buf();
+    let staging = match check_claim(dir, kind, replace, evaluation)? {
+        None => {
+            create_dir_all(dir)?;
+            None
+        }
+        Some(owned) if owned.is_empty() => {
+            remove_stale_temporaries(dir);
+            None
+        }
+        Some(_) => {
+            if let Some(parent) = dir.parent() {
+                remove_stale_temporaries(parent);
+            }
+            Some(staging_dir(dir)?)
+        }
+    };
+    Ok(Claimed { target, kind, staging })
+}
+
+/// The checks of a claim of `dir`: `None` when it does not exist, else the files pegrl
+/// wrote there, which the claim may replace.
+fn check_claim(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    evaluation: Evaluated<'_>,
+) -> Result<Option<Vec<PathBuf>>> {
     if !dir.exists() {
-        return create_dir_all(dir);
+        return Ok(None);
     }
     if !dir.is_dir() {
         return Err(Error::io(
@@ -85,7 +190,7 @@ fn claim_with(
     if !owned.is_empty() && !replace && !same_evaluation {
         return Err(occupied(dir, kind, &owned));
     }
-    remove_owned(dir, kind, owned)
+    Ok(Some(owned))
 }
 
 /// The refusal of a folder that holds a folder of `kind` (its files `owned`).
@@ -193,7 +298,9 @@ fn classify(
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
         let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        if is_file && temp_file_pid(&name).is_some() {
+        // pegrl's temporary files, and the staging folder of an evaluation being built
+        // beside the one it replaces, are neither the folder's files nor foreign.
+        if temp_file_pid(&name).is_some() && (is_file || name.starts_with(TEMP_PREFIX)) {
             continue;
         }
         match kind.sub_folder() {
@@ -236,5 +343,65 @@ mod tests {
         std::fs::remove_file(run.join("notes.txt")).unwrap();
         claim(&run, FolderKind::Run, true, None).unwrap();
         assert_eq!(std::fs::read_dir(&run).unwrap().count(), 0, "eval/ removed too");
+    }
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut n: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        n.sort();
+        n
+    }
+
+    #[test]
+    fn a_replacement_is_built_beside_the_old_folder_and_swapped_in_only_when_whole() {
+        let root = tempfile::tempdir().unwrap();
+        let run = root.path().join("r");
+        std::fs::create_dir(&run).unwrap();
+        std::fs::write(run.join(EPISODES), b"old").unwrap();
+        std::fs::create_dir(run.join(EVAL_DIR)).unwrap();
+        std::fs::write(run.join(EVAL_DIR).join(STEPS), b"old eval").unwrap();
+        std::fs::write(run.join(DONE), b"").unwrap();
+
+        // A replacement that fails (or panics: the same drop) part-way loses nothing.
+        let claimed = claim_beside(&run, FolderKind::Run, true, None).unwrap();
+        assert_ne!(claimed.dir(), run.as_path(), "built beside, not in place");
+        std::fs::write(claimed.dir().join(EPISODES), b"half").unwrap();
+        drop(claimed);
+        assert_eq!(std::fs::read(run.join(EPISODES)).unwrap(), b"old");
+        assert_eq!(std::fs::read(run.join(EVAL_DIR).join(STEPS)).unwrap(), b"old eval");
+        assert_eq!(names(root.path()), ["r"], "the staging folder went with the failure");
+
+        // A whole one takes the old one's place, and nothing of the old one is left.
+        let claimed = claim_beside(&run, FolderKind::Run, true, None).unwrap();
+        std::fs::write(claimed.dir().join(EPISODES), b"new").unwrap();
+        std::fs::write(claimed.dir().join(DONE), b"").unwrap();
+        claimed.commit().unwrap();
+        assert_eq!(std::fs::read(run.join(EPISODES)).unwrap(), b"new");
+        assert_eq!(names(&run), ["DONE", "episodes.csv"], "the old eval/ is gone with it");
+        assert_eq!(names(root.path()), ["r"]);
+
+        // Refusals are the same as `claim`'s, before anything is staged.
+        std::fs::write(run.join("notes.txt"), b"mine").unwrap();
+        let e = claim_beside(&run, FolderKind::Run, true, None).unwrap_err().to_string();
+        assert!(e.contains("notes.txt"), "{e}");
+        assert_eq!(names(root.path()), ["r"]);
+    }
+
+    #[test]
+    fn a_killed_replacements_staging_folder_is_removed_by_the_next_claim() {
+        let root = tempfile::tempdir().unwrap();
+        let run = root.path().join("r");
+        std::fs::create_dir(&run).unwrap();
+        std::fs::write(run.join(EPISODES), b"old").unwrap();
+        // pid 4194305 is above Linux's largest (2^22), so no process has it.
+        let stale = root.path().join(".pegrl-tmp-4194305-abc-r");
+        std::fs::create_dir(&stale).unwrap();
+        std::fs::write(stale.join(EPISODES), b"half").unwrap();
+        let claimed = claim_beside(&run, FolderKind::Run, true, None).unwrap();
+        assert!(!stale.exists());
+        drop(claimed);
+        assert_eq!(names(root.path()), ["r"]);
     }
 }

@@ -7,15 +7,17 @@
 //! version, and what the bytes depend on besides the configuration and the seed
 //! ([`Depends`]). A finished folder whose files no longer match, or whose `DONE` is neither
 //! a manifest nor empty, is damaged: every reader refuses it, and `reproduce` runs its own
-//! job again. An empty `DONE` is what other tools (e.g. `pegrl.RunRecorder`) and pegrl
-//! before manifests wrote: it is read as it is, with nothing to check it against.
+//! job again. An empty `DONE` is what pegrl before manifests (and `pegrl.RunRecorder`
+//! before it wrote them) left: it is read as it is, with nothing to check it against, but
+//! only where no manifest was ever written ([`manifest_context`]): inside a reproduction,
+//! beside its run's or its evaluation's manifest, an emptied `DONE` is damage, not history.
 //! Who may write into a folder is [`crate::experiment::claim`]'s; docs/run-folders.md
 //! describes both.
 
 pub use crate::experiment::layout::FolderKind;
 
 use crate::error::{Error, Result};
-use crate::experiment::layout::DONE;
+use crate::experiment::layout::{DONE, EVAL_DIR, RECORD_FILE};
 use crate::io::write_atomic;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -304,13 +306,55 @@ impl Trust {
 pub fn trust(dir: &Path) -> Trust {
     match read(dir) {
         Ok(Done::Missing) => Trust::Unfinished,
-        Ok(Done::Unrecorded) => Trust::Unrecorded,
+        Ok(Done::Unrecorded) => match manifest_context(dir) {
+            Some(context) => Trust::Damaged(empty_done_where_manifests_are(&context)),
+            None => Trust::Unrecorded,
+        },
         Ok(Done::Manifest(m)) => {
             let p = problems(dir, &m);
             if p.is_empty() { Trust::Intact(m) } else { Trust::Damaged(p.join("; ")) }
         }
         Err(e) => Trust::Damaged(e.to_string()),
     }
+}
+
+/// How many folders above a finished folder may hold the reproduction it belongs to: a job
+/// is `R/<experiment>/seed-<k>`, its evaluation one deeper, a robustness evaluation
+/// `R/robustness/<condition>/<method>/seed-<k>`.
+const RECORD_DEPTH: usize = 4;
+
+/// Why a manifest is expected of `dir`, a folder with an empty `DONE`: it lies in a
+/// reproduction (every folder of which pegrl writes with a manifest), or the run it is the
+/// evaluation of, or the evaluation it holds, has a manifest. `None` where nothing around it
+/// was ever written with one, the only place an empty `DONE` may stand.
+pub fn manifest_context(dir: &Path) -> Option<String> {
+    // Canonical, so that `..` and a relative path climb the real folders, not the text.
+    let real = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    if let Some(root) =
+        real.ancestors().skip(1).take(RECORD_DEPTH).find(|a| a.join(RECORD_FILE).is_file())
+    {
+        return Some(format!(
+            "it lies in the reproduction {} ({RECORD_FILE}), whose folders pegrl writes with              a manifest",
+            root.display()
+        ));
+    }
+    if real.file_name().is_some_and(|n| n == EVAL_DIR)
+        && let Some(run) = real.parent()
+        && matches!(read(run), Ok(Done::Manifest(_)))
+    {
+        return Some(format!("the run it evaluates ({}) has a manifest", run.display()));
+    }
+    if matches!(read(&real.join(EVAL_DIR)), Ok(Done::Manifest(_))) {
+        return Some(format!("its evaluation {EVAL_DIR}/ has a manifest"));
+    }
+    None
+}
+
+/// The damage of an empty `DONE` found where a manifest belongs, `context` saying why.
+pub fn empty_done_where_manifests_are(context: &str) -> String {
+    format!(
+        "DONE is empty, but {context}: an empty DONE is trusted only where no manifest was          ever written (pegrl before manifests), so its files cannot be checked"
+    )
 }
 
 #[cfg(test)]

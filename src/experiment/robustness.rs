@@ -37,21 +37,21 @@
 //! [`crate::report::robustness`].
 
 use crate::error::{Error, Result};
+use crate::experiment::claim::claim_beside;
 use crate::experiment::config::{
     EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, eval_config,
 };
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::scan::{damaged, finished_runs};
 use crate::experiment::layout::{
-    CONFIG, DONE, EPISODES, FolderKind, POLICY_SOURCE, ROBUSTNESS_DIR, SWEEP_CSV, SWEEP_DIR,
-    seed_folder,
+    CONFIG, EPISODES, FolderKind, POLICY_SOURCE, ROBUSTNESS_DIR, SWEEP_CSV, SWEEP_DIR, seed_folder,
 };
 use crate::experiment::manifest::{self, Trust};
 use crate::experiment::policy::{Policy, load_policy, policy_path};
 use crate::experiment::record::{EpisodeRecord, read_episodes, write_episodes};
 use crate::experiment::run::{evaluate as evaluate_policy, run};
 use crate::experiment::sweep;
-use crate::io::{create_dir_all, remove_stale_temporaries, write_atomic};
+use crate::io::write_atomic;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -579,17 +579,17 @@ fn write_evaluation(
     subject: &Subject,
     episodes: &[EpisodeRecord],
 ) -> Result<()> {
-    create_dir_all(dir)?;
-    let _ = std::fs::remove_file(dir.join(DONE));
-    // Only the temporaries of a killed pass: anything else here is left alone.
-    remove_stale_temporaries(dir);
-    write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
-    write_episodes(&dir.join(EPISODES), episodes)?;
+    // An evaluation of another configuration or policy there (an earlier pass's) stays
+    // whole until this one is; files pegrl does not write there are refused, not removed.
+    let claimed = claim_beside(dir, FolderKind::Evaluation, true, None)?;
+    let out = claimed.dir();
+    write_atomic(&out.join(CONFIG), cfg.to_toml().as_bytes())?;
+    write_episodes(&out.join(EPISODES), episodes)?;
     if let Some((_, source)) = &subject.policy {
-        write_atomic(&dir.join(POLICY_SOURCE), format!("{source}\n").as_bytes())?;
+        write_atomic(&out.join(POLICY_SOURCE), format!("{source}\n").as_bytes())?;
     }
-    manifest::write(dir, FolderKind::Evaluation, subject.policy_sha256.clone())?;
-    Ok(())
+    manifest::write(out, FolderKind::Evaluation, subject.policy_sha256.clone())?;
+    claimed.commit()
 }
 
 /// The number of evaluations a pass over `dir` involves (finished ones included), for a

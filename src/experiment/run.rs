@@ -10,7 +10,7 @@ use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::{DepthBins, FuzzyAgent};
 use crate::env::{Agent, Outcome, Step};
 use crate::error::{Error, Result};
-use crate::experiment::claim::{self, claim_evaluation};
+use crate::experiment::claim::{self, claim_evaluation_beside};
 use crate::experiment::config::eval_config;
 use crate::experiment::envs::{
     PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
@@ -331,7 +331,8 @@ fn refuse_non_finite(episodes: &[EpisodeRecord]) -> Result<()> {
 
 /// [`evaluate`] `policy` under `config` and write the result to the run folder `out`
 /// without a policy file: the evaluated policy is the loaded one, unchanged. `out` is
-/// claimed first ([`claim_evaluation`]): a folder holding a training run, files pegrl does
+/// claimed first ([`claim_evaluation_beside`]: a folder it replaces is kept until the new
+/// one is whole): a folder holding a training run, files pegrl does
 /// not write there, or, unless `replace`, any evaluation but an intact one of the same
 /// policy and configuration is refused before any episode runs. `replace` replaces
 /// whatever evaluation `out` holds, and only the files pegrl writes there.
@@ -343,12 +344,14 @@ pub fn write_evaluation(
     replace: bool,
 ) -> Result<RunResult> {
     let hash = policy_sha256(policy)?;
-    claim_evaluation(out, replace, &hash, config)?;
-    crate::io::prepare_out_dir(out)?;
+    let claimed = claim_evaluation_beside(out, replace, &hash, config)?;
+    let dir = claimed.dir();
+    crate::io::prepare_out_dir(dir)?;
     let result = RunResult { policy: None, ..evaluate(config, policy, progress)? };
-    write_schedule(out, config, policy, &result)?;
-    write_files(out, config, &result)?;
-    manifest::write(out, FolderKind::Evaluation, Some(hash))?;
+    write_schedule(dir, config, policy, &result)?;
+    write_files(dir, config, &result)?;
+    manifest::write(dir, FolderKind::Evaluation, Some(hash))?;
+    claimed.commit()?;
     Ok(result)
 }
 
@@ -430,7 +433,8 @@ fn write_files(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Res
     }
 }
 
-/// Claim `out` for a training run ([`claim::claim`], `replace` as asked), run `config`
+/// Claim `out` for a training run ([`claim::claim_beside`], `replace` as asked: a run it
+/// replaces stays in place until the new one is whole), run `config`
 /// (tracing episode `trace_episode`, if any: [`run_traced`]) and write its run folder:
 /// what `pegrl run` does once its configuration is resolved.
 pub fn run_into(
@@ -441,10 +445,11 @@ pub fn run_into(
     progress: Progress<'_>,
 ) -> Result<RunResult> {
     check_trace_episode(trace_episode, config.run.episodes)?;
-    claim::claim(out, FolderKind::Run, replace, None)?;
-    crate::io::prepare_out_dir(out)?;
+    let claimed = claim::claim_beside(out, FolderKind::Run, replace, None)?;
+    crate::io::prepare_out_dir(claimed.dir())?;
     let result = run_traced(config, trace_episode, progress)?;
-    write_run(out, config, &result)?;
+    write_run(claimed.dir(), config, &result)?;
+    claimed.commit()?;
     Ok(result)
 }
 

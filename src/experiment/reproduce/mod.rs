@@ -138,14 +138,16 @@ fn work_of(
 /// Run one job, configured by `cfg`, into its folder, replacing what pegrl wrote there.
 fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
     let dir = run_dir(out, job.kind, job.seed);
-    claim::claim(&dir, FolderKind::Run, true, None)?;
+    // A damaged or unfinished job's old files stay until its new folder is whole.
+    let claimed = claim::claim_beside(&dir, FolderKind::Run, true, None)?;
     let result = run(cfg, &mut |_, _| {})?;
     // The saved policy's evaluation is written before the run's `DONE`, so a finished run
     // has it: it is what an evaluation of the run gives by default.
     if let Some(policy) = &result.policy {
-        write_default_evaluation(&dir, cfg, policy)?;
+        write_default_evaluation(claimed.dir(), cfg, policy)?;
     }
-    write_run(&dir, cfg, &result)
+    write_run(claimed.dir(), cfg, &result)?;
+    claimed.commit()
 }
 
 /// What each job of this invocation needs, the damaged folders found, and the folder's own
