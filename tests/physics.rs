@@ -491,3 +491,59 @@ fn same_seed_same_infos() {
     let c = run(18);
     assert_ne!(format!("{a:?}"), format!("{c:?}"), "another seed must give another run");
 }
+
+/// Every dimension that reaches parry has a range (`DIMENSION_RANGES`), and the simulator
+/// runs at both ends of each: a few adjustment steps of an episode, no panic, finite
+/// readings. Beyond the ranges validation refuses, naming the field (a 10²⁰⁰ mm hole once
+/// passed and made parry's EPA panic).
+#[test]
+fn the_simulator_runs_at_both_ends_of_every_geometry_range() {
+    use pegrl::sim::geometry::DIMENSION_RANGES;
+    for (field, lo, hi) in DIMENSION_RANGES {
+        for v in [lo, hi] {
+            let mut config = PegEnvConfig::default();
+            let g = &mut config.geometry;
+            match field {
+                "peg_diameter_mm" => {
+                    g.peg_diameter_mm = v;
+                    g.hole_diameter_mm = v + 3.0;
+                }
+                "peg_length_mm" => g.peg_length_mm = v,
+                // The hole is wider than the peg: its lower end with a peg just narrower.
+                "hole_diameter_mm" => {
+                    g.hole_diameter_mm = v.max(1.5);
+                    g.peg_diameter_mm = g.peg_diameter_mm.min(g.hole_diameter_mm - 0.5);
+                }
+                "hole_depth_mm" => {
+                    g.hole_depth_mm = v;
+                    config.task.success_depth_mm = config.task.success_depth_mm.min(0.8 * v);
+                }
+                "wall_thickness_mm" => g.wall_thickness_mm = v,
+                other => panic!("a dimension without a case here: {other}"),
+            }
+            config.task.max_steps = 3;
+            config.validate("test").unwrap_or_else(|e| panic!("{field} = {v}: {e}"));
+            let mut env = PegInHole::new(config, 3).unwrap();
+            let mut agent = ConstantAgent(PegAction::uniform(1.0));
+            let seed = env.episode_seed(0);
+            let log = run_episode(&mut env, &mut agent, seed, false)
+                .unwrap_or_else(|e| panic!("{field} = {v}: {e}"));
+            let last = &log.last().unwrap().info;
+            assert!(last.depth_mm.is_finite(), "{field} = {v}: {last:?}");
+        }
+        for v in [lo * 0.5, hi * 2.0, 1e200, f64::NAN] {
+            let mut config = PegEnvConfig::default();
+            let g = &mut config.geometry;
+            let slot = match field {
+                "peg_diameter_mm" => &mut g.peg_diameter_mm,
+                "peg_length_mm" => &mut g.peg_length_mm,
+                "hole_diameter_mm" => &mut g.hole_diameter_mm,
+                "hole_depth_mm" => &mut g.hole_depth_mm,
+                _ => &mut g.wall_thickness_mm,
+            };
+            *slot = v;
+            let e = config.validate("t.toml").unwrap_err().to_string();
+            assert!(e.contains(&format!("geometry.{field}")), "{field} = {v}: {e}");
+        }
+    }
+}

@@ -14,7 +14,7 @@
 //! glam types (parry's math) stay inside the simulator; [`to_rotation3`] and
 //! [`to_vector3`] are the one place they turn into nalgebra for the rest of the crate.
 
-use crate::error::{Result, require, require_count, require_positive};
+use crate::error::{Result, require, require_count, require_within};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
 use parry3d_f64::shape::{Compound, Cuboid, Cylinder, SharedShape};
@@ -56,14 +56,35 @@ impl Default for GeometryConfig {
     }
 }
 
+/// The range of each dimension of [`GeometryConfig`], mm. Every one reaches parry's contact
+/// queries, whose tolerances (and this simulator's: 0.1 mm contact resolution, 1 µm
+/// manifolds) are absolute: they stay small against a part only where the part is of a
+/// bench-top peg-in-hole cell's size. The ranges are that size: pegs a wrist F/T sensor
+/// holds, from a 1 mm pin to a 100 mm shaft, at most 500 mm long, in blocks with walls of 1
+/// to 100 mm; the paper's parts (10, 40, 13 mm) lie well inside. Outside them parry is not
+/// asked at all (a 10²⁰⁰ mm hole made its EPA index out of bounds).
+pub const DIMENSION_RANGES: [(&str, f64, f64); 5] = [
+    ("peg_diameter_mm", 1.0, 100.0),
+    ("peg_length_mm", 5.0, 500.0),
+    ("hole_diameter_mm", 1.0, 200.0),
+    ("hole_depth_mm", 1.0, 500.0),
+    ("wall_thickness_mm", 1.0, 100.0),
+];
+
 impl GeometryConfig {
-    /// Check every dimension, naming the field and the allowed range.
+    /// Check every dimension, naming the field and the allowed range ([`DIMENSION_RANGES`]).
     pub fn validate(&self, file: &str) -> Result<()> {
-        require_positive(file, "geometry.peg_diameter_mm", self.peg_diameter_mm)?;
-        require_positive(file, "geometry.peg_length_mm", self.peg_length_mm)?;
-        require_positive(file, "geometry.hole_diameter_mm", self.hole_diameter_mm)?;
-        require_positive(file, "geometry.hole_depth_mm", self.hole_depth_mm)?;
-        require_positive(file, "geometry.wall_thickness_mm", self.wall_thickness_mm)?;
+        // In the order of DIMENSION_RANGES.
+        let values = [
+            self.peg_diameter_mm,
+            self.peg_length_mm,
+            self.hole_diameter_mm,
+            self.hole_depth_mm,
+            self.wall_thickness_mm,
+        ];
+        for ((field, lo, hi), v) in DIMENSION_RANGES.iter().zip(values) {
+            require_within(file, &format!("geometry.{field}"), v, *lo, *hi)?;
+        }
         require(
             file,
             "geometry.hole_diameter_mm",

@@ -87,6 +87,22 @@ impl RobotConfig {
                 self.command_period_s
             ),
         )?;
+        // The controller latches a command every `cycles_per_command` inner cycles: a period
+        // between two multiples of the cycle would be rounded to one, silently changing the
+        // command rate the configuration states.
+        let cycles = self.command_period_s / period_s;
+        require(
+            file,
+            "robot.command_period_s",
+            (cycles - cycles.round()).abs() <= 1e-9 * cycles.max(1.0),
+            format!(
+                "must be a whole number of inner cycles of control.translation.period_s \
+                 ({period_s} s): got {} s = {cycles} cycles (e.g. {} or {} s)",
+                self.command_period_s,
+                cycles.floor().max(1.0) * period_s,
+                (cycles.floor() + 1.0) * period_s
+            ),
+        )?;
         require_above(file, "robot.servo_time_constant_s", self.servo_time_constant_s, 0.0, 1.0)?;
         require(
             file,
@@ -109,7 +125,9 @@ impl RobotConfig {
         Ok(())
     }
 
-    /// Inner cycles per command period, at least 1.
+    /// Inner cycles per command period, at least 1; [`RobotConfig::validate`] refuses a
+    /// period that is not a whole number of cycles, so the rounding only absorbs the
+    /// floating-point error of the division.
     pub(crate) fn cycles_per_command(&self, period_s: f64) -> usize {
         ((self.command_period_s / period_s).round() as usize).max(1)
     }
@@ -352,6 +370,26 @@ impl Robot {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_command_period_between_two_cycle_counts_is_refused_not_rounded() {
+        let period = 0.0005;
+        let mut robot = RobotConfig::default();
+        robot.validate("r.toml", period).unwrap();
+        assert_eq!(robot.cycles_per_command(period), 16);
+        robot.command_period_s = 0.0081;
+        let e = robot.validate("r.toml", period).unwrap_err().to_string();
+        assert!(
+            e.contains("robot.command_period_s")
+                && e.contains("16.2 cycles")
+                && e.contains("0.008"),
+            "{e}"
+        );
+        // Floating-point division error is not a fraction of a cycle.
+        robot.command_period_s = 0.0005 * 3.0;
+        robot.validate("r.toml", period).unwrap();
+        assert_eq!(robot.cycles_per_command(period), 3);
+    }
 
     const DT: f64 = 0.0005;
 
