@@ -716,25 +716,34 @@ fn overlay_is_laid_over_every_experiment() {
 
 /// A run folder's `method.toml` (what `pegrl.RunRecorder` writes for an outside learner)
 /// names its Table 3 row; runs of one experiment that name different methods are refused.
+/// It is one of the run's files: one added after the run finished fails its manifest.
 #[test]
 fn method_file_names_the_row_and_mixed_methods_are_refused() {
     let a = tempfile::tempdir().unwrap();
     let mut opts = tiny(a.path());
     opts.experiments = vec![ExperimentKind::Constant];
     reproduce_all(&opts).unwrap();
-    for seed in [1, 2] {
+    // As the recorder writes it: the label first, then the manifest that lists it.
+    let label = |seed: u64, text: &str| {
         let run = run_dir(a.path(), ExperimentKind::Constant, seed);
-        std::fs::write(run.join(files::METHOD_FILE), "label = \"SAC (Stable-Baselines3)\"\n")
-            .unwrap();
+        let policy = pegrl::experiment::manifest::manifest(&run).unwrap().policy_sha256;
+        std::fs::write(run.join(files::METHOD_FILE), text).unwrap();
+        pegrl::experiment::manifest::write(&run, files::FolderKind::Run, policy).unwrap();
+    };
+    let run = run_dir(a.path(), ExperimentKind::Constant, 1);
+    std::fs::write(run.join(files::METHOD_FILE), "label = \"SAC (Stable-Baselines3)\"\n").unwrap();
+    let e = report::table3(a.path()).unwrap_err().to_string();
+    assert!(e.contains("method.toml: not in the manifest"), "{e}");
+    for seed in [1, 2] {
+        label(seed, "label = \"SAC (Stable-Baselines3)\"\n");
     }
     let table = report::table3(a.path()).unwrap();
     assert!(table.markdown().contains("| SAC (Stable-Baselines3) | 3.0 |"), "{}", table.markdown());
     assert!(table.to_csv().contains("SAC (Stable-Baselines3)"));
-    let run = run_dir(a.path(), ExperimentKind::Constant, 2);
-    std::fs::write(run.join(files::METHOD_FILE), "label = \"TD3 (Stable-Baselines3)\"\n").unwrap();
+    label(2, "label = \"TD3 (Stable-Baselines3)\"\n");
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("method.toml") && e.contains("different methods"), "{e}");
-    std::fs::write(run.join(files::METHOD_FILE), "name = 3\n").unwrap();
+    label(2, "name = 3\n");
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("method.toml") && e.contains("label"), "{e}");
 }

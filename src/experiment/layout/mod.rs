@@ -35,7 +35,8 @@ pub const EVAL_DIR: &str = "eval";
 pub const QTABLE_FILE: &str = "policy.qtable";
 /// A saved DDPG actor.
 pub const ACTOR_FILE: &str = crate::agents::ddpg::ACTOR_FILE;
-/// What a run folder written by another tool may hold to name its method in Table 3.
+/// What a run folder written by another tool (`pegrl.RunRecorder`) may hold to name its
+/// method in Table 3; one of a run folder's files, so its manifest covers it.
 pub const METHOD_FILE: &str = "method.toml";
 /// Stem of the "what was learned" figure of an evaluation (`schedule.png`, `.svg`).
 pub const SCHEDULE_FIGURE: &str = "schedule";
@@ -180,6 +181,9 @@ impl FolderKind {
                 names.extend([QTABLE_FILE.into(), ACTOR_FILE.into()]);
                 names.push(TRACE.into());
                 names.extend(figure_files(TRACE_FIGURE));
+                // pegrl.RunRecorder's label for Table 3: listed so that its manifest covers
+                // the label, and a label added after the folder finished is caught.
+                names.push(METHOD_FILE.into());
                 names
             }
             FolderKind::Evaluation => {
@@ -259,6 +263,7 @@ mod tests {
             ]
         );
         assert!(FolderKind::Run.owns("actor.txt") && !FolderKind::Run.owns("policy.txt"));
+        assert!(FolderKind::Run.owns("method.toml") && !FolderKind::Evaluation.owns("method.toml"));
         for trace in ["trace.csv", "trace.png", "trace.svg"] {
             assert!(FolderKind::Run.owns(trace) && !FolderKind::Evaluation.owns(trace), "{trace}");
         }
