@@ -69,6 +69,7 @@ def main():
     p.add_argument("--out", required=True, help="folder for `pegrl compare` (the run goes to OUT/ddpg/seed-N)")
     p.add_argument("--episodes", type=int, default=50, help="episodes to train (default: 50, pegrl's ddpg experiment)")
     p.add_argument("--config", default=None, help="a TOML overlay, as `pegrl run --config`")
+    p.add_argument("--force", action="store_true", help="replace a run already in OUT/ddpg/seed-N, as `pegrl run --force`")
     args = p.parse_args()
 
     cls, name = ALGOS[args.algo]
@@ -77,7 +78,7 @@ def main():
     t2 = config["ddpg"]
     # The recorder's config is per episode (run.episodes = 1), so the budget is the flag's.
     episodes = args.episodes
-    recorder = pegrl.RunRecorder(env, args.out, label=f"{name} (Stable-Baselines3)")
+    recorder = pegrl.RunRecorder(env, args.out, label=f"{name} (Stable-Baselines3)", replace=args.force)
     train_env = UnitActions(recorder)
 
     kwargs = dict(

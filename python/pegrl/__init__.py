@@ -6,8 +6,8 @@
     env = gymnasium.make("pegrl/PegInHoleDiscrete-v0")  # SARSA's depth-bin task
 
 See ``PegInHoleEnv`` for the spaces, reward, episode end, seeding and rendering, and
-``RunRecorder`` for run folders that ``pegrl compare`` reads. Each id's behaviour changes
-are listed in ``python/CHANGELOG.md``.
+``RunRecorder`` for run folders that ``pegrl compare`` reads (``RunFolderRefused``: a folder
+it may not write). Each id's behaviour changes are listed in ``python/CHANGELOG.md``.
 """
 
 from typing import Any, Dict, List
@@ -16,9 +16,9 @@ import gymnasium
 
 from . import _core
 from ._env import PegInHoleEnv, ResetNeeded, native_rollout
-from ._recorder import RunRecorder
+from ._recorder import RunFolderRefused, RunRecorder
 
-__all__ = ["PegInHoleEnv", "ResetNeeded", "RunRecorder", "native_rollout", "experiments", "ENV_IDS"]
+__all__ = ["PegInHoleEnv", "ResetNeeded", "RunFolderRefused", "RunRecorder", "native_rollout", "experiments", "ENV_IDS"]
 
 # The one version: python/Cargo.toml's, which maturin also writes into the wheel's metadata
 # (pyproject.toml declares `dynamic = ["version"]`).

@@ -6,7 +6,10 @@ Layout, as ``pegrl run`` writes it and ``pegrl compare DIR`` reads it::
         episodes.csv   episode,reward,steps,depth_mm,success,max_force_n,outcome
         config.toml    the resolved configuration (run.seed, run.episodes set)
         method.toml    who made the run: label = "SAC (Stable-Baselines3)" (optional)
-        DONE           written last, by close()
+        DONE           written last, by close(): the manifest of the files above
+
+The folder is claimed and the manifest written by the Rust side (``pegrl._core``), with the
+rules of every folder ``pegrl`` writes (docs/run-folders.md): written once, and proved whole.
 """
 
 from __future__ import annotations
@@ -17,19 +20,18 @@ from typing import Any, Dict, Optional, SupportsFloat, Tuple, Union
 
 import gymnasium
 
+from . import _core
 from ._env import PegInHoleEnv
 
 EPISODE_COLUMNS = "episode,reward,steps,depth_mm,success,max_force_n,outcome"
 
+#: Raised by ``RunRecorder.reset`` when the run folder it would start holds files pegrl does
+#: not write there, or a run (finished or not) and ``replace`` is false. A ``FileExistsError``.
+RunFolderRefused = _core.RunFolderRefused
+
 
 def _toml_string(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 class RunRecorder(gymnasium.Wrapper[Any, Any, Any, Any]):
@@ -39,18 +41,40 @@ class RunRecorder(gymnasium.Wrapper[Any, Any, Any, Any]):
     ``out/<experiment>/seed-<run seed>/``. ``label`` (e.g. ``"SAC (Stable-Baselines3)"``)
     goes into ``method.toml`` for the Table 3 row. An episode is written when it ends
     (terminated or truncated); ``close()`` writes ``config.toml``, ``method.toml`` and
-    ``DONE``. A ``reset(seed=...)`` with another seed after recorded episodes finishes
-    the current folder and starts a new one.
+    ``DONE``, the manifest of those files (their sizes and SHA-256), as ``pegrl run``
+    writes it: ``pegrl compare`` refuses the folder if a file changes afterwards. A
+    ``reset(seed=...)`` with another seed after recorded episodes finishes the current
+    folder and starts a new one.
+
+    A folder is written once, as ``pegrl run`` writes one. The ``reset`` that starts a run
+    folder raises ``RunFolderRefused`` (a ``FileExistsError``), naming the folder and the
+    files, and leaves the folder untouched, if it holds:
+
+    - files pegrl does not write in a run folder (always, even with ``replace``): they are
+      never removed;
+    - a run, finished or not (``pegrl run``'s, or a recorder's), unless ``replace=True``,
+      which removes the files pegrl writes in a run folder (those of docs/run-folders.md,
+      its ``eval/`` included), and only those, before the new run is written.
     """
 
-    def __init__(self, env: gymnasium.Env[Any, Any], out: Union[str, "os.PathLike[str]"], label: Optional[str] = None) -> None:
+    def __init__(
+        self,
+        env: gymnasium.Env[Any, Any],
+        out: Union[str, "os.PathLike[str]"],
+        label: Optional[str] = None,
+        *,
+        replace: bool = False,
+    ) -> None:
         super().__init__(env)
         base = env.unwrapped
         if not isinstance(base, PegInHoleEnv):
             raise TypeError("env: RunRecorder needs a pegrl.PegInHoleEnv (possibly wrapped)")
+        if not isinstance(replace, bool):
+            raise TypeError(f"replace: expected True or False, got a {type(replace).__name__}")
         self._base = base
         self._out = Path(out)
         self._label = label
+        self._replace = replace
         self._folder: Optional[Path] = None
         self._episodes = 0
         self._new_episode()
@@ -72,10 +96,9 @@ class RunRecorder(gymnasium.Wrapper[Any, Any, Any, Any]):
 
     def _start_run(self) -> None:
         folder = self._out / self._base.experiment / f"seed-{self._base.run_seed}"
-        folder.mkdir(parents=True, exist_ok=True)
-        for stale in ("DONE", "steps.csv", "qtable.json", "actor.json"):
-            (folder / stale).unlink(missing_ok=True)
-        _write_atomic(folder / "episodes.csv", EPISODE_COLUMNS + "\n")
+        # Raises before anything is written when the folder is not the recorder's to write.
+        _core.claim_run_folder(folder, self._replace)
+        _core.write_file(folder / "episodes.csv", EPISODE_COLUMNS + "\n")
         self._folder = folder
         self._episodes = 0
 
@@ -115,20 +138,21 @@ class RunRecorder(gymnasium.Wrapper[Any, Any, Any, Any]):
         return obs, reward, terminated, truncated, info
 
     def finish(self) -> Optional[Path]:
-        """Write ``config.toml``, ``method.toml`` and, last, ``DONE``; returns the folder.
-        A run without a finished episode gets no ``DONE`` (``pegrl compare`` skips it)."""
+        """Write ``config.toml``, ``method.toml`` and, last, ``DONE``, the manifest of the
+        folder's files; returns the folder. A run without a finished episode gets no
+        ``DONE`` (``pegrl compare`` skips it)."""
         folder = self._folder
         if folder is None or self._episodes == 0:
             return folder
-        _write_atomic(folder / "config.toml", self._base.config_toml(self._episodes))
+        _core.write_file(folder / "config.toml", self._base.config_toml(self._episodes))
         if self._label is not None:
-            _write_atomic(
+            _core.write_file(
                 folder / "method.toml",
                 "# Who produced this run folder; `pegrl compare` names its Table 3 row by it.\n"
                 f"label = {_toml_string(self._label)}\n"
                 f"producer = {_toml_string('pegrl.RunRecorder (Python)')}\n",
             )
-        _write_atomic(folder / "DONE", "")
+        _core.write_run_manifest(folder)
         self._folder = None
         return folder
 

@@ -10,15 +10,23 @@
 //! `pegrl/PegInHole-v1` id): each of [K1, K2, K3] as a value in [−1, 1], mapped affinely onto
 //! `continuous.stiffness_range`. [`Core::render`] draws the side view of
 //! `pegrl::env::render` for Gymnasium's `rgb_array` mode.
+//!
+//! `pegrl.RunRecorder` writes its run folders with pegrl's own rules, through
+//! [`claim_run_folder`], [`write_file`] and [`write_run_manifest`]: the write-once claim of
+//! `pegrl::experiment::claim` and the manifest of `pegrl::experiment::manifest`, so that a
+//! recorder's folder is refused and verified as a `pegrl run` folder is.
 
 use pegrl::env::peg::{PegAction, PegInHole, PegInfo};
 use pegrl::env::render::{self, Frame, SideView};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Environment, Space, Step};
-use pegrl::error::Error;
+use pegrl::error::{Error, Remedy};
+use pegrl::experiment::claim;
 use pegrl::experiment::config_file;
+use pegrl::experiment::manifest::{self, FolderKind};
 use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyFileExistsError, PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyByteArray, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::path::PathBuf;
@@ -27,6 +35,35 @@ use std::time::Instant;
 /// A pegrl error as a Python `ValueError`; its message names the file and field.
 fn value_error(e: Error) -> PyErr {
     PyValueError::new_err(e.to_string())
+}
+
+create_exception!(
+    pegrl,
+    RunFolderRefused,
+    PyFileExistsError,
+    "What a run folder holds stops a RunRecorder: files pegrl does not write there, or a run \
+     it may not replace without replace=True. The message names the folder and the files."
+);
+
+/// A pegrl error on a run folder as a Python exception: a refusal as [`RunFolderRefused`],
+/// with the remedy in the recorder's words (its `replace=True`, not the CLI's `--force`), an
+/// I/O error as `OSError`.
+fn folder_error(e: Error) -> PyErr {
+    match e {
+        Error::Refused { message, remedy } => {
+            let how = match remedy {
+                Some(Remedy::Replace) => {
+                    ": pass replace=True to RunRecorder (it then removes the files pegrl writes \
+                     in a run folder, and only those), or choose another `out`"
+                }
+                Some(Remedy::OtherFolder) => ": choose another `out`",
+                None => "",
+            };
+            RunFolderRefused::new_err(format!("{message}{how}"))
+        }
+        e @ Error::Io { .. } => PyOSError::new_err(e.to_string()),
+        e => value_error(e),
+    }
 }
 
 /// The task view of an experiment: what the agent of that experiment sees and does.
@@ -640,6 +677,33 @@ fn native_rollout<'py>(
     Ok((rows, seconds))
 }
 
+/// Make `folder` ready for a run, as `pegrl run` claims its folder
+/// (`pegrl::experiment::claim::claim`): refused, untouched, when it holds files pegrl does
+/// not write in a run folder, or (unless `replace`) any file it does, finished or not;
+/// then the files pegrl writes there are removed, and the folder created if missing.
+#[pyfunction]
+#[pyo3(signature = (folder, replace=false))]
+fn claim_run_folder(folder: PathBuf, replace: bool) -> PyResult<()> {
+    claim::claim(&folder, FolderKind::Run, replace, None).map_err(folder_error)
+}
+
+/// Write `text` to `path` whole or not at all (a temporary file renamed over it), as pegrl
+/// writes every file: a file half written by a killed process is pegrl's temporary, which
+/// the next claim removes, never a truncated `config.toml`.
+#[pyfunction]
+fn write_file(path: PathBuf, text: &str) -> PyResult<()> {
+    pegrl::io::write_atomic(&path, text.as_bytes()).map_err(folder_error)
+}
+
+/// Write `folder/DONE`, the manifest of the run folder's files (the files a run folder may
+/// hold that are there now, with sizes and SHA-256), last: `pegrl compare` then verifies
+/// them. Returns the names it lists.
+#[pyfunction]
+fn write_run_manifest(folder: PathBuf) -> PyResult<Vec<String>> {
+    let m = manifest::write(&folder, FolderKind::Run, None).map_err(folder_error)?;
+    Ok(m.files.into_iter().map(|f| f.path).collect())
+}
+
 /// The names of the experiments, in the paper's order.
 #[pyfunction]
 fn experiments() -> Vec<&'static str> {
@@ -651,6 +715,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Core>()?;
     m.add_function(wrap_pyfunction!(native_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(experiments, m)?)?;
+    m.add_function(wrap_pyfunction!(claim_run_folder, m)?)?;
+    m.add_function(wrap_pyfunction!(write_file, m)?)?;
+    m.add_function(wrap_pyfunction!(write_run_manifest, m)?)?;
+    m.add("RunFolderRefused", m.py().get_type::<RunFolderRefused>())?;
     m.add("RENDER_SIZE_RANGE", render::SIZE_RANGE)?;
     m.add("RENDER_DEFAULT_SIZE", render::DEFAULT_SIZE)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
