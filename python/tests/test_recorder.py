@@ -105,7 +105,8 @@ def test_compare_names_the_label_and_refuses_an_edited_folder(pegrl_cli, tmp_pat
     episodes.write_text("\n".join(lines) + "\n")
     result = subprocess.run([pegrl_cli, "compare", str(tmp_path)], capture_output=True, text=True)
     assert result.returncode != 0, result.stdout
-    assert str(folder) in result.stderr and "episodes.csv" in result.stderr, result.stderr
+    assert str(folder) in result.stderr and "fails its manifest" in result.stderr, result.stderr
+    assert "episodes.csv" in result.stderr, result.stderr
 
 
 def test_a_finished_run_is_refused_unless_replaced(tmp_path):
