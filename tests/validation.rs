@@ -426,3 +426,38 @@ fn the_fuzz_corpora_replay_without_a_panic() {
         let _ = pegrl::experiment::parse_steps(&bytes, p);
     }
 }
+
+/// Every weight and bias of `value` (an actor file's JSON) set to ±`v`, alternating.
+fn set_every_parameter(value: &mut serde_json::Value, v: f64, sign: &mut f64) {
+    match value {
+        serde_json::Value::Number(_) => {
+            *sign = -*sign;
+            *value = serde_json::json!(*sign * v);
+        }
+        serde_json::Value::Array(items) => {
+            items.iter_mut().for_each(|x| set_every_parameter(x, v, sign))
+        }
+        _ => {}
+    }
+}
+
+#[test]
+fn an_actor_whose_activations_overflow_is_refused_at_its_first_step() {
+    let (tmp, run) = trained("ddpg");
+    let mut actor = json(&run.join("actor.txt"));
+    for layer in actor["network"]["layers"].as_array_mut().unwrap() {
+        for key in ["weights", "bias"] {
+            set_every_parameter(&mut layer[key], 3e38, &mut 1.0);
+        }
+    }
+    let huge = tmp.path().join("huge.txt");
+    std::fs::write(&huge, serde_json::to_string(&actor).unwrap()).unwrap();
+    // Finite weights, so the file itself is a valid actor…
+    let out = tmp.path().join("eval");
+    let args = ["eval", "--policy", s(&huge), "--episodes", "2", "--out", s(&out)];
+    let m = fails(pegrl(tmp.path(), &args), "eval of an overflowing actor");
+    // …but its activations overflow: the evaluation stops there, naming where, and writes
+    // no finished folder (before, ReLU turned the NaN into 0 and eval exited 0).
+    contains_all(&m, &["episode 1", "adjustment step 1", "NaN", "outside the action space"]);
+    assert!(!out.join("DONE").exists());
+}

@@ -194,8 +194,17 @@ where
         if tracing {
             env.peg().record_cycles(true);
         }
-        let steps =
-            run_episode(env, agent, seeding::derive(seed, Stream::InitialPose, k as u64), train)?;
+        let start = seeding::derive(seed, Stream::InitialPose, k as u64);
+        // Where a NaN first appears, it stops the run: nothing non-finite is learned from,
+        // recorded or saved.
+        let steps = run_episode(env, agent, start, train).map_err(|e| {
+            let what = if train { "training" } else { "the evaluation" };
+            Error::Other(format!(
+                "{what} stopped in episode {}, {e}; nothing was written (a NaN action comes \
+                 from a diverged learner or a network whose activations overflow)",
+                k + 1
+            ))
+        })?;
         if tracing {
             let cycles = env.peg().take_trace();
             env.peg().record_cycles(false);

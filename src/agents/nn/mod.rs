@@ -330,13 +330,15 @@ impl Mlp {
 
     /// Forward pass over the batch in `ws` (filled through [`Workspace::input_mut`]); the
     /// outputs are then in [`Workspace::output`], and every layer's output is kept for
-    /// [`Mlp::backward`].
+    /// [`Mlp::backward`]. If any layer's pre-activation is not finite (an overflow), every
+    /// output is NaN, so that the caller's finiteness check sees it.
     ///
     /// # Panics
     /// If `ws` was made for a network of another shape.
     pub(crate) fn forward(&self, ws: &mut Workspace) {
         ws.check(self);
         let batch = ws.batch;
+        let mut overflowed = false;
         for (l, layer) in self.layers.iter().enumerate() {
             let (before, after) = ws.outputs.split_at_mut(l);
             let x: &[f32] = if l == 0 { &ws.input } else { &before[l - 1] };
@@ -349,7 +351,14 @@ impl Mlp {
                 Some(&self.params[layer.bias..layer.bias + layer.outputs]),
                 y,
             );
+            // A pre-activation that overflowed must not vanish on the way out: ReLU maps
+            // NaN to 0 and tanh an infinity to ±1, and the network would act on a number it
+            // never computed (an actor of ±3e38 weights gave a constant action).
+            overflowed |= y.iter().any(|v| !v.is_finite());
             layer.activation.apply_in_place(y);
+        }
+        if overflowed && let Some(out) = ws.outputs.last_mut() {
+            out.fill(f32::NAN);
         }
     }
 
