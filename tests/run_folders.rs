@@ -211,6 +211,34 @@ fn an_emptied_done_is_damage_inside_a_reproduction_and_beside_manifests() {
 }
 
 #[test]
+fn reproduce_and_robustness_refuse_what_is_not_their_reproduction_and_say_why() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("rep");
+    tiny_reproduction(root.path(), &d, &["--no-sweep", "--seeds", "2"]);
+    // A reproduction into a finished run would write its jobs inside the run.
+    let job = d.join("constant").join("seed-1");
+    let before = tree(&job);
+    let args = ["reproduce", "--episodes", "2", "--no-sweep", "--no-robustness", "--out", s(&job)];
+    let err = fails(pegrl(root.path(), &args), "reproduce --out <a finished run>");
+    assert!(err.contains("is a finished training run folder, not a reproduction"), "{err}");
+    assert_same_tree(&before, &tree(&job), "the run after the refusal");
+    // A run of another experiment forced into a job folder: the refusal names the field.
+    ok(run(root.path(), "sarsa", 1, &job, &["--force"]), "run sarsa --force into the job");
+    let args = ["reproduce", "--episodes", "2", "--seeds", "2", "--no-sweep", "--out", s(&d)];
+    let err = fails(pegrl(root.path(), &args), "reproduce over the forced run");
+    assert!(err.contains("run.experiment: \"sarsa\" against \"constant\""), "{err}");
+    assert!(!err.contains("older defaults"), "no guess: {err}");
+    // The robustness table of a reproduction with a job missing is refused, naming it.
+    std::fs::remove_dir_all(&job).unwrap();
+    let err = fails(pegrl(root.path(), &["robustness", s(&d), "--episodes", "1"]), "partial");
+    assert!(
+        err.contains(&format!("{}: a job of reproduction.toml missing", job.display())),
+        "{err}"
+    );
+    assert!(!d.join("robustness").exists());
+}
+
+#[test]
 fn a_damaged_run_is_named_by_compare_and_check_and_rerun_by_reproduce() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");

@@ -296,6 +296,38 @@ impl ExperimentConfig {
         )
     }
 
+    /// The fields in which `self` and `other` differ, as `section.field: A against B`, in
+    /// the order of the TOML text (at most `limit`, and how many more): what a refusal of a
+    /// folder of another configuration names instead of a guess.
+    pub fn differences(&self, other: &Self, limit: usize) -> Vec<String> {
+        fn walk(prefix: &str, a: &toml::Value, b: Option<&toml::Value>, out: &mut Vec<String>) {
+            match (a, b) {
+                (toml::Value::Table(ta), Some(toml::Value::Table(tb))) => {
+                    for (k, va) in ta {
+                        let path =
+                            if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                        walk(&path, va, tb.get(k), out);
+                    }
+                }
+                (a, Some(b)) if a == b => {}
+                (a, b) => out.push(format!(
+                    "{prefix}: {a} against {}",
+                    b.map_or("nothing".to_string(), |b| b.to_string())
+                )),
+            }
+        }
+        let value = |c: &Self| toml::from_str::<toml::Value>(&c.to_toml()).ok();
+        let (Some(a), Some(b)) = (value(self), value(other)) else { return Vec::new() };
+        let mut out = Vec::new();
+        walk("", &a, Some(&b), &mut out);
+        if out.len() > limit {
+            let more = out.len() - limit;
+            out.truncate(limit);
+            out.push(format!("and {more} more"));
+        }
+        out
+    }
+
     /// The TOML text of this configuration.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("every field of the configuration serialises")

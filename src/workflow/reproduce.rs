@@ -96,8 +96,15 @@ pub fn merge(dir: &Path) -> Result<Aggregate> {
 }
 
 /// Evaluate every method of the reproduction in `dir` under every robustness condition,
-/// `episodes` episodes each, and write the table.
+/// `episodes` episodes each, and write the table: refused, as `compare` refuses it, when
+/// the checker of the reproduction's state finds a problem (a job of its record missing,
+/// unfinished or damaged among them).
 pub fn robustness(dir: &Path, episodes: usize, stages: &dyn Stages) -> Result<RobustnessOutcome> {
+    // A job of the record missing, unfinished or damaged is refused as `compare` refuses
+    // it: a table of the seeds that happen to be there would not say which it left out.
+    if dir.is_dir() {
+        inspect_own(dir)?.refuse_reading()?;
+    }
     let opts = RobustnessOptions { dir: dir.to_path_buf(), episodes };
     let started = Instant::now();
     let total = evaluations::count(&opts)?;

@@ -33,7 +33,7 @@ pub use shard::Shard;
 
 use crate::error::{Error, Result};
 use crate::experiment::config::ExperimentConfig;
-use crate::experiment::layout::{EVAL_DIR, FolderKind, SWEEP_DIR, run_dir};
+use crate::experiment::layout::{CONFIG, DONE, EVAL_DIR, FolderKind, SWEEP_DIR, run_dir};
 use crate::experiment::policy::{load_policy, policy_path};
 use crate::experiment::reproduce::plan::refuse_other_depends;
 use crate::experiment::reproduce::state::{EvalState, JobReport, JobState, inspect};
@@ -99,10 +99,17 @@ fn work_of(
     };
     refuse_other_depends(dir, &manifest.depends)?;
     if run.config.as_ref() != Some(cfg) {
+        let what = match &run.config {
+            Some(found) => format!(
+                "its config.toml against this reproduction's: {}",
+                found.differences(cfg, 5).join("; ")
+            ),
+            None => format!("its {CONFIG} cannot be read as a configuration"),
+        };
         return Err(Error::refused(
             format!(
                 "{} holds a finished run of another configuration than this reproduction's \
-                 (different episodes, or older defaults), which it neither reuses nor replaces",
+                 ({what}), which it neither reuses nor replaces",
                 dir.display()
             ),
             Some(crate::error::Remedy::OtherFolder),
@@ -199,6 +206,27 @@ fn sweep_todo(opts: &ReproduceOptions, cfg: &ExperimentConfig, grid: &[f64]) -> 
     }
 }
 
+/// A reproduction's folder never has a `DONE` of its own: one there is a finished run,
+/// evaluation, sweep or other folder of pegrl's, into which a reproduction would write its
+/// job folders and tables.
+fn refuse_a_finished_folder(out: &Path) -> Result<()> {
+    if !out.join(DONE).is_file() {
+        return Ok(());
+    }
+    let what = match crate::experiment::manifest::manifest(out) {
+        Some(m) => format!("a finished {} folder", m.kind.what()),
+        None => "a finished folder (DONE)".to_string(),
+    };
+    Err(Error::refused(
+        format!(
+            "{} is {what}, not a reproduction folder: a reproduction would write its job \
+             folders and tables into it",
+            out.display()
+        ),
+        Some(crate::error::Remedy::OtherFolder),
+    ))
+}
+
 /// Run the reproduction described by `opts`: every job of its shard in parallel (rayon),
 /// skipping finished run folders, then the sweep, or a shard's part of the sweep's
 /// constants ([`sweep::part_cells`]). A finished learning run whose `eval/` is not its
@@ -219,6 +247,7 @@ pub fn reproduce(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ReproduceSummary> {
     opts.validate()?;
+    refuse_a_finished_folder(&opts.out)?;
     let (sweep_cfg, grid) = opts.sweep()?;
     let record = Reproduction::of(opts, &grid, &sweep_cfg)?;
     let (todo, damaged, recorded) = plan(opts, &record)?;
