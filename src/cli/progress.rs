@@ -2,13 +2,16 @@
 //!
 //! On a terminal, an indicatif bar that redraws in place. Anywhere else (a CI log, a Slurm
 //! output file, a pipe) a bar draws nothing until the end, so a plain line is written
-//! instead each time another tenth of the work is done, or when at least
-//! [`PLAIN_EVERY`] has passed since the last line, and a last line when the work ends:
-//! `reproduce: 25/50 (50 %), 31 s`.
+//! instead each time another tenth of the work is done, and at least every
+//! [`PLAIN_EVERY`] even when nothing was reported meanwhile (a heartbeat thread: one long
+//! job must not leave a log silent, as if the command hung), and a last line when the work
+//! ends: `reproduce: 25/50 (50 %), 31 s`.
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::{IsTerminal as _, Write as _};
-use std::sync::Mutex;
+use std::sync::mpsc::{RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Longest pause between two plain lines while work is reported.
@@ -17,14 +20,16 @@ pub(crate) const PLAIN_EVERY: Duration = Duration::from_secs(10);
 /// A progress report of `len` steps; [`Progress::set`] and [`Progress::inc`] may be called
 /// from any thread.
 pub(crate) struct Progress {
-    what: String,
+    what: Arc<str>,
     started: Instant,
     shape: Shape,
+    /// The plain lines' heartbeat: dropping the sender stops it.
+    heartbeat: Mutex<Option<(Sender<()>, JoinHandle<()>)>>,
 }
 
 enum Shape {
     Bar(ProgressBar),
-    Plain(Mutex<Plain>),
+    Plain(Arc<Mutex<Plain>>),
 }
 
 struct Plain {
@@ -35,6 +40,8 @@ struct Plain {
     tenths: u64,
     last_line: Instant,
     last_pos: Option<u64>,
+    /// Lines written so far.
+    lines: u64,
 }
 
 impl Progress {
@@ -45,6 +52,10 @@ impl Progress {
     }
 
     fn with_terminal(len: u64, what: &str, terminal: bool) -> Self {
+        Progress::with_heartbeat(len, what, terminal, PLAIN_EVERY)
+    }
+
+    fn with_heartbeat(len: u64, what: &str, terminal: bool, every: Duration) -> Self {
         let shape = if terminal {
             let bar = ProgressBar::new(len);
             bar.set_style(
@@ -56,16 +67,44 @@ impl Progress {
             Shape::Bar(bar)
         } else {
             let now = Instant::now();
-            Shape::Plain(Mutex::new(Plain {
+            Shape::Plain(Arc::new(Mutex::new(Plain {
                 len,
                 pos: 0,
                 message: String::new(),
                 tenths: 0,
                 last_line: now,
                 last_pos: None,
-            }))
+                lines: 0,
+            })))
         };
-        Progress { what: what.to_string(), started: Instant::now(), shape }
+        let what: Arc<str> = what.into();
+        let started = Instant::now();
+        let heartbeat = match &shape {
+            Shape::Bar(_) => None,
+            Shape::Plain(plain) => {
+                let (stop, wait) = std::sync::mpsc::channel::<()>();
+                let (plain, what) = (Arc::clone(plain), Arc::clone(&what));
+                let beat = std::thread::spawn(move || {
+                    while let Err(RecvTimeoutError::Timeout) = wait.recv_timeout(every / 4) {
+                        let mut p = plain.lock().unwrap_or_else(|e| e.into_inner());
+                        if p.last_line.elapsed() >= every {
+                            line(&what, started, &mut p);
+                        }
+                    }
+                });
+                Some((stop, beat))
+            }
+        };
+        Progress { what, started, shape, heartbeat: Mutex::new(heartbeat) }
+    }
+
+    /// Stop the heartbeat, if any, and wait for it.
+    fn stop_heartbeat(&self) {
+        let beat = self.heartbeat.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some((stop, beat)) = beat {
+            drop(stop);
+            let _ = beat.join();
+        }
     }
 
     /// `pos` of `len` steps done (`len` may change, as a reproduction learns its size).
@@ -115,6 +154,7 @@ impl Progress {
     /// The work is over: the bar is cleared, or the last plain line written if the last
     /// one written was not of this position.
     pub(crate) fn finish(&self) {
+        self.stop_heartbeat();
         match &self.shape {
             Shape::Bar(bar) => bar.finish_and_clear(),
             Shape::Plain(plain) => {
@@ -131,20 +171,31 @@ impl Progress {
             return;
         }
         p.tenths = p.tenths.max(tenths);
-        p.last_line = Instant::now();
-        p.last_pos = Some(p.pos);
-        let percent = (100 * p.pos.min(p.len)).checked_div(p.len).unwrap_or(100);
-        let note = if p.message.is_empty() { String::new() } else { format!(", {}", p.message) };
-        // Progress is a courtesy: a log that cannot be written must not stop the work.
-        let _ = writeln!(
-            std::io::stderr().lock(),
-            "{}: {}/{} ({percent} %){note}, {:.0} s",
-            self.what,
-            p.pos,
-            p.len,
-            self.started.elapsed().as_secs_f64()
-        );
+        line(&self.what, self.started, p);
     }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.stop_heartbeat();
+    }
+}
+
+/// Write the plain line of `p` now: `what: pos/len (percent %), note, seconds`.
+fn line(what: &str, started: Instant, p: &mut Plain) {
+    p.last_line = Instant::now();
+    p.last_pos = Some(p.pos);
+    p.lines += 1;
+    let percent = (100 * p.pos.min(p.len)).checked_div(p.len).unwrap_or(100);
+    let note = if p.message.is_empty() { String::new() } else { format!(", {}", p.message) };
+    // Progress is a courtesy: a log that cannot be written must not stop the work.
+    let _ = writeln!(
+        std::io::stderr().lock(),
+        "{what}: {}/{} ({percent} %){note}, {:.0} s",
+        p.pos,
+        p.len,
+        started.elapsed().as_secs_f64()
+    );
 }
 
 /// Run `work`, a run or an evaluation of `len` episodes, under a progress report named
@@ -213,5 +264,20 @@ mod tests {
         assert_eq!(reported, vec![4, 8, 12, 16, 20, 24, 28, 32, 36, 40]);
         progress.finish();
         assert_eq!(plain.lock().unwrap().last_pos, Some(40), "no second line at the end");
+    }
+
+    #[test]
+    fn a_silent_stretch_of_work_still_gets_a_line_every_interval() {
+        let every = Duration::from_millis(40);
+        let progress = Progress::with_heartbeat(10, "t", false, every);
+        let Shape::Plain(plain) = &progress.shape else { panic!("plain expected") };
+        // No update at all for ten intervals: a long first job.
+        std::thread::sleep(every * 10);
+        let lines = plain.lock().unwrap().lines;
+        assert!((3..=11).contains(&lines), "{lines} heartbeat lines in 10 intervals");
+        progress.finish();
+        let after = plain.lock().unwrap().lines;
+        std::thread::sleep(every * 3);
+        assert_eq!(plain.lock().unwrap().lines, after, "no line after finish");
     }
 }
