@@ -51,11 +51,11 @@ impl Policy {
         }
     }
 
-    /// What a stiffness policy learned as a line of its schedule figure: SARSA's greedy
-    /// stiffness per depth bin as the (depth, K) corners of a step function, to the hole's
-    /// depth `hole_depth_mm`. `None` for an actor (its stiffness is no function of depth
+    /// What a stiffness policy learned, for its schedule figure: SARSA's greedy stiffness
+    /// per depth bin, the last bin drawn to the hole's depth `hole_depth_mm`, each marked
+    /// with whether training visited it. `None` for an actor (its stiffness is no function of depth
     /// alone) and for position control's Q-table (it moves x, and has no schedule).
-    pub fn greedy_schedule(&self, hole_depth_mm: f64) -> Option<Vec<(f64, f64)>> {
+    pub fn greedy_schedule(&self, hole_depth_mm: f64) -> Option<Vec<ScheduleBin>> {
         let Policy::QTable(table) = self else { return None };
         if self.kind() == ExperimentKind::Position {
             return None;
@@ -65,16 +65,34 @@ impl Policy {
         // to the floor.
         let number = |l: &String| l.parse::<f64>().unwrap_or(f64::NAN);
         let edges: Vec<f64> = table.state_labels().iter().map(number).collect();
-        let mut corners = Vec::new();
-        for (i, &edge) in edges.iter().enumerate() {
-            let lo = if i == 0 { 0.0 } else { edges[i - 1] };
-            let hi = if i + 1 == edges.len() { hole_depth_mm.max(edge) } else { edge };
-            let k = number(&table.action_labels()[table.greedy(i)]);
-            corners.push((lo, k));
-            corners.push((hi, k));
-        }
-        Some(corners)
+        let bins = edges
+            .iter()
+            .enumerate()
+            .map(|(i, &edge)| ScheduleBin {
+                from_mm: if i == 0 { 0.0 } else { edges[i - 1] },
+                to_mm: if i + 1 == edges.len() { hole_depth_mm.max(edge) } else { edge },
+                stiffness: number(&table.action_labels()[table.greedy(i)]),
+                // SARSA starts every value at 0 and changes a state's values only when it
+                // visits it: a row still all 0 was never visited, and its "greedy" action
+                // is the first one by a tie, not something learned.
+                learned: table.row(i).iter().any(|&q| q != 0.0),
+            })
+            .collect();
+        Some(bins)
     }
+}
+
+/// One depth bin of a SARSA stiffness table's greedy schedule ([`Policy::greedy_schedule`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScheduleBin {
+    /// Its shallow end, mm.
+    pub from_mm: f64,
+    /// Its deep end, mm.
+    pub to_mm: f64,
+    /// The greedy stiffness there.
+    pub stiffness: f64,
+    /// Whether training ever visited it: `false` for a row still at its initial values.
+    pub learned: bool,
 }
 
 /// SHA-256 of a policy's text, as its file holds it: what names the policy of an
@@ -314,4 +332,28 @@ fn check_actor(actor: &Actor, config: &ExperimentConfig) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_depth_bin_training_never_visited_is_marked_in_the_schedule() {
+        let labels = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let mut table =
+            QTable::with_labels(labels(&["10", "20", "30"]), labels(&["0.5", "2"])).unwrap();
+        table.set_meta("experiment", "sarsa").unwrap();
+        table.set(0, 1, -0.5);
+        table.set(0, 0, -1.0);
+        table.set(2, 0, 0.3);
+        let bins = Policy::QTable(table).greedy_schedule(35.0).unwrap();
+        let got: Vec<_> =
+            bins.iter().map(|b| (b.from_mm, b.to_mm, b.stiffness, b.learned)).collect();
+        assert_eq!(
+            got,
+            [(0.0, 10.0, 2.0, true), (10.0, 20.0, 0.5, false), (20.0, 35.0, 0.5, true)],
+            "the middle bin's 0.5 is a tie among untouched values, not a choice"
+        );
+    }
 }

@@ -22,6 +22,7 @@ pub use heat::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
 
 use crate::error::Result;
 use crate::experiment::plot::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
+use crate::experiment::policy::ScheduleBin;
 use crate::experiment::record::{EpisodeRecord, StepRecord, TraceRecord};
 use plotters::style::full_palette::{BLUE_700, GREEN_700, GREY_500, ORANGE_800};
 use plotters::style::{BLACK, RED};
@@ -299,12 +300,12 @@ pub fn stiffness_of_label(label: &str) -> Option<[f64; 3]> {
 
 /// What a learner learned: the stiffness it applies against the depth at which it chose it,
 /// over the greedy episodes of `steps` (an evaluation's `steps.csv`), one panel per
-/// stiffness K1 (x, y), K2 (z), K3 (rotation). `schedule`, when given, is drawn as a line:
-/// SARSA's greedy stiffness per depth bin, as (depth, K) corners of a step function.
+/// stiffness K1 (x, y), K2 (z), K3 (rotation). `schedule`, when given, is drawn as a step:
+/// SARSA's greedy stiffness per depth bin, the bins training never visited marked apart.
 /// Writes `<out_stem>.png` (1200 × 1000 px) and `.svg`.
 pub fn schedule_figure(
     steps: &[StepRecord],
-    schedule: Option<&[(f64, f64)]>,
+    schedule: Option<&[ScheduleBin]>,
     title: &str,
     out_stem: &Path,
 ) -> Result<()> {
@@ -335,18 +336,31 @@ pub fn schedule_figure(
         .map(|(name, points)| {
             let mut panel = Panel::new(name, "Insertion depth when chosen (mm)", "Stiffness");
             panel.markers.push(Markers::new("greedy action", BLUE_700, Shape::Dot, points));
-            if let Some(corners) = schedule {
-                panel.lines.push(Line::plain(
-                    "greedy stiffness per depth bin",
-                    ORANGE_800,
-                    corners.to_vec(),
-                ));
+            if let Some(bins) = schedule {
+                schedule_lines(&mut panel, bins);
             }
             panel
         })
         .collect();
     let figure = Figure { title: title.to_string(), size: EPISODE_FIGURE_SIZE, panels };
     figure.write(out_stem)
+}
+
+/// The greedy stiffness of each depth bin as a step: learned bins solid, and the bins
+/// training never visited dashed in grey with a legend of their own, so that a tie among
+/// untouched values is not read as something learned. One legend entry per kind.
+fn schedule_lines(panel: &mut Panel, bins: &[ScheduleBin]) {
+    let (mut learned_label, mut unvisited_label) =
+        ("greedy stiffness per depth bin", "bin never visited in training");
+    for bin in bins {
+        let points = vec![(bin.from_mm, bin.stiffness), (bin.to_mm, bin.stiffness)];
+        let line = if bin.learned {
+            Line::plain(std::mem::take(&mut learned_label), ORANGE_800, points)
+        } else {
+            Line::dashed(std::mem::take(&mut unvisited_label), GREY_500, points)
+        };
+        panel.lines.push(line);
+    }
 }
 
 /// The paper's Fig. 11: (a) the uncompensated sensor force Fx, Fy, Fz per free-space
