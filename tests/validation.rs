@@ -222,6 +222,17 @@ fn unstable_contact_loops_are_refused_with_the_formula() {
         // Exactly at the limit is not below it: 40 N/mm × 0.5 ms = 0.02.
         ("[contact]\nstiffness_n_per_mm = 40.0\n", &[rule, "= 0.02 N·s/mm is not below"]),
         ("[control.rotation]\ndamping = 0.0\n", &["field `control.rotation.damping`", "> 0"]),
+        // Inside the translation's rule (30 N/mm × 0.5 ms = 0.015 < 0.02) but not the
+        // torque loop's: 30 N/mm × (40.31 mm)² × 0.5 ms = 0.0244 N·m·s/rad.
+        (
+            "[contact]\nstiffness_n_per_mm = 30.0\n",
+            &[
+                "field `control.rotation.damping`",
+                "k_env·r²·T < B_rot",
+                "r = √(L² + (d/2)²) = 40.3113 mm",
+                "= 0.0244 N·m·s/rad is not below control.rotation.damping = 0.02",
+            ],
+        ),
     ] {
         std::fs::write(&overlay, toml).unwrap();
         let args =

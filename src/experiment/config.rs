@@ -219,8 +219,8 @@ impl ExperimentConfig {
         Ok(())
     }
 
-    /// The admittance loop against the contact: the translation's stability rule, the
-    /// rotation's damping.
+    /// The admittance loop against the contact: the translation's stability rule and the
+    /// rotation's (k_env·r²·T < B_rot).
     fn validate_control(&self, file: &str) -> Result<()> {
         let k_env = self.contact.stiffness_n_per_mm;
         crate::sim::admittance::check_contact_stability(
@@ -230,17 +230,14 @@ impl ExperimentConfig {
             "contact.stiffness_n_per_mm",
             k_env,
         )?;
-        // The rotation axes meet the contact through lever arms the geometry sets, so only
-        // their damping's sign is a rule of the configuration alone.
-        let b_rot = self.control.rotation.damping;
-        require(
+        // The rotation axes meet the contact through the lever arms of the geometry.
+        let g = &self.geometry;
+        let lever_mm = g.peg_length_mm.hypot(0.5 * g.peg_diameter_mm);
+        crate::sim::admittance::check_torque_stability(
             file,
-            "control.rotation.damping",
-            b_rot.is_finite() && b_rot > 0.0,
-            format!(
-                "must be > 0 N·m·s/rad (an undamped admittance is unstable against any contact), \
-                 got {b_rot}"
-            ),
+            &self.control.rotation,
+            k_env,
+            lever_mm,
         )
     }
 

@@ -156,6 +156,48 @@ pub(crate) fn check_contact_stability(
     )
 }
 
+/// The torque loop's stability rule, the rotational form of [`check_contact_stability`]:
+/// k_env·r²·T < B_rot. A contact of normal stiffness k_env at a lever r from the
+/// compliance centre (the peg tip) turns a rotation δθ into a displacement r·δθ there and
+/// a torque k_env·r²·δθ back: the rotation axes meet a spring of stiffness k_env·r², one
+/// cycle late, as the translation meets k_env. The longest lever of a contact on the peg
+/// is its top rim, r = √(L² + (d/2)²) (`lever_mm`); k_env in N/mm and r in mm give
+/// N·mm/rad, 10⁻³ N·m/rad. With the defaults (2 N/mm, r = 40.3 mm, T = 0.5 ms) the loop
+/// delay is 0.0016 N·m·s/rad against B_rot = 0.02: this rule, not the translation's,
+/// bounds k_env first, at 24.6 N/mm against the translation's 40.
+///
+/// # Errors
+/// [`crate::error::Error::Config`] for `control.rotation.damping` when the rule fails (a
+/// damping ≤ 0 included).
+pub(crate) fn check_torque_stability(
+    file: &str,
+    params: &AdmittanceParams,
+    k_env: f64,
+    lever_mm: f64,
+) -> Result<()> {
+    let (t, b) = (params.period_s, params.damping);
+    let k_rot = k_env * lever_mm * lever_mm * 1e-3;
+    let delay = k_rot * t;
+    let stable = delay.is_finite() && b > 0.0 && delay < b;
+    let num = |v: f64| if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v:.4}") };
+    crate::error::require(
+        file,
+        "control.rotation.damping",
+        stable,
+        format!(
+            "the torque loop is unstable: it needs B_rot > 0 and k_env·r²·T < B_rot, with r = \
+             √(L² + (d/2)²) = {} mm the longest lever of a contact about the peg tip, but \
+             contact.stiffness_n_per_mm × r² × control.rotation.period_s = {} N/mm × {} mm² × \
+             {t} s = {} N·m·s/rad is not below control.rotation.damping = {b} N·m·s/rad (lower \
+             the contact stiffness or the period, or raise the damping)",
+            num(lever_mm),
+            num(k_env),
+            num(lever_mm * lever_mm),
+            num(delay)
+        ),
+    )
+}
+
 /// The spectral radius of the linearised contact loop: the admittance of `params`
 /// pressed against a spring of stiffness `k_env`, with the force measured at the
 /// position commanded in the previous cycle (the sensor cannot see the new position
