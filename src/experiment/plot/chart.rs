@@ -14,6 +14,8 @@ use plotters::prelude::{BitMapBackend, DrawingBackend, SVGBackend};
 use plotters::series::{DashedLineSeries, LineSeries};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{BLACK, Color, FontStyle, IntoFont, RGBColor, ShapeStyle, TextStyle, WHITE};
+use plotters_backend::DrawingErrorKind;
+use plotters_bitmap::BitMapBackendError;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -406,7 +408,7 @@ pub(super) trait Drawing {
     /// format from the extension). Errors name `png`, the file the caller asked for.
     fn render_png(&self, tmp: &Path, png: &Path) -> Result<()> {
         let root = BitMapBackend::new(tmp, self.size()).into_drawing_area();
-        self.draw(&root).and_then(|()| root.present()).map_err(|e| drawing_error(png, e))
+        self.draw(&root).and_then(|()| root.present()).map_err(|e| png_error(png, e))
     }
 }
 
@@ -425,6 +427,25 @@ impl Drawing for Figure {
             panel.draw(area)?;
         }
         Ok(())
+    }
+}
+
+/// The error of a PNG that could not be drawn or written: a failed write (a full disk, a
+/// folder removed meanwhile) is the file and the OS error, as every other file's, not
+/// plotters' `ImageError(IoError(Custom {…}))`, which is its error's debug form.
+fn png_error(png: &Path, error: DrawingAreaErrorKind<BitMapBackendError>) -> Error {
+    match error {
+        DrawingAreaErrorKind::BackendError(DrawingErrorKind::DrawingError(backend)) => {
+            match backend {
+                BitMapBackendError::IOError(e) => Error::io(png, e),
+                // image's own message of an I/O error is the OS error's.
+                BitMapBackendError::ImageError(e) => Error::io(png, std::io::Error::other(e)),
+                other => {
+                    Error::Other(format!("{}: cannot draw the figure: {other:?}", png.display()))
+                }
+            }
+        }
+        other => drawing_error(png, other),
     }
 }
 
