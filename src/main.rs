@@ -30,7 +30,7 @@ fn dispatch(command: Command) -> pegrl::error::Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(cli::args::attach_negative_values(std::env::args_os()));
     // Only the commands that run work in parallel read the thread count (and
     // SLURM_CPUS_PER_TASK), so that a bad value never stops `config`, `compare` and the
     // other commands, which run on the main thread.
@@ -48,9 +48,10 @@ fn main() -> ExitCode {
         Ok(None)
     };
     let outcome = threads.and_then(|threads| {
-        // A log (stderr not a terminal) says what the allocation gave, as --verbose does.
+        // A log (stderr not a terminal) says what the allocation gave, as --verbose does;
+        // a capped count is said everywhere, since it is not what was asked for.
         if let Some(threads) = threads
-            && (cli.verbose || !std::io::stderr().is_terminal())
+            && (cli.verbose || !std::io::stderr().is_terminal() || threads.capped_from.is_some())
         {
             tell!("pegrl: {threads}");
         }

@@ -2,13 +2,18 @@
 //! (flattened), and the parsers of the values clap does not know. Each flag's range is the
 //! library's own constant, so that the command line and the library refuse the same values.
 
-use clap::{Args, Parser, Subcommand};
+use crate::cli::threads::MAX_THREADS;
+use clap::{Args, CommandFactory, Parser, Subcommand};
+use pegrl::env::render::SIZE_RANGE;
+use pegrl::experiment::animation::DELAY_RANGE_MS;
 use pegrl::experiment::config::{
     EVAL_EPISODES, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES, SELECTION_SEED,
 };
 use pegrl::experiment::kind::ExperimentKind;
 use pegrl::experiment::layout::REPRODUCE_DIR;
 use pegrl::experiment::reproduce::{MAX_SEEDS, Shard};
+use std::collections::BTreeSet;
+use std::ffi::OsString;
 use std::path::PathBuf;
 use std::str::FromStr;
 
@@ -16,6 +21,84 @@ use std::str::FromStr;
 const EPISODES: u64 = MAX_EPISODES as u64;
 /// The largest value of a seed-count flag.
 const SEEDS: u64 = MAX_SEEDS as u64;
+/// The largest multiple of the paper's budget `pegrl budget` runs (its library's bound).
+const MAX_MULTIPLE: u64 = 100;
+
+/// The parser of a whole-number flag in `lo..=hi` (no upper end when `hi` is `None`).
+///
+/// The text is read as a wider signed number than the flag's type, so that `-1`, `1.5` or
+/// `1e9` is refused with the range it missed, not as "invalid digit" (a `-1` reaches it
+/// through [`attach_negative_values`]).
+fn whole<T: TryFrom<u64> + Clone + Send + Sync + 'static>(
+    lo: u64,
+    hi: Option<u64>,
+) -> impl Fn(&str) -> std::result::Result<T, String> + Clone + Send + Sync + 'static {
+    move |text: &str| {
+        let allowed = match hi {
+            Some(hi) => format!("expected a whole number from {lo} to {hi}"),
+            None => format!("expected a whole number ≥ {lo}"),
+        };
+        let value = text.trim().parse::<i128>().ok();
+        let inside =
+            value.filter(|&v| v >= i128::from(lo) && hi.is_none_or(|hi| v <= i128::from(hi)));
+        inside.and_then(|v| u64::try_from(v).ok()).and_then(|v| T::try_from(v).ok()).ok_or(allowed)
+    }
+}
+
+/// `args` with every value that starts as a negative number does (`-1`, `-0.5..1`,
+/// `-1,1,1`, `-1/3`) attached to the option before it (`--seed=-1`), when that option
+/// takes a value.
+///
+/// clap takes a word after an option for an unknown short flag when it starts with `-`,
+/// so `--seed -1` said "unexpected argument '-1'" instead of the seed's range. Attached, it
+/// reaches the option's parser, which refuses it by range. This covers every option of
+/// every command at once; clap's per-argument `allow_hyphen_values` would also swallow a
+/// forgotten value's next flag (`--stiffness --out x` read `--out` as the stiffness).
+pub(crate) fn attach_negative_values(args: impl IntoIterator<Item = OsString>) -> Vec<OsString> {
+    let takes_value = options_with_values();
+    let mut out: Vec<OsString> = Vec::new();
+    let mut escaped = false;
+    for arg in args {
+        let negative = arg.to_str().is_some_and(|t| {
+            t.strip_prefix('-')
+                .is_some_and(|r| r.starts_with(|c: char| c.is_ascii_digit() || c == '.'))
+        });
+        let option =
+            out.last().and_then(|prev| prev.to_str()).and_then(|prev| prev.strip_prefix("--"));
+        if !escaped
+            && negative
+            && let Some(name) = option
+            && takes_value.contains(name)
+        {
+            let joined = format!("--{name}={}", arg.to_string_lossy());
+            *out.last_mut().expect("an option precedes the value") = joined.into();
+            continue;
+        }
+        escaped |= arg == "--";
+        out.push(arg);
+    }
+    out
+}
+
+/// The long names of the options that take a value, in any command: no option is a value
+/// option in one command and a switch in another, so one set serves every command.
+fn options_with_values() -> BTreeSet<String> {
+    fn walk(cmd: &clap::Command, names: &mut BTreeSet<String>) {
+        for arg in cmd.get_arguments() {
+            if let Some(long) = arg.get_long()
+                && arg.get_action().takes_values()
+            {
+                names.insert(long.to_string());
+            }
+        }
+        for sub in cmd.get_subcommands() {
+            walk(sub, names);
+        }
+    }
+    let mut names = BTreeSet::new();
+    walk(&Cli::command(), &mut names);
+    names
+}
 
 #[derive(Parser)]
 #[command(
@@ -29,7 +112,7 @@ pub(crate) struct Cli {
     /// Worker threads of the parallel work of sweep, reproduce, robustness and check
     /// (default: SLURM_CPUS_PER_TASK if set, else the CPUs this process may use); the
     /// other commands run on one thread and read neither.
-    #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    #[arg(long, global = true, value_parser = whole::<u64>(1, Some(MAX_THREADS)))]
     pub(crate) threads: Option<u64>,
     /// Say on stderr how many worker threads a parallel command runs, and where that
     /// number came from.
@@ -108,7 +191,7 @@ pub(crate) struct OutputArgs {
 pub(crate) struct EvaluationEpisodes {
     /// Episodes of each evaluation (of the policy, of each constant, of each method and
     /// level), from the evaluation seed.
-    #[arg(long, default_value_t = EVAL_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    #[arg(long, default_value_t = EVAL_EPISODES as u64, value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) episodes: u64,
 }
 
@@ -126,10 +209,10 @@ pub(crate) struct RunArgs {
     #[arg(value_enum)]
     pub(crate) experiment: ExperimentKind,
     /// Number of episodes (default: the paper's figure, 30; ddpg 50).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    #[arg(long, value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) episodes: Option<u64>,
     /// Seed of every random stream.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
+    #[arg(long, value_parser = whole::<u64>(0, Some(MAX_SEED)))]
     pub(crate) seed: Option<u64>,
     #[command(flatten)]
     pub(crate) overlay: OverlayArg,
@@ -143,7 +226,7 @@ pub(crate) struct RunArgs {
     /// in the run folder, drawn in trace.png/.svg: the depth, the commanded and the robot's
     /// z, the forces and the robot's speed within each adjustment step. One row per cycle
     /// (2000 per simulated second), so a long episode makes a large file.
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    #[arg(long, value_name = "N", value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) trace_episode: Option<u64>,
 }
 
@@ -155,12 +238,12 @@ pub(crate) struct SweepArgs {
     pub(crate) grid: Option<StiffnessList>,
     /// Episodes of each constant on the selection starts (its two best are scored on 100
     /// held-out episodes whatever this is).
-    #[arg(long, default_value_t = SELECTION_EPISODES as u64, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    #[arg(long, default_value_t = SELECTION_EPISODES as u64, value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) episodes: u64,
     /// Seed of the start poses and the sensor on which the constants are compared and the
     /// best chosen: the selection starts, held out from `pegrl eval`'s default evaluation
     /// (seed 1 000 000), on which the two best are then scored (held_out.csv).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED), default_value_t = SELECTION_SEED)]
+    #[arg(long, value_parser = whole::<u64>(0, Some(MAX_SEED)), default_value_t = SELECTION_SEED)]
     pub(crate) seed: u64,
     #[command(flatten)]
     pub(crate) overlay: OverlayArg,
@@ -178,7 +261,7 @@ pub(crate) struct EvalArgs {
     /// Seed of the evaluation's random streams (default: 1 000 000, the held-out start set
     /// of every default evaluation and of the sweep's held-out scores; no training seed
     /// reaches it).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
+    #[arg(long, value_parser = whole::<u64>(0, Some(MAX_SEED)))]
     pub(crate) seed: Option<u64>,
     /// Initial tilt range, degrees.
     #[arg(long, value_name = "A..B")]
@@ -196,7 +279,7 @@ pub(crate) struct EvalArgs {
 #[derive(Args)]
 pub(crate) struct CalibrateArgs {
     /// Seed of the calibration poses and the sensor noise.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED), default_value_t = 1)]
+    #[arg(long, value_parser = whole::<u64>(0, Some(MAX_SEED)), default_value_t = 1)]
     pub(crate) seed: u64,
     #[command(flatten)]
     pub(crate) overlay: OverlayArg,
@@ -207,7 +290,7 @@ pub(crate) struct CalibrateArgs {
 #[derive(Args)]
 pub(crate) struct ReproduceArgs {
     /// Number of seeds (1..=N).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=SEEDS))]
+    #[arg(long, default_value_t = 10, value_parser = whole::<u64>(1, Some(SEEDS)))]
     pub(crate) seeds: u64,
     /// Output folder.
     #[arg(long, default_value = REPRODUCE_DIR)]
@@ -219,7 +302,7 @@ pub(crate) struct ReproduceArgs {
     /// Episodes of every training run (default: each experiment's own); the evaluations and
     /// the sweep keep their 100 (for a quick run, add --no-sweep or --sweep-grid 1, and
     /// --no-robustness).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    #[arg(long, value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) episodes: Option<u64>,
     // Laid over every experiment's defaults, so it must not set run.experiment.
     #[command(flatten)]
@@ -239,10 +322,10 @@ pub(crate) struct ReproduceArgs {
 #[derive(Args)]
 pub(crate) struct BudgetArgs {
     /// Number of seeds at every budget (1..=N).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=SEEDS))]
+    #[arg(long, default_value_t = 10, value_parser = whole::<u64>(1, Some(SEEDS)))]
     pub(crate) seeds: u64,
     /// Multiples of each learner's paper budget (SARSA 30, DDPG 50 episodes), increasing.
-    #[arg(long, value_name = "M,M,…", value_delimiter = ',', default_value = "1,3,10")]
+    #[arg(long, value_name = "M,M,…", value_delimiter = ',', default_value = "1,3,10", value_parser = whole::<usize>(1, Some(MAX_MULTIPLE)))]
     pub(crate) multiples: Vec<usize>,
     /// Output folder: one reproduction per learner and budget, budget.csv, budget.md and
     /// the figure.
@@ -274,7 +357,7 @@ pub(crate) struct CheckArgs {
     #[arg(long)]
     pub(crate) dir: Option<PathBuf>,
     /// Seeds (default: the expectations file's).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=SEEDS))]
+    #[arg(long, value_parser = whole::<u64>(1, Some(SEEDS)))]
     pub(crate) seeds: Option<u64>,
     /// Check the folder as it is, without running what is missing or stale.
     #[arg(long)]
@@ -306,20 +389,20 @@ pub(crate) struct AnimateArgs {
     pub(crate) source: String,
     /// The episode drawn, from 1; the episodes before it are run undrawn, so that it is the
     /// run's (or the evaluation's) episode K.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=EPISODES))]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) episode: u64,
     /// Run seed (default: the configuration's for an experiment; for a policy the held-out
     /// evaluation seed, as `pegrl eval`).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=MAX_SEED))]
+    #[arg(long, value_parser = whole::<u64>(0, Some(MAX_SEED)))]
     pub(crate) seed: Option<u64>,
     /// Frame size in px, each side in 160..=4096.
     #[arg(long, value_name = "WxH", default_value = "480x480")]
     pub(crate) size: Size,
     /// Time each frame is shown, ms (GIF counts in 10 ms).
-    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(10..=60_000))]
+    #[arg(long, default_value_t = 120, value_parser = whole::<u32>(DELAY_RANGE_MS.0.into(), Some(DELAY_RANGE_MS.1.into())))]
     pub(crate) delay_ms: u32,
     /// Also write the frame after adjustment step N (0: the start pose) as frame.png.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<usize>(0, None))]
     pub(crate) frame: Option<usize>,
     // For a policy, the file defaults to the config.toml beside it.
     #[command(flatten)]
@@ -336,9 +419,15 @@ impl FromStr for Size {
     type Err = String;
 
     fn from_str(text: &str) -> std::result::Result<Self, String> {
-        let bad = || format!("expected WxH in pixels, e.g. 480x480, got `{text}`");
+        let (lo, hi) = SIZE_RANGE;
+        let bad = || {
+            format!(
+                "expected WxH in pixels, each side a whole number from {lo} to {hi}, e.g. 480x480"
+            )
+        };
         let (w, h) = text.split_once('x').ok_or_else(bad)?;
-        Ok(Size(w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
+        let side = |t: &str| t.trim().parse::<u32>().ok().filter(|v| (lo..=hi).contains(v));
+        Ok(Size(side(w).ok_or_else(bad)?, side(h).ok_or_else(bad)?))
     }
 }
 
@@ -395,6 +484,82 @@ impl FromStr for StiffnessList {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The class, not the instances: every option of every command that takes a value
+    /// takes `-1` as one (and its parser then accepts or refuses it), none reads it as an
+    /// unknown flag.
+    #[test]
+    fn every_option_with_a_value_of_every_command_takes_a_negative_one() {
+        let required = |command: &str| -> Vec<&'static str> {
+            match command {
+                "run" => vec!["constant"],
+                "eval" => vec!["--policy", "p"],
+                "animate" => vec!["constant"],
+                _ => vec![],
+            }
+        };
+        let root = Cli::command();
+        let mut checked = 0;
+        for sub in root.get_subcommands() {
+            let command = sub.get_name();
+            for arg in sub.get_arguments().chain(root.get_arguments()) {
+                let (Some(long), true) = (arg.get_long(), arg.get_action().takes_values()) else {
+                    continue;
+                };
+                for value in ["-1", "-1..1", "-1,1,1", "-1/3", "-1x480"] {
+                    let mut args: Vec<String> = vec!["pegrl".into(), command.into()];
+                    args.extend(required(command).into_iter().map(String::from));
+                    args.extend([format!("--{long}"), value.into()]);
+                    let args = attach_negative_values(args.into_iter().map(OsString::from));
+                    if let Err(e) = Cli::try_parse_from(&args) {
+                        assert_ne!(
+                            e.kind(),
+                            clap::error::ErrorKind::UnknownArgument,
+                            "{command} --{long} {value}: {e}"
+                        );
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 100, "{checked}");
+    }
+
+    #[test]
+    fn negative_values_are_attached_only_to_options_that_take_a_value() {
+        let attach = |args: &[&str]| -> Vec<String> {
+            attach_negative_values(args.iter().map(OsString::from))
+                .into_iter()
+                .map(|a| a.into_string().unwrap())
+                .collect()
+        };
+        assert_eq!(attach(&["pegrl", "run", "--seed", "-1"]), ["pegrl", "run", "--seed=-1"]);
+        assert_eq!(attach(&["pegrl", "run", "--seed", "-.5"]), ["pegrl", "run", "--seed=-.5"]);
+        // A switch takes no value, a word is no negative number, `--` ends the options.
+        for args in [
+            &["pegrl", "run", "--force", "-1"][..],
+            &["pegrl", "run", "--seed", "-v"],
+            &["pegrl", "run", "--", "--seed", "-1"],
+            &["pegrl", "run", "--seed=1", "-1"],
+        ] {
+            assert_eq!(attach(args), args, "{args:?}");
+        }
+    }
+
+    #[test]
+    fn whole_numbers_are_refused_with_their_range() {
+        let episodes = whole::<u64>(1, Some(10));
+        assert_eq!(episodes("3"), Ok(3));
+        assert_eq!(episodes(" 10 "), Ok(10));
+        for bad in ["0", "11", "-1", "1.5", "1e3", "x", "", "99999999999999999999999999"] {
+            assert_eq!(episodes(bad), Err("expected a whole number from 1 to 10".into()), "{bad}");
+        }
+        let frame = whole::<usize>(0, None);
+        assert_eq!(frame("0"), Ok(0));
+        assert_eq!(frame("-1"), Err("expected a whole number ≥ 0".into()));
+        // The type's own bound: a u32 flag refuses what u32 cannot hold.
+        assert!(whole::<u32>(0, None)("4294967296").is_err());
+    }
 
     #[test]
     fn ranges_parse_with_spaces_and_equal_ends() {

@@ -11,6 +11,16 @@ use std::process::ExitCode;
 /// What the command line calls the values of its flags in a configuration error.
 const COMMAND_LINE: &str = "<command line>";
 
+/// The flag that sets each configuration field a flag sets (`pegrl eval --tilt-deg`, …): a
+/// configuration the flags made invalid is told by the flag's name, beside the field's.
+const FIELD_FLAGS: [(&str, &str); 5] = [
+    ("task.tilt_deg", "--tilt-deg"),
+    ("task.offset_mm", "--offset-mm"),
+    ("run.episodes", "--episodes"),
+    ("run.seed", "--seed"),
+    ("constant.stiffness", "--stiffness"),
+];
+
 /// The library's arguments that the command line takes as a positional value, by the name
 /// its usage line gives them.
 const POSITIONAL: [(&str, &str); 1] = [("source", "EXPERIMENT|POLICY")];
@@ -41,7 +51,9 @@ pub(crate) fn message(e: &Error) -> String {
         Error::Argument { argument, message } => format!("{}: {message}", flag(argument)),
         Error::Refused { message, remedy: Some(r) } => format!("{message}: {}", remedy(*r)),
         Error::Config { file, field, message } if file == SETTINGS => {
-            format!("{COMMAND_LINE}: field `{field}`: {message}")
+            let by =
+                FIELD_FLAGS.iter().find(|(f, _)| f == field).map_or(COMMAND_LINE, |(_, flag)| flag);
+            format!("{by}: field `{field}`: {message}")
         }
         other => other.to_string(),
     }
@@ -72,7 +84,12 @@ mod tests {
         assert_eq!(code(&e), ExitCode::from(1));
         assert!(e.to_string().contains("replace it") && !e.to_string().contains("--"));
         let e = Error::config(SETTINGS, "task.tilt_deg", "must be increasing");
-        assert_eq!(message(&e), "<command line>: field `task.tilt_deg`: must be increasing");
+        assert_eq!(message(&e), "--tilt-deg: field `task.tilt_deg`: must be increasing");
+        let e = Error::config(SETTINGS, "task.success_depth_mm", "must be below the depth");
+        assert_eq!(
+            message(&e),
+            "<command line>: field `task.success_depth_mm`: must be below the depth"
+        );
         assert_eq!(code(&e), ExitCode::from(2));
         let e = Error::config("o.toml", "task.tilt_deg", "must be increasing");
         assert_eq!(code(&e), ExitCode::from(1));
