@@ -40,15 +40,26 @@ impl Shard {
             let text = var(name).ok_or_else(|| {
                 format!("`slurm` reads {name}, which is not set: run it inside `sbatch --array`")
             })?;
-            text.trim().parse::<usize>().map_err(|_| format!("{name} = `{text}` is not a count"))
+            text.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("{name} = `{text}` is not a whole number ≥ 0"))
         };
         let (id, count) = (get("SLURM_ARRAY_TASK_ID")?, get("SLURM_ARRAY_TASK_COUNT")?);
+        if count == 0 {
+            return Err("`slurm`: SLURM_ARRAY_TASK_COUNT is 0, but an array has at least one \
+                        task (e.g. --array=1-8 has 8)"
+                .to_string());
+        }
         let min = get("SLURM_ARRAY_TASK_MIN").unwrap_or(1);
         let max = get("SLURM_ARRAY_TASK_MAX").ok();
-        if id < min || max.is_some_and(|max| max + 1 - min != count) {
+        // Checked: a MAX below MIN would wrap (or panic in a debug build) in MAX + 1 − MIN.
+        let spans_count =
+            |max: usize| max.checked_add(1).and_then(|m| m.checked_sub(min)) == Some(count);
+        if id < min || max.is_some_and(|max| !spans_count(max)) {
+            let max = max.map_or_else(|| "not set".to_string(), |m| m.to_string());
             return Err(format!(
                 "`slurm` needs an array of consecutive task ids (e.g. --array=1-8), got \
-                 SLURM_ARRAY_TASK_ID {id}, MIN {min}, MAX {max:?}, COUNT {count}"
+                 SLURM_ARRAY_TASK_ID {id}, MIN {min}, MAX {max}, COUNT {count}"
             ));
         }
         if count == 1 && id != 1 {
@@ -58,7 +69,15 @@ impl Shard {
                  are: give the shard as {id}/N with the reproduction's shard count"
             ));
         }
-        Shard::new(id - min + 1, count).map_err(|e| match e {
+        let index = id - min + 1;
+        if index > count {
+            return Err(format!(
+                "`slurm`: SLURM_ARRAY_TASK_ID {id} is past the array's last task: MIN {min} and \
+                 COUNT {count} number the tasks {min} to {}",
+                min.saturating_add(count - 1)
+            ));
+        }
+        Shard::new(index, count).map_err(|e| match e {
             Error::Argument { message, .. } => message,
             other => other.to_string(),
         })
@@ -116,7 +135,27 @@ mod tests {
         let last = [("SLURM_ARRAY_TASK_ID", "8"), ("SLURM_ARRAY_TASK_COUNT", "8")];
         assert_eq!(Shard::from_slurm(env(&last)), Ok(Shard { index: 8, count: 8 }));
         let beyond = [("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_COUNT", "8")];
-        assert!(Shard::from_slurm(env(&beyond)).is_err());
+        let e = Shard::from_slurm(env(&beyond)).unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID 9") && e.contains("tasks 1 to 8"), "{e}");
+        // No Rust debug forms (`Some(2)`) and no shard the user never typed (`1/0`).
+        let empty = [("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "0")];
+        let e = Shard::from_slurm(env(&empty)).unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_COUNT is 0") && !e.contains("1/0"), "{e}");
+        let gap = [
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_MAX", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "8"),
+        ];
+        let e = Shard::from_slurm(env(&gap)).unwrap_err();
+        assert!(e.contains("MAX 2, COUNT 8") && !e.contains("Some("), "{e}");
+        let reversed = [
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+            ("SLURM_ARRAY_TASK_MAX", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        assert!(Shard::from_slurm(env(&reversed)).unwrap_err().contains("MAX 2"));
         let below = [("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_COUNT", "8")];
         let e = Shard::from_slurm(env(&below)).unwrap_err();
         assert!(e.contains("got SLURM_ARRAY_TASK_ID 0, MIN 1"), "one space, no indentation: {e}");
