@@ -6,5 +6,6 @@ pub(crate) mod args;
 pub(crate) mod commands;
 pub(crate) mod exit;
 pub(crate) mod output;
+pub(crate) mod paths;
 pub(crate) mod progress;
 pub(crate) mod threads;

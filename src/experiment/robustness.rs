@@ -618,7 +618,8 @@ fn checked_subjects(opts: &RobustnessOptions) -> Result<Subjects> {
     if !opts.dir.is_dir() {
         return Err(Error::io(
             &opts.dir,
-            std::io::Error::new(std::io::ErrorKind::NotFound, "not a reproduction folder"),
+            // The words of every command that reads a reproduction folder (`compare`, …).
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such reproduction folder"),
         ));
     }
     let subjects = subjects(&opts.dir, opts.episodes)?;

@@ -2,10 +2,12 @@
 
 use crate::cli::args::{AnimateArgs, Size};
 use crate::cli::output::say;
+use crate::cli::paths;
 use pegrl::error::Result;
 use pegrl::experiment::animation::{AnimateOptions, AnimationSource};
 
 pub(crate) fn run(args: AnimateArgs) -> Result<()> {
+    paths::output(args.output.out.as_deref())?;
     let Size(width, height) = args.size;
     let opts = AnimateOptions {
         source: AnimationSource::parse(&args.source)?,

@@ -2,11 +2,17 @@
 
 use crate::cli::args::BudgetArgs;
 use crate::cli::output::say;
+use crate::cli::paths;
 use crate::cli::progress::Stages;
 use pegrl::error::Result;
 use pegrl::workflow::budget::{self, BudgetOptions};
 
 pub(crate) fn run(args: BudgetArgs) -> Result<()> {
+    // A missing baseline is the library's to refuse: its message says how to make one.
+    if args.baseline.exists() {
+        paths::existing_folder(&args.baseline, paths::REPRODUCTION)?;
+    }
+    paths::output_folder(&args.out, "--out")?;
     let opts = BudgetOptions {
         seeds: args.seeds as usize,
         multiples: args.multiples,

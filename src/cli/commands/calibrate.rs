@@ -2,10 +2,12 @@
 
 use crate::cli::args::CalibrateArgs;
 use crate::cli::output::say;
+use crate::cli::paths;
 use pegrl::error::Result;
 use pegrl::experiment::calibration::CalibrateOptions;
 
 pub(crate) fn run(args: CalibrateArgs) -> Result<()> {
+    paths::output(args.output.out.as_deref())?;
     let opts = CalibrateOptions {
         seed: args.seed,
         overlay: args.overlay.config,

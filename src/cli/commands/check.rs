@@ -3,6 +3,7 @@
 use crate::cli::args::CheckArgs;
 use crate::cli::commands::reproduce::reproduce;
 use crate::cli::output::say;
+use crate::cli::paths;
 use pegrl::error::Result;
 use pegrl::experiment::kind::ExperimentKind;
 use pegrl::experiment::layout::REPRODUCE_DIR;
@@ -10,6 +11,12 @@ use pegrl::report::check::reuse::{CheckOptions, Reuse};
 use std::process::ExitCode;
 
 pub(crate) fn run(args: CheckArgs) -> Result<ExitCode> {
+    // With --reuse the folder is read as it is; without, it is filled.
+    match (&args.dir, args.reuse) {
+        (Some(dir), true) => paths::existing_folder(dir, paths::REPRODUCTION)?,
+        (Some(dir), false) => paths::output_folder(dir, "--dir")?,
+        (None, _) => {}
+    }
     let opts = CheckOptions {
         expect: args.expect,
         dir: args.dir,

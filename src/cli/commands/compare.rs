@@ -2,6 +2,7 @@
 
 use crate::cli::args::FolderArg;
 use crate::cli::output::{say, say_raw, tell};
+use crate::cli::paths;
 use pegrl::error::{Error, Result};
 use pegrl::experiment::layout::TABLE3_MD;
 use pegrl::report::table3::{Table3, robustness_pointer};
@@ -22,6 +23,7 @@ pub(crate) fn show_table(table: &Table3, dir: &Path) -> Result<()> {
 
 pub(crate) fn run(args: FolderArg) -> Result<()> {
     let dir = args.dir;
+    paths::existing_folder(&dir, paths::REPRODUCTION)?;
     let table = pegrl::workflow::compare(&dir)?;
     // The table is shown before the files are written, so that a folder that cannot be
     // written (read-only, full) still shows it; the files are written even when stdout

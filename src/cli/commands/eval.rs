@@ -2,11 +2,13 @@
 
 use crate::cli::args::EvalArgs;
 use crate::cli::output::say;
+use crate::cli::paths;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
 use pegrl::experiment::options::EvalOptions;
 
 pub(crate) fn run(args: EvalArgs) -> Result<()> {
+    paths::output(args.output.out.as_deref())?;
     let opts = EvalOptions {
         policy: args.policy,
         episodes: args.episodes.episodes as usize,

@@ -4,6 +4,7 @@
 use crate::cli::args::{ReproduceArgs, StiffnessList};
 use crate::cli::commands::compare::show_table;
 use crate::cli::output::{say, tell};
+use crate::cli::paths;
 use crate::cli::progress::Stages;
 use pegrl::error::Result;
 use pegrl::experiment::reproduce::ReproduceOptions;
@@ -26,6 +27,7 @@ pub(crate) fn options(args: &ReproduceArgs) -> ReproduceOptions {
 }
 
 pub(crate) fn run(args: ReproduceArgs) -> Result<()> {
+    paths::output_folder(&args.out, "--out")?;
     let opts = options(&args);
     reproduce(&opts, !args.no_robustness)
 }

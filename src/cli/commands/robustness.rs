@@ -3,10 +3,12 @@
 use crate::cli::args::RobustnessArgs;
 use crate::cli::commands::reproduce::robustness_lines;
 use crate::cli::output::say;
+use crate::cli::paths;
 use crate::cli::progress::Stages;
 use pegrl::error::Result;
 
 pub(crate) fn run(args: RobustnessArgs) -> Result<()> {
+    paths::existing_folder(&args.folder.dir, paths::REPRODUCTION)?;
     let stages = Stages::new();
     let outcome =
         pegrl::workflow::robustness(&args.folder.dir, args.episodes.episodes as usize, &stages);

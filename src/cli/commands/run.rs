@@ -2,12 +2,14 @@
 
 use crate::cli::args::{RunArgs, StiffnessList};
 use crate::cli::output::say;
+use crate::cli::paths;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
 use pegrl::experiment::layout::{TRACE, TRACE_FIGURE};
 use pegrl::experiment::options::RunOptions;
 
 pub(crate) fn run(args: RunArgs) -> Result<()> {
+    paths::output(args.output.out.as_deref())?;
     let opts = RunOptions {
         experiment: args.experiment,
         episodes: args.episodes.map(|e| e as usize),

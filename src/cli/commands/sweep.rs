@@ -2,6 +2,7 @@
 
 use crate::cli::args::{StiffnessList, SweepArgs};
 use crate::cli::output::say;
+use crate::cli::paths;
 use crate::cli::progress::Progress;
 use pegrl::error::{Error, Result};
 use pegrl::experiment::sweep::{self, SweepOptions, SweepRow};
@@ -20,6 +21,7 @@ fn line(what: &str, r: &SweepRow) -> String {
 }
 
 pub(crate) fn run(args: SweepArgs) -> Result<()> {
+    paths::output(args.output.out.as_deref())?;
     let opts = SweepOptions {
         grid: args.grid.map(|StiffnessList(g)| g),
         episodes: args.episodes as usize,
