@@ -164,6 +164,60 @@ pub fn require_count(file: &str, field: &str, n: usize, lo: usize, hi: usize) ->
 /// Result with pegrl's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// Deserializers of the configuration's fixed-length number arrays (`tilt_deg = [5, 10]`,
+/// `payload_com_mm = [x, y, z]`), whose error says what was given and the form the field
+/// takes, where serde's own says only "invalid length 3, expected fewer elements in array".
+/// Shared, as this module is, since the fields live in every layer (sim, fuzzy, env,
+/// experiment).
+pub(crate) mod arrays {
+    use serde::Deserializer;
+    use serde::de::{Error as _, SeqAccess, Visitor};
+    use std::fmt;
+
+    /// Visits an array of exactly `N` numbers of the form `form` (`[min, max]`).
+    struct Numbers<const N: usize>(&'static str);
+
+    impl<'de, const N: usize> Visitor<'de> for Numbers<N> {
+        type Value = [f64; N];
+
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "{}, an array of {N} numbers", self.0)
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; N], A::Error> {
+            let mut given = Vec::new();
+            while let Some(v) = seq.next_element::<f64>()? {
+                given.push(v);
+            }
+            <[f64; N]>::try_from(given.as_slice()).map_err(|_| {
+                let shown: Vec<String> = given.iter().map(f64::to_string).collect();
+                let s = if given.len() == 1 { "" } else { "s" };
+                A::Error::custom(format!(
+                    "given [{}] ({} number{s}); expected {}, an array of {N} numbers",
+                    shown.join(", "),
+                    given.len(),
+                    self.0
+                ))
+            })
+        }
+    }
+
+    /// A range `[min, max]`.
+    pub(crate) fn range<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+        d.deserialize_seq(Numbers::<2>("[min, max]"))
+    }
+
+    /// A vector `[x, y, z]`.
+    pub(crate) fn xyz<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        d.deserialize_seq(Numbers::<3>("[x, y, z]"))
+    }
+
+    /// The constant baseline's stiffness `[K1, K2, K3]`.
+    pub(crate) fn stiffness<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        d.deserialize_seq(Numbers::<3>("[K1, K2, K3]"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

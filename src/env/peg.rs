@@ -50,11 +50,13 @@ pub use protocol::{ContactSampling, ControlConfig, SettleConfig, StepEnd, StepRe
 #[serde(deny_unknown_fields, default)]
 pub struct TaskConfig {
     /// Initial tilt θ range, degrees, drawn uniformly, about a random horizontal axis.
+    #[serde(deserialize_with = "crate::error::arrays::range")]
     pub tilt_deg: [f64; 2],
     /// Initial lateral offset of the tip from the hole axis, mm: the distance is drawn
     /// uniformly in this range, the direction uniformly. Up to the radial clearance
     /// (1.5 mm), so the low rim of a tilted peg can land on the hole's edge: a compliant
     /// peg is pushed into the hole by that contact, a position-controlled one jams.
+    #[serde(deserialize_with = "crate::error::arrays::range")]
     pub offset_mm: [f64; 2],
     /// Success needs a depth beyond this, mm.
     pub success_depth_mm: f64,

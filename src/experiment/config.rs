@@ -71,6 +71,7 @@ impl Default for DiscreteConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ContinuousConfig {
     /// Range of K1, K2, K3 (paper: 0.1 … 4).
+    #[serde(deserialize_with = "crate::error::arrays::range")]
     pub stiffness_range: [f64; 2],
     /// Scaling of the 8-dimensional state.
     pub observation_scale: ObservationScale,
@@ -88,6 +89,7 @@ impl Default for ContinuousConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ConstantConfig {
     /// [K1, K2, K3]; Table 1's K = 1 on every axis by default.
+    #[serde(deserialize_with = "crate::error::arrays::stiffness")]
     pub stiffness: [f64; 3],
 }
 

@@ -142,11 +142,24 @@ pub fn resolve_value(
     let mut merged =
         toml::Value::try_from(ExperimentConfig::defaults(kind)).expect("the defaults serialise");
     merge(&mut merged, user);
-    let config: ExperimentConfig = merged
-        .try_into()
-        .map_err(|e: toml::de::Error| Error::format(file, e.to_string().trim().to_string()))?;
+    let config: ExperimentConfig =
+        merged.try_into().map_err(|e: toml::de::Error| Error::format(file, field_first(&e)))?;
     config.validate(file)?;
     Ok(config)
+}
+
+/// toml's message of a field that does not deserialize, as every other refusal of a
+/// configuration reads: the field first (`field `task.tilt_deg`: given [1, 2, 3] …`), where
+/// toml puts it on a line of its own after the message (`…\nin `task.tilt_deg``).
+fn field_first(e: &toml::de::Error) -> String {
+    let text = e.to_string();
+    let text = text.trim();
+    match text.rsplit_once("\nin `") {
+        Some((message, field)) if field.ends_with('`') => {
+            format!("field `{field}: {}", message.trim())
+        }
+        _ => text.to_string(),
+    }
 }
 
 #[cfg(test)]

@@ -25,16 +25,19 @@ pub struct SensorConfig {
     /// Mass of everything below the sensor (peg and adapter), kg.
     pub payload_mass_kg: f64,
     /// Centre of mass of the payload in the sensor frame, mm.
+    #[serde(deserialize_with = "crate::error::arrays::xyz")]
     pub payload_com_mm: [f64; 3],
     /// Constant offset of the force channels, N.
+    #[serde(deserialize_with = "crate::error::arrays::xyz")]
     pub bias_force_n: [f64; 3],
     /// Constant offset of the torque channels, N·m.
+    #[serde(deserialize_with = "crate::error::arrays::xyz")]
     pub bias_torque_nm: [f64; 3],
     /// Force bias left in every compensated reading, N, sensor frame: a drift of the bias
     /// after the calibration (strain-gauge offsets drift with temperature), which the
     /// calibrated compensation therefore does not remove. 0 by default: the bias is what
     /// the calibration identified, up to its identification error. Absent from older files.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::error::arrays::xyz")]
     pub residual_bias_force_n: [f64; 3],
     /// Standard deviation of the noise on each force channel, N.
     pub noise_force_n: f64,

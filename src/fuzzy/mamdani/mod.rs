@@ -242,6 +242,7 @@ pub struct FuzzyVariable {
     /// The name the rules use (no spaces).
     pub name: String,
     /// `[lo, hi]`: crisp inputs are clamped to it; the output centroid lies in it.
+    #[serde(deserialize_with = "crate::error::arrays::range")]
     pub range: [f64; 2],
     /// The variable's fuzzy sets.
     pub sets: Vec<FuzzySet>,
