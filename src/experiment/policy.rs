@@ -148,11 +148,95 @@ pub fn parse_policy(text: &str, path: &Path) -> Result<Policy> {
             format!("the file is empty ({} bytes); expected {wanted}", text.len()),
         ));
     }
-    if crate::agents::policy_format(text, path)? == ACTOR_FORMAT {
-        parse_actor(text, path)
-    } else {
-        parse_qtable(text, path)
+    let format = crate::agents::policy_format(text, path)?;
+    let holds = kind_of(format);
+    let parsed =
+        if format == ACTOR_FORMAT { parse_actor(text, path) } else { parse_qtable(text, path) };
+    let policy =
+        parsed.map_err(|e| other_body(text, holds).map_or(e, |body| Error::format(path, body)))?;
+    // The name says which policy a run folder holds (docs/run-folders.md): a Q-table in
+    // `actor.txt` would be evaluated as what the folder does not hold.
+    match kind_named(path) {
+        Some(named) if named.format != holds.format => Err(Error::format(
+            path,
+            format!(
+                "holds {} ({}), but a file named {} holds {} ({}): save the {} as {}",
+                holds.what,
+                holds.format,
+                named.name,
+                named.what,
+                named.format,
+                holds.short,
+                holds.name
+            ),
+        )),
+        _ => Ok(policy),
     }
+}
+
+/// A kind of saved policy: its `format`, what it is, its file name in a run folder and the
+/// fields only it has.
+struct PolicyKind {
+    format: &'static str,
+    what: &'static str,
+    short: &'static str,
+    name: &'static str,
+    fields: [&'static str; 3],
+}
+
+/// The saved policies.
+const KINDS: [PolicyKind; 2] = [
+    PolicyKind {
+        format: crate::agents::sarsa::QTABLE_FORMAT,
+        what: "a SARSA Q-table",
+        short: "Q-table",
+        name: QTABLE_FILE,
+        fields: ["state_labels", "action_labels", "q"],
+    },
+    PolicyKind {
+        format: ACTOR_FORMAT,
+        what: "a DDPG actor",
+        short: "actor",
+        name: ACTOR_FILE,
+        fields: ["action_low", "action_high", "network"],
+    },
+];
+
+/// The kind of `format`, one of [`KINDS`]' (as `policy_format` returns it).
+fn kind_of(format: &str) -> &'static PolicyKind {
+    KINDS.iter().find(|k| k.format == format).unwrap_or(&KINDS[0])
+}
+
+/// The kind a file's name says it holds: `actor.txt`, or a name ending in `.qtable`.
+fn kind_named(path: &Path) -> Option<&'static PolicyKind> {
+    let name = path.file_name()?.to_str()?;
+    KINDS.iter().find(|k| match k.format {
+        ACTOR_FORMAT => name == ACTOR_FILE,
+        _ => name.ends_with(".qtable"),
+    })
+}
+
+/// When `text`, whose `format` says `declared`, failed to parse and its fields are another
+/// kind's, what it holds: "missing field `meta`" would send the reader to the wrong field.
+fn other_body(text: &str, declared: &PolicyKind) -> Option<String> {
+    let value: serde_json::Value = serde_json::from_str(text).ok()?;
+    let object = value.as_object()?;
+    let body = KINDS.iter().find(|k| {
+        k.format != declared.format && k.fields.iter().any(|f| object.contains_key(*f))
+    })?;
+    let found: Vec<&str> =
+        body.fields.iter().copied().filter(|f| object.contains_key(*f)).collect();
+    Some(format!(
+        "field `format` says {} ({}), but the fields {} are those of {} ({}): the file holds \
+         {} with the format of {}",
+        declared.format,
+        declared.what,
+        found.join(", "),
+        body.what,
+        body.format,
+        body.what,
+        declared.what
+    ))
 }
 
 fn parse_actor(text: &str, path: &Path) -> Result<Policy> {
