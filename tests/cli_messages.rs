@@ -11,7 +11,7 @@ use std::process::{Command, Output, Stdio};
 use tempfile::TempDir;
 
 mod cli_support;
-use cli_support::{ok, pegrl, pegrl_cmd, stderr, stdout, tiny_reproduction};
+use cli_support::{ok, pegrl, pegrl_cmd, pegrl_with, stderr, stdout, tiny_reproduction};
 
 /// Assert exit status `code` without a panic and with a message on stderr; return stderr.
 #[track_caller]
@@ -187,10 +187,11 @@ fn threads_follow_the_flag_then_slurm_and_a_bad_slurm_value_is_refused() {
         }
         c.output().unwrap()
     };
-    let out = threads(Some("3"), &[]);
+    // One thread: every machine has that many CPUs, so the count is not capped.
+    let out = threads(Some("1"), &[]);
     assert!(out.status.success());
     assert!(
-        stderr(&out).contains("3 worker threads (from SLURM_CPUS_PER_TASK=3)"),
+        stderr(&out).contains("1 worker thread (from SLURM_CPUS_PER_TASK=1)"),
         "{}",
         stderr(&out)
     );
@@ -394,5 +395,274 @@ fn an_overlay_naming_an_experiment_is_refused_by_the_commands_that_choose_their_
     }
     for folder in ["r", "c", "s"] {
         assert!(!tmp.path().join(folder).exists(), "{folder} was created by a refused command");
+    }
+}
+
+/// A negative value of a numeric or range flag reaches the flag's parser (clap took `-1`
+/// for an unknown flag: "unexpected argument '-1'") and is refused with the flag, the value
+/// and the range, exit 2; a flag whose value was forgotten still says so.
+#[test]
+fn negative_values_of_numeric_and_range_flags_are_refused_by_their_range() {
+    let tmp = TempDir::new().unwrap();
+    let policy = tmp.path().join("policy.qtable");
+    let p = policy.to_str().unwrap();
+    for (args, flag, allowed) in [
+        (vec!["run", "constant", "--seed", "-1"], "--seed", "from 0 to 9223372036854775807"),
+        (vec!["run", "constant", "--episodes", "-3"], "--episodes", "from 1 to 1000000"),
+        (vec!["run", "constant", "--episodes", "1.5"], "--episodes", "from 1 to 1000000"),
+        (vec!["run", "constant", "--trace-episode", "-1"], "--trace-episode", "from 1 to"),
+        (vec!["run", "constant", "--stiffness", "-1,1,1"], "--stiffness", "a finite number > 0"),
+        (vec!["--threads", "-1", "sweep"], "--threads", "from 1 to 4096"),
+        (vec!["sweep", "--threads", "-2"], "--threads", "from 1 to 4096"),
+        (vec!["sweep", "--grid", "-1,2"], "--grid", "a finite number > 0"),
+        (vec!["sweep", "--seed", "-7"], "--seed", "from 0 to"),
+        (vec!["eval", "--policy", p, "--seed", "-1"], "--seed", "from 0 to"),
+        (vec!["eval", "--policy", p, "--episodes", "-1"], "--episodes", "from 1 to"),
+        (vec!["eval", "--policy", p, "--offset-mm", "-1"], "--offset-mm", "A..B"),
+        (vec!["calibrate", "--seed", "-1"], "--seed", "from 0 to"),
+        (vec!["reproduce", "--shard", "-1/3"], "--shard", "1 ≤ I ≤ N"),
+        (vec!["reproduce", "--seeds", "-1"], "--seeds", "from 1 to 10000"),
+        (vec!["reproduce", "--sweep-grid", "-1"], "--sweep-grid", "a finite number > 0"),
+        (vec!["budget", "--multiples", "-1,3"], "--multiples", "from 1 to 100"),
+        (vec!["budget", "--seeds", "-1"], "--seeds", "from 1 to 10000"),
+        (vec!["robustness", "--episodes", "-1"], "--episodes", "from 1 to"),
+        (vec!["check", "--seeds", "-1"], "--seeds", "from 1 to 10000"),
+        (vec!["animate", "constant", "--frame", "-1"], "--frame", "a whole number ≥ 0"),
+        (vec!["animate", "constant", "--episode", "-1"], "--episode", "from 1 to"),
+        (vec!["animate", "constant", "--delay-ms", "-5"], "--delay-ms", "from 10 to 60000"),
+        (vec!["animate", "constant", "--size", "-1x480"], "--size", "from 160 to 4096"),
+    ] {
+        let out = pegrl(tmp.path(), &args);
+        let what = args.join(" ");
+        let err = fails_with(&out, 2, &what);
+        assert!(!err.contains("unexpected argument"), "{what}: {err}");
+        // A list flag names the element it refused.
+        let value = args[args.iter().position(|a| *a == flag).unwrap() + 1];
+        let value = if flag == "--multiples" { value.split(',').next().unwrap() } else { value };
+        assert!(err.contains(flag) && err.contains(value), "{what}: flag or value: {err}");
+        assert!(err.contains(allowed), "{what}: the range is not said: {err}");
+    }
+    // A value is taken from a range flag only when it starts as a negative number does, so
+    // a forgotten value is not filled with the next flag.
+    let out = pegrl(tmp.path(), &["run", "constant", "--stiffness", "--out", "x"]);
+    let err = fails_with(&out, 2, "--stiffness without a value");
+    assert!(err.contains("a value is required for '--stiffness"), "{err}");
+    // A range flag's negative end is the configuration's to refuse, told by the flag.
+    ok(pegrl(tmp.path(), &["run", "sarsa", "--episodes", "2", "--out", "sarsa"]), "run sarsa");
+    let run = tmp.path().join("sarsa");
+    for (flag, field, range) in
+        [("--offset-mm", "task.offset_mm", "[0, 5] mm"), ("--tilt-deg", "task.tilt_deg", "[0, 30]")]
+    {
+        let args = ["eval", "--policy", run.to_str().unwrap(), flag, "-1..1", "--out", "e"];
+        let err = fails_with(&pegrl(tmp.path(), &args), 2, flag);
+        assert!(err.contains(&format!("{flag}: field `{field}`")), "{err}");
+        assert!(err.contains(range) && err.contains("got -1"), "{err}");
+    }
+    assert!(!tmp.path().join("e").exists());
+}
+
+/// Every command that writes a folder refuses a path that is a file with the path, the
+/// flag and what is wrong, not "File exists (os error 17)", and leaves the file alone.
+#[test]
+fn an_output_folder_that_is_a_file_is_named_with_its_flag() {
+    let tmp = TempDir::new().unwrap();
+    let file = write(tmp.path(), "a-file", "mine\n");
+    let f = file.to_str().unwrap();
+    let policy = tmp.path().join("policy.qtable");
+    let p = policy.to_str().unwrap();
+    for (args, flag) in [
+        (vec!["run", "constant", "--episodes", "1", "--out", f], "--out"),
+        (vec!["sweep", "--grid", "1", "--episodes", "1", "--out", f], "--out"),
+        (vec!["reproduce", "--seeds", "1", "--episodes", "1", "--out", f], "--out"),
+        (vec!["calibrate", "--out", f], "--out"),
+        (vec!["eval", "--policy", p, "--out", f], "--out"),
+        (vec!["animate", "constant", "--out", f], "--out"),
+        (vec!["budget", "--seeds", "1", "--out", f], "--out"),
+        (vec!["check", "--dir", f], "--dir"),
+    ] {
+        let what = args.join(" ");
+        let err = fails_with(&pegrl(tmp.path(), &args), 1, &what);
+        assert!(err.contains(&format!("error: {f}: exists and is not a folder")), "{what}: {err}");
+        assert!(err.contains(flag) && !err.contains("os error 17"), "{what}: {err}");
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine\n", "{what}");
+    }
+}
+
+/// Every command that reads a folder says the same words of one that does not exist (and
+/// of a file given for one), and exits 1, as `compare` did: `robustness` exited 2.
+#[test]
+fn a_folder_to_read_that_does_not_exist_is_refused_alike_by_every_command() {
+    let tmp = TempDir::new().unwrap();
+    let expect = write(
+        tmp.path(),
+        "e.toml",
+        "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0\n",
+    );
+    let e = expect.to_str().unwrap();
+    let file = write(tmp.path(), "a-file", "");
+    let f = file.to_str().unwrap();
+    for (path, words) in
+        [("nowhere", "no such reproduction folder"), (f, "is a file, not a reproduction folder")]
+    {
+        for args in [
+            vec!["compare", path],
+            vec!["robustness", path],
+            vec!["merge", path],
+            vec!["check", "--reuse", "--dir", path, "--expect", e],
+        ] {
+            let what = args.join(" ");
+            let err = fails_with(&pegrl(tmp.path(), &args), 1, &what);
+            assert!(err.contains(&format!("error: {path}: {words}")), "{what}: {err}");
+            assert!(!err.contains("robustness: 0/0"), "{what}: progress of no work: {err}");
+        }
+    }
+    let err = fails_with(&pegrl(tmp.path(), &["eval", "--policy", "nowhere"]), 1, "eval");
+    assert!(err.contains("error: nowhere: no such policy file"), "{err}");
+    assert!(!tmp.path().join("nowhere").exists());
+}
+
+/// `--shard slurm` of a malformed array says the variables in plain words: no `Some(2)`,
+/// no shard `1/0` the user never typed.
+#[test]
+fn slurm_array_messages_are_plain_words() {
+    let tmp = TempDir::new().unwrap();
+    let base = ["reproduce", "--seeds", "1", "--episodes", "1", "--shard", "slurm", "--out", "r"];
+    for (env, said, not_said) in [
+        (
+            vec![("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "0")],
+            "SLURM_ARRAY_TASK_COUNT is 0",
+            "1/0",
+        ),
+        (
+            vec![
+                ("SLURM_ARRAY_TASK_ID", "1"),
+                ("SLURM_ARRAY_TASK_MIN", "1"),
+                ("SLURM_ARRAY_TASK_MAX", "2"),
+                ("SLURM_ARRAY_TASK_COUNT", "8"),
+            ],
+            "MIN 1, MAX 2, COUNT 8",
+            "Some(",
+        ),
+        (
+            vec![("SLURM_ARRAY_TASK_ID", "9"), ("SLURM_ARRAY_TASK_COUNT", "8")],
+            "number the tasks 1 to 8",
+            "9/8",
+        ),
+    ] {
+        let err = fails_with(&pegrl_with(tmp.path(), &base, &env), 2, said);
+        assert!(err.contains("--shard") && err.contains(said), "{env:?}: {err}");
+        assert!(!err.contains(not_said), "{env:?}: {err}");
+    }
+    assert!(!tmp.path().join("r").exists());
+}
+
+/// A `SLURM_CPUS_PER_TASK` beyond the CPUs this process may use is capped at them, and the
+/// cap is said even on a terminal-less run without --verbose; the work is done.
+#[test]
+fn a_slurm_cpu_count_beyond_the_machine_is_capped_and_said() {
+    let tmp = TempDir::new().unwrap();
+    let args = ["sweep", "--grid", "1", "--episodes", "1", "--out", "s"];
+    let out = pegrl_with(tmp.path(), &args, &[("SLURM_CPUS_PER_TASK", "100000")]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("(from SLURM_CPUS_PER_TASK=100000, capped at the "), "{err}");
+    assert!(err.contains(" CPUs this process may use)") && !err.contains("100000 worker"), "{err}");
+}
+
+/// A fixed-length array of the wrong length in an overlay names the field, what was given
+/// and the form the field takes, not "invalid length 3, expected fewer elements".
+#[test]
+fn an_array_field_of_the_wrong_length_says_the_field_the_value_and_the_form() {
+    let tmp = TempDir::new().unwrap();
+    for (text, field, given, form) in [
+        ("[task]\ntilt_deg = [1, 2, 3]\n", "task.tilt_deg", "[1, 2, 3]", "[min, max]"),
+        ("[task]\noffset_mm = [1]\n", "task.offset_mm", "[1] (1 number)", "[min, max]"),
+        ("[continuous]\nstiffness_range = []\n", "continuous.stiffness_range", "[]", "[min, max]"),
+        ("[constant]\nstiffness = [1, 2]\n", "constant.stiffness", "[1, 2]", "[K1, K2, K3]"),
+        (
+            "[sensor]\nbias_force_n = [1, 2, 3, 4]\n",
+            "sensor.bias_force_n",
+            "[1, 2, 3, 4]",
+            "[x, y, z]",
+        ),
+        ("[task]\ntilt_deg = 3\n", "task.tilt_deg", "integer `3`", "[min, max]"),
+    ] {
+        let overlay = write(tmp.path(), "o.toml", text);
+        let out = pegrl(tmp.path(), &["config", "--config", overlay.to_str().unwrap()]);
+        let err = fails_with(&out, 1, field);
+        assert!(err.contains(&format!("o.toml: field `{field}`: ")), "{text}: {err}");
+        assert!(err.contains(given) && err.contains(form), "{text}: {err}");
+        assert!(!err.contains("expected fewer elements"), "{text}: {err}");
+    }
+}
+
+/// A Q-table where an actor is expected (by its file name, or with an actor's `format`),
+/// and the reverse, says which policy the file holds and which was expected.
+#[test]
+fn a_policy_of_the_other_kind_says_what_it_holds_and_what_was_expected() {
+    let tmp = TempDir::new().unwrap();
+    let root = tmp.path();
+    ok(pegrl(root, &["run", "sarsa", "--episodes", "2", "--out", "s"]), "run sarsa");
+    ok(pegrl(root, &["run", "ddpg", "--episodes", "2", "--out", "d"]), "run ddpg");
+    let qtable = std::fs::read_to_string(root.join("s/policy.qtable")).unwrap();
+    let actor = std::fs::read_to_string(root.join("d/actor.txt")).unwrap();
+    let swapped = |name: &str, text: String| {
+        let dir = root.join(format!("x-{name}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        write(&dir, name, &text)
+    };
+    let cases = [
+        (
+            swapped("actor.txt", qtable.clone()),
+            ["holds a SARSA Q-table", "named actor.txt holds a DDPG actor"],
+        ),
+        (
+            swapped("policy.qtable", actor.clone()),
+            ["holds a DDPG actor", "named policy.qtable holds a SARSA Q-table"],
+        ),
+        (
+            swapped("q.json", actor.replace("\"pegrl-ddpg-actor\"", "\"pegrl-qtable\"")),
+            ["says pegrl-qtable (a SARSA Q-table)", "those of a DDPG actor"],
+        ),
+        (
+            swapped("a.json", qtable.replace("\"pegrl-qtable\"", "\"pegrl-ddpg-actor\"")),
+            ["says pegrl-ddpg-actor (a DDPG actor)", "those of a SARSA Q-table"],
+        ),
+    ];
+    for (path, said) in cases {
+        let p = path.to_str().unwrap();
+        let err = fails_with(&pegrl(root, &["eval", "--policy", p, "--episodes", "1"]), 1, p);
+        assert!(err.contains(p), "{err}");
+        for words in said {
+            assert!(err.contains(words), "{p}: `{words}` missing: {err}");
+        }
+        assert!(!err.contains("missing field") && !err.contains("unknown field"), "{err}");
+    }
+}
+
+/// README's command table, followed in order, works: a second run of the first row's
+/// experiment with its options goes to the `--out` the row names, instead of being refused
+/// by the first run's folder; `budget`, which needs a reproduction's sweep, comes after
+/// `reproduce`.
+#[test]
+fn readmes_command_table_followed_in_order_refuses_none_of_its_rows() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let rows: Vec<&str> = readme
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `pegrl "))
+        .map(|l| l.split('`').next().unwrap())
+        .collect();
+    let position = |prefix: &str| rows.iter().position(|r| r.starts_with(prefix)).unwrap();
+    assert!(position("reproduce") < position("budget"), "{rows:?}");
+    let first = rows[0];
+    assert!(first.starts_with("run sarsa"), "{first}");
+    let tmp = TempDir::new().unwrap();
+    write(tmp.path(), "my.toml", "[sarsa]\nepsilon = 0.2\n");
+    // The row bare, then with every option it shows, each at 2 episodes.
+    let bare: Vec<&str> = first.split(" [").next().unwrap().split(' ').collect();
+    let full = first.replace(['[', ']'], "").replace("--episodes 30", "--episodes 2");
+    for args in [[bare.as_slice(), &["--episodes", "2"]].concat(), full.split(' ').collect()] {
+        ok(pegrl(tmp.path(), &args), &args.join(" "));
     }
 }
