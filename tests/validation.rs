@@ -247,7 +247,7 @@ fn seeds_are_limited_to_what_config_toml_holds_and_round_trip_at_the_limit() {
         vec!["calibrate", "--seed", &too_big],
     ] {
         let m = refused(pegrl(tmp.path(), &args), &args.join(" "));
-        contains_all(&m, &["--seed", &format!("a whole number from 0 to {max}")]);
+        contains_all(&m, &["--seed", &format!("a whole number in 0..={max}")]);
     }
     // The largest seed runs, and its config.toml repeats the run byte for byte.
     let a = tmp.path().join("a");

@@ -35,7 +35,7 @@ fn whole<T: TryFrom<u64> + Clone + Send + Sync + 'static>(
 ) -> impl Fn(&str) -> std::result::Result<T, String> + Clone + Send + Sync + 'static {
     move |text: &str| {
         let allowed = match hi {
-            Some(hi) => format!("expected a whole number from {lo} to {hi}"),
+            Some(hi) => format!("expected a whole number in {lo}..={hi}"),
             None => format!("expected a whole number ≥ {lo}"),
         };
         let value = text.trim().parse::<i128>().ok();
@@ -421,9 +421,7 @@ impl FromStr for Size {
     fn from_str(text: &str) -> std::result::Result<Self, String> {
         let (lo, hi) = SIZE_RANGE;
         let bad = || {
-            format!(
-                "expected WxH in pixels, each side a whole number from {lo} to {hi}, e.g. 480x480"
-            )
+            format!("expected WxH in pixels, each side a whole number in {lo}..={hi}, e.g. 480x480")
         };
         let (w, h) = text.split_once('x').ok_or_else(bad)?;
         let side = |t: &str| t.trim().parse::<u32>().ok().filter(|v| (lo..=hi).contains(v));
@@ -552,7 +550,7 @@ mod tests {
         assert_eq!(episodes("3"), Ok(3));
         assert_eq!(episodes(" 10 "), Ok(10));
         for bad in ["0", "11", "-1", "1.5", "1e3", "x", "", "99999999999999999999999999"] {
-            assert_eq!(episodes(bad), Err("expected a whole number from 1 to 10".into()), "{bad}");
+            assert_eq!(episodes(bad), Err("expected a whole number in 1..=10".into()), "{bad}");
         }
         let frame = whole::<usize>(0, None);
         assert_eq!(frame("0"), Ok(0));
