@@ -109,6 +109,18 @@ pub fn swap_in(
     if had_old { remove_old(&aside) } else { Ok(()) }
 }
 
+/// The PNG encoding of an 8-bit RGB image of `(width, height)`, in memory: a file is then
+/// written from it with one checked write, never by an encoder whose last flush can fail
+/// unseen.
+pub fn png_bytes(rgb: &[u8], (width, height): (u32, u32)) -> std::io::Result<Vec<u8>> {
+    use image::ImageEncoder as _;
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut bytes)
+        .write_image(rgb, width, height, image::ColorType::Rgb8)
+        .map_err(std::io::Error::other)?;
+    Ok(bytes)
+}
+
 /// Create `dir` and its parents, with the error naming the folder.
 pub fn create_dir_all(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
@@ -120,7 +132,13 @@ pub fn create_dir_all(dir: &Path) -> Result<()> {
 pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     create_dir_all(dir)?;
     let (prefix, suffix) = temp_affixes("write-test");
-    temp_builder(&prefix, &suffix).tempfile_in(dir).map_err(|e| Error::io(dir, e))?;
+    temp_builder(&prefix, &suffix).tempfile_in(dir).map_err(|e| {
+        // The folder and the OS error, not the probe's random name (tempfile adds it).
+        // tempfile's message is "<OS error> at path <probe>".
+        let text = e.to_string();
+        let os = text.split(" at path ").next().unwrap_or(&text).to_string();
+        Error::io(dir, std::io::Error::new(e.kind(), format!("cannot create a file in it: {os}")))
+    })?;
     Ok(())
 }
 
@@ -198,6 +216,14 @@ mod tests {
         write_atomic(&target, b"ok").unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"ok");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_folder_that_takes_no_files_is_named_without_the_probes_name() {
+        let e = prepare_out_dir(Path::new("/proc")).unwrap_err().to_string();
+        assert!(e.starts_with("/proc: cannot create a file in it: "), "{e}");
+        assert!(e.contains("os error") && !e.contains(TEMP_PREFIX), "{e}");
     }
 
     #[test]

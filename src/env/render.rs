@@ -177,14 +177,10 @@ impl SideView {
     /// # Errors
     /// As [`SideView::render_rgb`], or if the file cannot be written.
     pub fn write_png(&self, frame: &Frame, path: &Path) -> Result<()> {
-        register_font()?;
-        write_atomic_with(path, |tmp| {
-            // The bitmap encoder picks PNG from the temporary file's extension (`.png`).
-            let root = BitMapBackend::new(tmp, self.size).into_drawing_area();
-            self.draw(&root, frame)
-                .and_then(|()| root.present())
-                .map_err(|e| draw_error(&path.display().to_string(), e))
-        })
+        // Encoded in memory and written with one checked write (crate::io::png_bytes).
+        let rgb = self.render_rgb(frame)?;
+        let bytes = crate::io::png_bytes(&rgb, self.size).map_err(|e| Error::io(path, e))?;
+        crate::io::write_atomic(path, &bytes)
     }
 
     /// Write `frames` as an animated GIF at `path` (looping, `delay_ms` per frame, rounded

@@ -176,13 +176,27 @@ fn check_claim(
         _ => false,
     };
     if !foreign.is_empty() {
+        // The first few names say enough; a folder such as /proc has thousands.
+        const SHOWN: usize = 5;
+        let names: Vec<String> =
+            foreign.iter().take(SHOWN).map(|p| p.display().to_string()).collect();
+        let more = match foreign.len().saturating_sub(SHOWN) {
+            0 => String::new(),
+            n => format!(" and {n} more"),
+        };
+        let what = kind.what();
+        let article = if what.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
         return Err(Error::refused(
             format!(
-                "{} holds files that pegrl does not write in a {} folder: {}; pegrl never \
-                 removes or overwrites them: move them, or choose another folder",
+                "{} holds {} that pegrl does not write in {article} {what} folder: {}{more}; \
+                 pegrl never removes or overwrites them: move them, or choose another folder",
                 dir.display(),
-                kind.what(),
-                foreign.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+                if foreign.len() == 1 {
+                    "a file".to_string()
+                } else {
+                    format!("{} files", foreign.len())
+                },
+                names.join(", ")
             ),
             None,
         ));
@@ -338,8 +352,17 @@ mod tests {
         assert!(e.contains("replace it") && e.contains("unfinished"), "{e}");
         std::fs::write(run.join("notes.txt"), b"mine").unwrap();
         let e = claim(&run, FolderKind::Run, true, None).unwrap_err().to_string();
-        assert!(e.contains("notes.txt"), "{e}");
+        assert!(e.contains("holds a file that") && e.contains("notes.txt"), "{e}");
         assert!(run.join(EPISODES).exists());
+        for i in 0..7 {
+            std::fs::write(run.join(format!("note-{i}.txt")), b"mine").unwrap();
+        }
+        let e = claim(&run, FolderKind::Run, true, None).unwrap_err().to_string();
+        assert!(e.contains("holds 8 files") && e.contains(" and 3 more;"), "{e}");
+        assert!(!e.contains("notes.txt"), "only the first five are named: {e}");
+        for i in 0..7 {
+            std::fs::remove_file(run.join(format!("note-{i}.txt"))).unwrap();
+        }
         std::fs::remove_file(run.join("notes.txt")).unwrap();
         claim(&run, FolderKind::Run, true, None).unwrap();
         assert_eq!(std::fs::read_dir(&run).unwrap().count(), 0, "eval/ removed too");

@@ -389,8 +389,9 @@ pub(super) trait Drawing {
         register_fonts()?;
         let (png, svg) = figure_paths(out_stem);
         let svg_text = self.render_svg(&svg)?;
+        let png_bytes = self.render_png(&png)?;
         write_atomic_with(&png, |tmp| {
-            self.render_png(tmp, &png)?;
+            std::fs::write(tmp, &png_bytes).map_err(|e| Error::io(&png, e))?;
             write_atomic(&svg, svg_text.as_bytes())
         })
     }
@@ -404,11 +405,18 @@ pub(super) trait Drawing {
         Ok(buffer)
     }
 
-    /// Draw the PNG to `tmp`, whose name ends with `png`'s (the bitmap encoder picks the
-    /// format from the extension). Errors name `png`, the file the caller asked for.
-    fn render_png(&self, tmp: &Path, png: &Path) -> Result<()> {
-        let root = BitMapBackend::new(tmp, self.size()).into_drawing_area();
-        self.draw(&root).and_then(|()| root.present()).map_err(|e| png_error(png, e))
+    /// The PNG's bytes, drawn in memory and encoded there ([`crate::io::png_bytes`]), so
+    /// that writing them is one checked write: plotters' own file writer drops the error
+    /// of its last buffered flush, and a figure cut short on a full disk was renamed into
+    /// place with exit 0. Errors name `png`, the file the caller asked for.
+    fn render_png(&self, png: &Path) -> Result<Vec<u8>> {
+        let (w, h) = self.size();
+        let mut rgb = vec![0u8; w as usize * h as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+            self.draw(&root).and_then(|()| root.present()).map_err(|e| png_error(png, e))?;
+        }
+        crate::io::png_bytes(&rgb, (w, h)).map_err(|e| Error::io(png, e))
     }
 }
 

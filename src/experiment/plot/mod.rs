@@ -637,37 +637,33 @@ mod tests {
     }
 
     /// A PNG that cannot be written is the file and the OS error, as every other file's
-    /// write error, not plotters' debug form `ImageError(IoError(Custom {…}))`.
+    /// write error, not plotters' debug form `ImageError(IoError(Custom {…}))`; and what is
+    /// written is the whole PNG, encoded in memory, never one whose last flush failed unseen.
     #[test]
-    fn a_png_that_cannot_be_written_names_the_file_and_the_os_error() {
+    fn a_png_is_written_whole_or_refused_naming_the_file_and_the_os_error() {
         use crate::error::Error;
         use crate::experiment::plot::chart::{Drawing, Figure};
         let dir = tempfile::tempdir().unwrap();
         register_fonts().unwrap();
-        // Big enough to reach the disk before image's buffered writer is dropped (which
-        // would swallow the error of its last flush).
         let mut panel = Panel::new("(a) a caption", "Episode", "Value");
         let wave = (0..500).map(|i| (i as f64, (i as f64 * 0.37).sin() * i as f64)).collect();
         panel.lines.push(Line::plain("wave", BLUE_700, wave));
         let figure = Figure { title: "x".into(), size: EPISODE_FIGURE_SIZE, panels: vec![panel] };
         let parent = dir.path().join("a-file");
         std::fs::write(&parent, "").unwrap();
-        let mut targets = vec![(parent.join("fig.png"), "os error 20")];
-        // A full disk, as /dev/full is.
-        if cfg!(target_os = "linux") && Path::new("/dev/full").exists() {
-            let full = dir.path().join("full.png");
-            #[cfg(unix)]
-            std::os::unix::fs::symlink("/dev/full", &full).unwrap();
-            targets.push((full, "os error 28"));
-        }
-        for (png, os_error) in targets {
-            let e = figure.render_png(&png, &png).unwrap_err();
-            let text = e.to_string();
-            assert!(matches!(e, Error::Io { .. }), "{text}");
-            assert!(text.starts_with(&format!("{}: ", png.display())), "{text}");
-            assert!(text.contains(os_error), "{text}");
-            assert!(!text.contains("ImageError") && !text.contains("Custom"), "{text}");
-        }
+        let e = figure.write(&parent.join("fig")).unwrap_err();
+        let text = e.to_string();
+        assert!(matches!(e, Error::Io { .. }), "{text}");
+        assert!(text.starts_with(&format!("{}: ", parent.join("fig.png").display())), "{text}");
+        assert!(text.contains("os error 20"), "{text}");
+        assert!(!text.contains("ImageError") && !text.contains("Custom"), "{text}");
+        // The bytes decode to the whole image.
+        let png = dir.path().join("fig.png");
+        let bytes = figure.render_png(&png).unwrap();
+        let decoded = image::load_from_memory(&bytes).unwrap();
+        assert_eq!((decoded.width(), decoded.height()), figure.size());
+        figure.write(&dir.path().join("fig")).unwrap();
+        assert_eq!(std::fs::read(&png).unwrap(), bytes);
     }
 
     #[test]
