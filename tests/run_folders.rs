@@ -419,3 +419,56 @@ fn compare_and_check_refuse_what_reproduction_toml_does_not_record() {
         assert!(err.contains("fuzzy/seed-2: a finished run outside the job list"), "{err}");
     }
 }
+
+/// A sweep killed part-way (`kill -9`) resumes from the constants it finished: they are not
+/// run again, and the folder ends byte for byte as a sweep run at once.
+#[test]
+fn a_killed_sweep_resumes_constant_by_constant_to_the_same_bytes() {
+    let root = TempDir::new().unwrap();
+    let args = |out: &Path| {
+        let out = s(out).to_string();
+        ["sweep", "--grid", "1,2", "--episodes", "20", "--threads", "1", "--out"]
+            .iter()
+            .map(|a| a.to_string())
+            .chain([out])
+            .collect::<Vec<String>>()
+    };
+    let whole = root.path().join("whole");
+    let a = args(&whole);
+    ok(pegrl(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>()), "whole sweep");
+
+    let cut = root.path().join("cut");
+    let a = args(&cut);
+    let mut child =
+        cli_support::pegrl_cmd(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+    let partial = cut.join("sweep.partial.csv");
+    let rows = |p: &Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count().max(1) - 1);
+    let started = std::time::Instant::now();
+    while rows(&partial) < 3 {
+        assert!(started.elapsed().as_secs() < 120, "the sweep never finished 3 constants");
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended before it was killed");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let finished = rows(&partial);
+    assert!((3..8).contains(&finished), "{finished} constants finished when killed");
+    assert!(!cut.join("DONE").exists());
+
+    let out = pegrl(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = text(&out.stderr);
+    let said = ok(out, "the resumed sweep");
+    let left = 8 - finished;
+    assert!(
+        said.contains(&format!("resumed: {finished} constants finished before, {left} run now")),
+        "{said}"
+    );
+    // The progress line counts the constants run: only those left.
+    assert!(err.contains(&format!("sweep: {left}/{left} (100 %)")), "{err}");
+    assert!(!err.contains("/8 ("), "a constant counted out of 8: {err}");
+    assert_same_tree(&tree(&whole), &tree(&cut), "resumed against uninterrupted");
+}

@@ -25,12 +25,12 @@ use crate::experiment::config::{
 use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{
-    CONFIG, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR,
+    CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
 };
 use crate::experiment::manifest::{self, Depends, Trust};
 use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
 use crate::experiment::record::{
-    EpisodeRecord, csv_bytes, read_csv as read_rows_of, require_finite,
+    EpisodeRecord, csv_bytes, parse_csv as parse_rows_of, read_csv as read_rows_of, require_finite,
 };
 use crate::experiment::reproduce::shard::Shard;
 use crate::experiment::run::run;
@@ -163,7 +163,10 @@ pub fn sweep(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepRow>> {
     validate_grid(grid, base, "grid")?;
-    sweep_cells(base, &cells(grid), progress)
+    sweep_cells(base, &cells(grid), &|_| {
+        progress();
+        Ok(())
+    })
 }
 
 /// Every constant of the grid A³, K1 outermost, K3 innermost: the order of the rows.
@@ -181,10 +184,11 @@ pub fn cells(grid: &[f64]) -> Vec<[f64; 3]> {
 
 /// The rows of the constants `cells` of the sweep of `base` (in parallel, in that order):
 /// what [`sweep`] runs for the whole grid, and a shard of a reproduction for its part.
-pub fn sweep_cells(
+/// `finished` is called with each row as its constant finishes; its error stops the sweep.
+pub(crate) fn sweep_cells(
     base: &ExperimentConfig,
     cells: &[[f64; 3]],
-    progress: &(dyn Fn() + Sync),
+    finished: &(dyn Fn(&SweepRow) -> Result<()> + Sync),
 ) -> Result<Vec<SweepRow>> {
     let (episodes, seed) = (base.run.episodes, base.run.seed);
     cells
@@ -193,8 +197,9 @@ pub fn sweep_cells(
             let config = constant_config(base, k, episodes, seed);
             config.validate("<sweep>")?;
             let result = run(&config, &mut |_, _| {})?;
-            progress();
-            Ok(SweepRow::from_episodes(k, &result.episodes))
+            let row = SweepRow::from_episodes(k, &result.episodes);
+            finished(&row)?;
+            Ok(row)
         })
         .collect()
 }
@@ -250,7 +255,7 @@ pub fn held_out(base: &ExperimentConfig, rows: &[SweepRow]) -> Result<Vec<SweepR
         ));
     };
     let on_eval_starts = constant_config(base, base.constant.stiffness, EVAL_EPISODES, EVAL_SEED);
-    sweep_cells(&on_eval_starts, &[best.stiffness(), uniform.stiffness()], &|| {})
+    sweep_cells(&on_eval_starts, &[best.stiffness(), uniform.stiffness()], &|_| Ok(()))
 }
 
 /// Read `held_out.csv` of the sweep whose `sweep.csv` rows are `rows`: two rows of
@@ -287,7 +292,13 @@ pub fn to_csv(rows: &[SweepRow], path: &Path) -> Result<Vec<u8>> {
 /// `mean_steps` ≥ 1, `max_force_n` ≥ 0, one episode count for every row. A shard's part
 /// of a sweep is read with it.
 pub fn read_rows(path: &Path) -> Result<Vec<SweepRow>> {
-    let rows: Vec<SweepRow> = read_rows_of(path, &SWEEP_CSV_HEADER, "constant")?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_rows(&bytes, path)
+}
+
+/// [`read_rows`] of the bytes of a file, `path` naming it in errors.
+pub fn parse_rows(bytes: &[u8], path: &Path) -> Result<Vec<SweepRow>> {
+    let rows: Vec<SweepRow> = parse_rows_of(bytes, path, &SWEEP_CSV_HEADER, "constant")?;
     for (i, row) in rows.iter().enumerate() {
         check_row(path, i + 1, row, rows[0].episodes)?;
     }
@@ -334,9 +345,16 @@ fn check_row(path: &Path, n: usize, row: &SweepRow, episodes: usize) -> Result<(
 }
 
 /// Read `sweep.csv` ([`read_rows`]), checking too that the rows form the full cube of
-/// their grid, each cell exactly once.
+/// their grid, each cell exactly once. Every reader of a whole sweep's `sweep.csv` goes
+/// through it.
 pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
-    let rows = read_rows(path)?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(&bytes, path)
+}
+
+/// [`read_csv`] of the bytes of a file, `path` naming it in errors (what the fuzzer calls).
+pub fn parse_csv(bytes: &[u8], path: &Path) -> Result<Vec<SweepRow>> {
+    let rows = parse_rows(bytes, path)?;
     let grid = grid_of(&rows);
     if rows.len() != grid.len().pow(3) {
         return Err(Error::format(
@@ -372,13 +390,6 @@ pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
         }
     }
     Ok(rows)
-}
-
-/// Write `sweep.csv` and the heat map into `dir`.
-pub fn write(dir: &Path, rows: &[SweepRow]) -> Result<()> {
-    let csv_path = dir.join(SWEEP_CSV);
-    write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
-    heat_map_figure(&heat_map(rows), &dir.join(SWEEP_FIGURE))
 }
 
 /// The heat map of the sweep: mean reward over K1 (columns) × K3 (rows), a panel per K2.
@@ -477,14 +488,22 @@ impl SweepOptions {
 }
 
 impl SweepOptions {
-    /// Resolve, check, and run the sweep into its folder ([`run_sweep`]); the folder and
-    /// the rows. `progress` is called once per constant.
-    pub fn run(&self, progress: &(dyn Fn() + Sync)) -> Result<(PathBuf, Vec<SweepRow>)> {
+    /// Resolve, check, and run the sweep into its folder ([`run_sweep`]: an interrupted sweep
+    /// of the same configuration resumes); the folder and what ran. `progress` is called
+    /// once per constant run.
+    pub fn run(&self, progress: &(dyn Fn() + Sync)) -> Result<(PathBuf, SweepRun)> {
         let (cfg, grid) = self.resolve()?;
         let out = self.out_dir();
         crate::io::prepare_out_dir(&out)?;
-        let rows = run_sweep(&out, &cfg, &grid, self.replace, progress)?;
-        Ok((out, rows))
+        let run = run_sweep(&out, &cfg, &grid, self.replace, progress)?;
+        Ok((out, run))
+    }
+
+    /// How many constants of this sweep its folder already holds finished
+    /// ([`finished_cells`]): those a run would not run again.
+    pub fn finished_cells(&self) -> Result<usize> {
+        let (cfg, grid) = self.resolve()?;
+        Ok(finished_cells(&self.out_dir(), &cfg, &grid))
     }
 }
 
@@ -494,49 +513,324 @@ impl Default for SweepOptions {
     }
 }
 
-/// Whether `dir` holds the finished sweep of `cfg` over `grid`: intact, written under this
-/// machine's [`Depends`], of the same configuration and grid.
-pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool {
-    let Trust::Intact(m) = manifest::trust(dir) else { return false };
-    let same_config = ExperimentConfig::load(&dir.join(CONFIG)).is_ok_and(|c| c == *cfg);
-    let same_grid = read_csv(&dir.join(SWEEP_CSV)).is_ok_and(|rows| {
-        grid_of(&rows) == grid && rows.iter().all(|r| r.episodes == cfg.run.episodes)
-    });
-    let held_out = read_csv(&dir.join(SWEEP_CSV))
-        .and_then(|rows| read_held_out(&dir.join(HELD_OUT_CSV), &rows))
-        .is_ok();
-    m.depends == Depends::current() && same_config && same_grid && held_out
+/// What a sweep folder holds, before a sweep of a configuration and its constants is
+/// written there ([`found`]).
+#[derive(Debug, Clone, PartialEq)]
+enum Found {
+    /// No file pegrl writes in a sweep folder.
+    Nothing,
+    /// The finished sweep of the same configuration and constants, intact, written under
+    /// this machine's [`Depends`], with its held-out scores: its rows.
+    Same(Vec<SweepRow>),
+    /// An interrupted sweep of the same configuration: the rows of the constants it
+    /// finished (`sweep.partial.csv`, or a whole `sweep.csv` not yet sealed by `DONE`), each
+    /// one of the constants asked for, each once.
+    Resumable(Vec<SweepRow>),
+    /// Anything else pegrl writes there: what it is, and how it differs.
+    Other(String),
 }
 
-/// Run the sweep of `cfg` over `grid` into `dir`: `config.toml`, `sweep.csv`, the heat map,
-/// then the `DONE` manifest. `dir` is claimed first ([`crate::experiment::claim::claim`]):
-/// files pegrl does not write in a sweep folder are refused, and a sweep already there is
-/// replaced only when `replace`. `progress` is called once per constant.
+/// What `dir` holds, against the sweep of `cfg` over the constants `cells`.
+fn found(dir: &Path, cfg: &ExperimentConfig, cells: &[[f64; 3]]) -> Found {
+    let owned = std::fs::read_dir(dir).map_or(false, |entries| {
+        entries.flatten().any(|e| FolderKind::Sweep.owns(&e.file_name().to_string_lossy()))
+    });
+    if !owned {
+        return Found::Nothing;
+    }
+    if dir.join(DONE).exists() {
+        return match finished(dir, cfg, cells) {
+            Ok(rows) => Found::Same(rows),
+            Err(why) => Found::Other(format!("a finished constant-stiffness sweep {why}")),
+        };
+    }
+    match unfinished(dir, cfg, cells) {
+        Ok(rows) => Found::Resumable(rows),
+        Err(why) => Found::Other(format!(
+            "an unfinished constant-stiffness sweep (no DONE) that cannot be resumed: {why}"
+        )),
+    }
+}
+
+/// The rows of the finished sweep in `dir` if it is the sweep of `cfg` over `cells`; else
+/// how it differs, as the end of "a finished sweep …".
+fn finished(
+    dir: &Path,
+    cfg: &ExperimentConfig,
+    cells: &[[f64; 3]],
+) -> std::result::Result<Vec<SweepRow>, String> {
+    let m = match manifest::trust(dir) {
+        Trust::Intact(m) => m,
+        Trust::Damaged(why) => return Err(format!("whose files fail its manifest: {why}")),
+        _ => return Err("whose DONE is not a manifest to check its files against".into()),
+    };
+    if m.depends != Depends::current() {
+        return Err(format!(
+            "written under another dependency set ({:?}; this machine: {:?})",
+            m.depends,
+            Depends::current()
+        ));
+    }
+    same_config(dir, cfg).map_err(|why| format!("of {why}"))?;
+    let rows =
+        read_csv(&dir.join(SWEEP_CSV)).map_err(|e| format!("whose table is refused: {e}"))?;
+    let there: Vec<[f64; 3]> = rows.iter().map(SweepRow::stiffness).collect();
+    if there != cells {
+        return Err(format!(
+            "of another grid: {} there, {} now",
+            grid_text(&grid_of(&rows)),
+            grid_text(&grid_of_cells(cells))
+        ));
+    }
+    read_held_out(&dir.join(HELD_OUT_CSV), &rows)
+        .map_err(|e| format!("whose held-out scores are refused: {e}"))?;
+    Ok(rows)
+}
+
+/// The rows finished by the interrupted sweep in `dir` if it is one of `cfg` over (a part
+/// of) `cells`; else why it cannot be resumed.
+fn unfinished(
+    dir: &Path,
+    cfg: &ExperimentConfig,
+    cells: &[[f64; 3]],
+) -> std::result::Result<Vec<SweepRow>, String> {
+    same_config(dir, cfg)?;
+    let rows = [SWEEP_PARTIAL, SWEEP_CSV]
+        .into_iter()
+        .map(|name| dir.join(name))
+        .find(|path| path.is_file())
+        .map_or(Ok(Vec::new()), |path| read_rows(&path).map_err(|e| e.to_string()))?;
+    let mut seen = Vec::new();
+    for row in &rows {
+        let k = row.stiffness();
+        if !cells.contains(&k) {
+            return Err(format!(
+                "it finished the constant {k:?}, outside the grid {} asked for now",
+                grid_text(&grid_of_cells(cells))
+            ));
+        }
+        if seen.contains(&k) {
+            return Err(format!("it lists the constant {k:?} twice"));
+        }
+        seen.push(k);
+    }
+    Ok(rows)
+}
+
+/// `Ok` when `dir`'s `config.toml` is `cfg`; else what differs ("another configuration:
+/// run.episodes = 5 there, 30 now").
+fn same_config(dir: &Path, cfg: &ExperimentConfig) -> std::result::Result<(), String> {
+    let path = dir.join(CONFIG);
+    let there =
+        ExperimentConfig::load(&path).map_err(|e| format!("an unreadable {CONFIG}: {e}"))?;
+    if there == *cfg {
+        return Ok(());
+    }
+    Err(format!("another configuration: {}", config_differences(&there, cfg)))
+}
+
+/// The settings in which `there` and `now` differ, `a.b = x there, y now`, the first few.
+fn config_differences(there: &ExperimentConfig, now: &ExperimentConfig) -> String {
+    fn flat(prefix: &str, value: &toml::Value, out: &mut Vec<(String, String)>) {
+        match value {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    flat(&key, v, out);
+                }
+            }
+            v => out.push((prefix.to_string(), v.to_string())),
+        }
+    }
+    let table = |c: &ExperimentConfig| {
+        let mut out = Vec::new();
+        if let Ok(v) = toml::from_str::<toml::Value>(&c.to_toml()) {
+            flat("", &v, &mut out);
+        }
+        out
+    };
+    let (a, b) = (table(there), table(now));
+    let value = |list: &[(String, String)], key: &str| {
+        list.iter().find(|(k, _)| k == key).map_or("(none)".to_string(), |(_, v)| v.clone())
+    };
+    let mut keys: Vec<&String> = a.iter().chain(&b).map(|(k, _)| k).collect();
+    keys.sort();
+    keys.dedup();
+    let differing: Vec<String> = keys
+        .into_iter()
+        .filter(|k| value(&a, k) != value(&b, k))
+        .map(|k| format!("{k} = {} there, {} now", value(&a, k), value(&b, k)))
+        .collect();
+    const SHOWN: usize = 4;
+    match differing.len() {
+        0 => "the same settings, written differently".to_string(),
+        n if n <= SHOWN => differing.join(", "),
+        n => format!("{}, and {} more settings", differing[..SHOWN].join(", "), n - SHOWN),
+    }
+}
+
+/// The grid of a list of constants: their distinct K1 values, increasing.
+fn grid_of_cells(cells: &[[f64; 3]]) -> Vec<f64> {
+    let mut grid: Vec<f64> = cells.iter().map(|k| k[0]).collect();
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
+    grid
+}
+
+/// A grid as `--grid` takes it: `0.1,1,4`.
+fn grid_text(grid: &[f64]) -> String {
+    grid.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",")
+}
+
+/// Whether `dir` holds the finished sweep of `cfg` over `grid`: intact, written under this
+/// machine's [`Depends`], of the same configuration and grid, with its held-out scores.
+pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool {
+    matches!(found(dir, cfg, &cells(grid)), Found::Same(_))
+}
+
+/// How many of the constants of the sweep of `cfg` over `grid` in `dir` are finished: all
+/// of them for a finished sweep of the same configuration and grid, those an interrupted
+/// sweep of the same configuration finished, else none.
+pub fn finished_cells(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> usize {
+    finished_of(dir, cfg, &cells(grid))
+}
+
+/// [`finished_cells`] of the constants `cells` (a shard's part).
+pub(crate) fn finished_of(dir: &Path, cfg: &ExperimentConfig, cells: &[[f64; 3]]) -> usize {
+    match found(dir, cfg, cells) {
+        Found::Same(rows) | Found::Resumable(rows) => rows.len(),
+        Found::Nothing | Found::Other(_) => 0,
+    }
+}
+
+/// What [`run_sweep`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRun {
+    /// The rows, in grid order.
+    pub rows: Vec<SweepRow>,
+    /// Constants found finished in the folder and not run again (all of them when the
+    /// folder held this finished sweep).
+    pub resumed: usize,
+    /// Whether the folder already held this finished sweep (nothing was written).
+    pub already_finished: bool,
+}
+
+/// Run the sweep of `cfg` over `grid` into `dir`: `config.toml`, each constant's row into
+/// `sweep.partial.csv` as it finishes, then `sweep.csv`, the heat map, the held-out scores
+/// and the `DONE` manifest. What `dir` holds first:
+/// - files pegrl does not write in a sweep folder: refused, named
+///   ([`crate::experiment::claim::claim`]);
+/// - an interrupted sweep of the same configuration: resumed, running only the constants
+///   it did not finish (the same bytes as a sweep run at once);
+/// - this finished sweep: kept, nothing run, unless `replace`;
+/// - any other sweep (another grid, episode count, seed or setting, a damaged one, or one
+///   of another dependency set): refused, naming the folder and what differs, unless
+///   `replace`, which removes the files pegrl wrote there and starts over.
+///
+/// `progress` is called once per constant run.
 pub fn run_sweep(
     dir: &Path,
     cfg: &ExperimentConfig,
     grid: &[f64],
     replace: bool,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<SweepRow>> {
-    crate::experiment::claim::claim(dir, FolderKind::Sweep, replace, None)?;
-    let rows = sweep(cfg, grid, progress)?;
+) -> Result<SweepRun> {
+    validate_grid(grid, cfg, "grid")?;
+    let cells = cells(grid);
+    let done = match found(dir, cfg, &cells) {
+        Found::Same(rows) if !replace => {
+            return Ok(SweepRun { resumed: rows.len(), rows, already_finished: true });
+        }
+        Found::Resumable(rows) => {
+            refuse_foreign(dir)?;
+            rows
+        }
+        Found::Other(why) if !replace => {
+            return Err(Error::refused(
+                format!("{} holds {why}", dir.display()),
+                Some(crate::error::Remedy::Replace),
+            ));
+        }
+        Found::Nothing | Found::Same(_) | Found::Other(_) => {
+            crate::experiment::claim::claim(dir, FolderKind::Sweep, replace, None)?;
+            Vec::new()
+        }
+    };
+    let resumed = done.len();
+    let rows = resume_cells(dir, cfg, &cells, done, progress)?;
     write_folder(dir, cfg, &rows, true)?;
+    Ok(SweepRun { rows, resumed, already_finished: false })
+}
+
+/// Refuse `dir` when it holds anything pegrl does not write in a sweep folder, as
+/// [`crate::experiment::claim::claim`] does, without removing pegrl's own files (an
+/// interrupted sweep's rows are resumed from).
+fn refuse_foreign(dir: &Path) -> Result<()> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    let foreign = entries.flatten().any(|e| {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let is_file = e.file_type().is_ok_and(|t| t.is_file());
+        !(is_file && (FolderKind::Sweep.owns(&name) || crate::io::temp_file_pid(&name).is_some()))
+    });
+    match foreign {
+        // The claim names the foreign files; without `replace` it removes nothing.
+        true => crate::experiment::claim::claim(dir, FolderKind::Sweep, false, None),
+        false => {
+            crate::io::remove_stale_temporaries(dir);
+            Ok(())
+        }
+    }
+}
+
+/// The rows of the constants `cells` of the sweep of `cfg` in `dir`, in that order: `done`
+/// (rows of some of them, already finished) and the others run now, in parallel, each
+/// row written to `sweep.partial.csv` (with all finished before it) as it finishes, so
+/// that an interruption loses only the constants running then.
+fn resume_cells(
+    dir: &Path,
+    cfg: &ExperimentConfig,
+    cells: &[[f64; 3]],
+    done: Vec<SweepRow>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<SweepRow>> {
+    // The configuration first: a partial file is resumed only under the configuration
+    // written beside it.
+    write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
+    let partial = dir.join(SWEEP_PARTIAL);
+    write_atomic(&partial, &to_csv(&done, &partial)?)?;
+    let todo: Vec<[f64; 3]> =
+        cells.iter().filter(|k| !done.iter().any(|r| r.stiffness() == **k)).copied().collect();
+    let finished = std::sync::Mutex::new(done);
+    sweep_cells(cfg, &todo, &|row| {
+        let mut rows = finished.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        rows.push(row.clone());
+        write_atomic(&partial, &to_csv(&rows, &partial)?)?;
+        drop(rows);
+        progress();
+        Ok(())
+    })?;
+    let mut rows = finished.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
+    rows.sort_by_key(|r| cells.iter().position(|k| *k == r.stiffness()));
     Ok(rows)
 }
 
-/// Write a sweep folder: `config.toml`, `sweep.csv` (with the heat map and the held-out
-/// scores of its best constants when `whole`: a shard's part has neither), then `DONE`.
+/// Write a sweep folder whose constants are all finished: `config.toml`, `sweep.csv` (with
+/// the heat map and the held-out scores of its best constants when `whole`: a shard's part
+/// has neither), then `DONE`. `sweep.partial.csv` is removed once `sweep.csv` holds every
+/// row, before `DONE` lists the folder's files.
 fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], whole: bool) -> Result<()> {
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
+    let csv_path = dir.join(SWEEP_CSV);
+    write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
+    let partial = dir.join(SWEEP_PARTIAL);
+    if partial.exists() {
+        std::fs::remove_file(&partial).map_err(|e| Error::io(&partial, e))?;
+    }
     if whole {
-        write(dir, rows)?;
+        heat_map_figure(&heat_map(rows), &dir.join(SWEEP_FIGURE))?;
         let held = held_out(cfg, rows)?;
         let path = dir.join(HELD_OUT_CSV);
         write_atomic(&path, &to_csv(&held, &path)?)?;
-    } else {
-        let csv_path = dir.join(SWEEP_CSV);
-        write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
     }
     manifest::write(dir, FolderKind::Sweep, None)?;
     Ok(())
@@ -580,8 +874,20 @@ pub fn run_part(
     progress: &(dyn Fn() + Sync),
 ) -> Result<()> {
     let dir = part_dir(out, shard);
-    crate::experiment::claim::claim(&dir, FolderKind::Sweep, true, None)?;
-    let rows = sweep_cells(cfg, &part_cells(grid, shard), progress)?;
+    let cells = part_cells(grid, shard);
+    // A reproduction owns its parts' folders: what is not an interrupted part of the same
+    // configuration is replaced.
+    let done = match found(&dir, cfg, &cells) {
+        Found::Resumable(rows) => {
+            refuse_foreign(&dir)?;
+            rows
+        }
+        _ => {
+            crate::experiment::claim::claim(&dir, FolderKind::Sweep, true, None)?;
+            Vec::new()
+        }
+    };
+    let rows = resume_cells(&dir, cfg, &cells, done, progress)?;
     write_folder(&dir, cfg, &rows, false)
 }
 
@@ -662,5 +968,87 @@ mod tests {
         std::fs::write(&path, to_csv(&rows[..7], &path).unwrap()).unwrap();
         let e = read_csv(&path).unwrap_err().to_string();
         assert!(e.contains("full") && e.contains("sweep.csv"), "{e}");
+    }
+
+    /// A sweep small enough for a test: one episode per constant over the grid {1, 2}.
+    fn small() -> (ExperimentConfig, Vec<f64>) {
+        (base_config(None, 1, SELECTION_SEED).unwrap(), vec![1.0, 2.0])
+    }
+
+    fn bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+            .unwrap()
+            .flatten()
+            .map(|e| {
+                (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())
+            })
+            .collect();
+        files.sort();
+        files
+    }
+
+    #[test]
+    fn an_interrupted_sweep_resumes_its_unfinished_constants_only_to_the_same_bytes() {
+        let (cfg, grid) = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let whole = tmp.path().join("whole");
+        let run = run_sweep(&whole, &cfg, &grid, false, &|| {}).unwrap();
+        assert_eq!((run.resumed, run.rows.len()), (0, 8));
+        // What a sweep killed after three constants leaves: its configuration and the rows
+        // of the three, in the order they finished.
+        let cut = tmp.path().join("cut");
+        std::fs::create_dir(&cut).unwrap();
+        std::fs::write(cut.join(CONFIG), cfg.to_toml()).unwrap();
+        let partial = cut.join(SWEEP_PARTIAL);
+        let finished = [run.rows[5].clone(), run.rows[0].clone(), run.rows[2].clone()];
+        std::fs::write(&partial, to_csv(&finished, &partial).unwrap()).unwrap();
+        assert_eq!(finished_cells(&cut, &cfg, &grid), 3);
+        let ran = std::sync::atomic::AtomicUsize::new(0);
+        let tick = || {
+            ran.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        };
+        let resumed = run_sweep(&cut, &cfg, &grid, false, &tick).unwrap();
+        assert_eq!(ran.into_inner(), 5, "the three finished constants are not run again");
+        assert_eq!(resumed.resumed, 3);
+        assert!(!cut.join(SWEEP_PARTIAL).exists());
+        assert_eq!(bytes(&cut), bytes(&whole), "every file, DONE included, as if never cut");
+        // Into the finished folder again: nothing runs, nothing is written.
+        let again = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran a constant")).unwrap();
+        assert!(again.already_finished);
+        assert_eq!(again.rows, run.rows);
+    }
+
+    #[test]
+    fn a_sweep_of_other_settings_into_a_sweep_folder_is_refused_naming_what_differs() {
+        let (cfg, grid) = small();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("s");
+        run_sweep(&dir, &cfg, &grid, false, &|| {}).unwrap();
+        let before = bytes(&dir);
+        let other_episodes = constant_config(&cfg, cfg.constant.stiffness, 2, cfg.run.seed);
+        for (c, g, needle) in [
+            (&cfg, vec![1.0, 4.0], "of another grid: 1,2 there, 1,4 now"),
+            (&other_episodes, grid.clone(), "run.episodes = 1 there, 2 now"),
+        ] {
+            let e = run_sweep(&dir, c, &g, false, &|| panic!("ran a constant")).unwrap_err();
+            assert!(matches!(
+                e,
+                Error::Refused { remedy: Some(crate::error::Remedy::Replace), .. }
+            ));
+            let e = e.to_string();
+            assert!(e.contains(&dir.display().to_string()) && e.contains(needle), "{e}");
+        }
+        assert_eq!(bytes(&dir), before, "a refusal touches nothing");
+        // An interrupted sweep of another seed, or with a constant outside the grid, is no
+        // sweep to resume either.
+        std::fs::remove_file(dir.join(DONE)).unwrap();
+        let other_seed = constant_config(&cfg, cfg.constant.stiffness, 1, cfg.run.seed + 1);
+        let e = run_sweep(&dir, &other_seed, &grid, false, &|| {}).unwrap_err().to_string();
+        assert!(e.contains("cannot be resumed") && e.contains("run.seed = 2000000 there"), "{e}");
+        let e = run_sweep(&dir, &cfg, &[1.0], false, &|| {}).unwrap_err().to_string();
+        assert!(e.contains("constant [1.0, 1.0, 2.0], outside the grid 1 asked for"), "{e}");
+        // --force starts over.
+        let replaced = run_sweep(&dir, &cfg, &[1.0], true, &|| {}).unwrap();
+        assert_eq!(replaced.rows.len(), 1);
     }
 }

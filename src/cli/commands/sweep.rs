@@ -29,21 +29,34 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
         replace: args.output.force,
     };
     let (_, grid) = opts.resolve()?;
-    let bar = Progress::new(grid.len().pow(3) as u64, "sweep");
+    let total = grid.len().pow(3);
+    // Without --force a finished or interrupted sweep of the same configuration is kept,
+    // so the bar counts only the constants left to run.
+    let found = if opts.replace { 0 } else { opts.finished_cells()? };
+    let bar = Progress::new((total - found) as u64, "sweep");
     let started = std::time::Instant::now();
-    let (out, rows) = opts.run(&|| bar.inc())?;
+    let (out, run) = opts.run(&|| bar.inc())?;
     bar.finish();
+    let rows = &run.rows;
     let empty = || Error::Other("empty sweep".into());
-    let best = sweep::best(&rows).ok_or_else(empty)?;
-    let uniform = sweep::best_uniform(&rows).ok_or_else(empty)?;
+    let best = sweep::best(rows).ok_or_else(empty)?;
+    let uniform = sweep::best_uniform(rows).ok_or_else(empty)?;
     let [held_best, held_uniform] =
-        sweep::read_held_out(&out.join(pegrl::experiment::layout::HELD_OUT_CSV), &rows)?;
+        sweep::read_held_out(&out.join(pegrl::experiment::layout::HELD_OUT_CSV), rows)?;
+    let done = match (run.already_finished, run.resumed) {
+        (true, _) => "already finished there, nothing run".to_string(),
+        (false, 0) => format!("in {:.1} s", started.elapsed().as_secs_f64()),
+        (false, n) => format!(
+            "in {:.1} s, resumed: {n} constants finished before, {} run now",
+            started.elapsed().as_secs_f64(),
+            rows.len() - n
+        ),
+    };
     say!(
-        "sweep: {} constants × {} episodes (seed {}) in {:.1} s, results in {}",
+        "sweep: {} constants × {} episodes (seed {}) {done}, results in {}",
         rows.len(),
         opts.episodes,
         opts.seed,
-        started.elapsed().as_secs_f64(),
         out.display()
     )?;
     say!("{}", line("best constant", best))?;

@@ -52,6 +52,10 @@ pub const SWEEP_CSV: &str = "sweep.csv";
 /// The sweep's best constants, chosen on its own starts, scored on the held-out evaluation
 /// starts ([`crate::experiment::sweep::held_out`]).
 pub const HELD_OUT_CSV: &str = "held_out.csv";
+/// The rows of the constants an unfinished sweep has finished, rewritten atomically as each
+/// finishes and removed once `sweep.csv` is whole: what an interrupted sweep resumes from
+/// ([`crate::experiment::sweep::run_sweep`]).
+pub const SWEEP_PARTIAL: &str = "sweep.partial.csv";
 /// Stem of the sweep's heat map (`sweep.png`, `sweep.svg`).
 pub const SWEEP_FIGURE: &str = "sweep";
 
@@ -190,7 +194,12 @@ impl FolderKind {
                 names
             }
             FolderKind::Sweep => {
-                let mut names = vec![CONFIG.into(), SWEEP_CSV.into(), HELD_OUT_CSV.into()];
+                let mut names = vec![
+                    CONFIG.into(),
+                    SWEEP_CSV.into(),
+                    SWEEP_PARTIAL.into(),
+                    HELD_OUT_CSV.into(),
+                ];
                 names.extend(figure_files(SWEEP_FIGURE));
                 names
             }

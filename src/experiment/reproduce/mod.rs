@@ -177,22 +177,27 @@ fn plan(opts: &ReproduceOptions, record: &Reproduction) -> Result<Plan> {
     Ok((todo, damaged, recorded))
 }
 
-/// Whether the sweep of `cfg` over `grid` still has to run for `opts`: the whole of it when
-/// unsharded, this shard's part of its constants when sharded; and how many constants.
-fn sweep_todo(opts: &ReproduceOptions, cfg: &ExperimentConfig, grid: &[f64]) -> usize {
+/// Whether the sweep of `cfg` over `grid` still has to run for `opts` (the whole of it
+/// when unsharded, this shard's part of its constants when sharded), and then how many of
+/// its constants are left: an interrupted sweep resumes, and one whose constants are all
+/// finished still has its files to write.
+fn sweep_todo(opts: &ReproduceOptions, cfg: &ExperimentConfig, grid: &[f64]) -> Option<usize> {
     if grid.is_empty() {
-        return 0;
+        return None;
     }
     match opts.shard {
         None => {
-            let finished = sweep::sweep_finished(&opts.out.join(SWEEP_DIR), cfg, grid);
-            if finished { 0 } else { grid.len().pow(3) }
+            let dir = opts.out.join(SWEEP_DIR);
+            let left = grid.len().pow(3) - sweep::finished_cells(&dir, cfg, grid);
+            (!sweep::sweep_finished(&dir, cfg, grid)).then_some(left)
         }
         Some(shard) => {
             let cells = sweep::part_cells(grid, shard);
-            let done = cells.is_empty()
-                || sweep::read_part(&sweep::part_dir(&opts.out, shard), cfg, &cells).is_some();
-            if done { 0 } else { cells.len() }
+            let dir = sweep::part_dir(&opts.out, shard);
+            if cells.is_empty() || sweep::read_part(&dir, cfg, &cells).is_some() {
+                return None;
+            }
+            Some(cells.len() - sweep::finished_of(&dir, cfg, &cells))
         }
     }
 }
@@ -224,9 +229,9 @@ pub fn reproduce(
     if recorded.is_none() {
         record.write(&opts.out)?;
     }
-    let cells = sweep_todo(opts, &sweep_cfg, &grid);
+    let sweep_left = sweep_todo(opts, &sweep_cfg, &grid);
     let jobs_total = jobs(opts).len();
-    let total = jobs_total + cells;
+    let total = jobs_total + sweep_left.unwrap_or(0);
     let evaluated = todo.iter().filter(|(_, _, w)| matches!(w, Work::Evaluate(_))).count();
     let ran = todo.len() - evaluated;
     let done = AtomicUsize::new(jobs_total - todo.len());
@@ -243,7 +248,7 @@ pub fn reproduce(
         tick();
         Ok::<(), Error>(())
     })?;
-    if cells > 0 {
+    if sweep_left.is_some() {
         match opts.shard {
             None => {
                 drop(sweep::run_sweep(&opts.out.join(SWEEP_DIR), &sweep_cfg, &grid, true, &tick)?)
@@ -256,7 +261,7 @@ pub fn reproduce(
         ran,
         skipped: jobs_total - ran,
         evaluated,
-        swept: cells > 0,
+        swept: sweep_left.is_some(),
         sharded: opts.shard.is_some(),
         damaged,
     })

@@ -31,7 +31,7 @@ use crate::experiment::layout::{
     DONE, FolderKind, ROBUSTNESS_CSV, ROBUSTNESS_DIR, ROBUSTNESS_FIGURE, ROBUSTNESS_MD,
 };
 use crate::experiment::manifest::{self, Trust};
-use crate::experiment::record::{EpisodeRecord, csv_bytes, read_csv as read_rows};
+use crate::experiment::record::{EpisodeRecord, csv_bytes, parse_csv as parse_rows};
 use crate::experiment::robustness::{CONDITIONS, Condition, Evaluation, Method, RobustnessRun};
 use crate::io::write_atomic;
 use crate::report::stats::{TABLE_CONFIDENCE, TABLE_RESAMPLES, bootstrap_ci, bootstrap_rng, mean};
@@ -177,7 +177,14 @@ pub fn to_csv(rows: &[RobustnessRow], path: &Path) -> Result<Vec<u8>> {
 /// Read `robustness.csv`, checking the header and that every row names a known method and
 /// condition.
 pub fn read_csv(path: &Path) -> Result<Vec<RobustnessRow>> {
-    let rows: Vec<RobustnessRow> = read_rows(path, &ROBUSTNESS_CSV_HEADER, "method and level")?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(&bytes, path)
+}
+
+/// [`read_csv`] of the bytes of a file, `path` naming it in errors (what the fuzzer calls).
+pub fn parse_csv(bytes: &[u8], path: &Path) -> Result<Vec<RobustnessRow>> {
+    let rows: Vec<RobustnessRow> =
+        parse_rows(bytes, path, &ROBUSTNESS_CSV_HEADER, "method and level")?;
     for (i, row) in rows.iter().enumerate() {
         let known_method = Method::ALL.iter().any(|m| m.name() == row.method);
         if !known_method || Condition::of_key(&row.key()).is_none() {
@@ -186,8 +193,57 @@ pub fn read_csv(path: &Path) -> Result<Vec<RobustnessRow>> {
                 format!("row {}: unknown method or condition {} {}", i + 1, row.method, row.key()),
             ));
         }
+        check_row(path, i + 1, row)?;
+        if rows[..i].iter().any(|r| r.method == row.method && r.key() == row.key()) {
+            return Err(Error::format(
+                path,
+                format!("row {}: {} {} appears twice", i + 1, row.method, row.key()),
+            ));
+        }
     }
     Ok(rows)
+}
+
+/// The value checks of row `n` (from 1) of [`parse_csv`]: what [`rows`] can write.
+fn check_row(path: &Path, n: usize, row: &RobustnessRow) -> Result<()> {
+    let values = [
+        ("success_rate", row.success_rate),
+        ("mean_steps", row.mean_steps),
+        ("mean_reward", row.mean_reward),
+        ("success_ci_lo", row.success_ci_lo),
+        ("success_ci_hi", row.success_ci_hi),
+        ("reward_ci_lo", row.reward_ci_lo),
+        ("reward_ci_hi", row.reward_ci_hi),
+    ];
+    crate::experiment::record::require_finite(path, n, &values)?;
+    let refused = |message: String| Err(Error::format(path, format!("row {n}: {message}")));
+    if row.seeds == 0 || row.episodes < row.seeds {
+        return refused(format!(
+            "{} seeds and {} episodes: at least one seed, and one episode per seed",
+            row.seeds, row.episodes
+        ));
+    }
+    let over = if row.seeds > 1 { "seeds" } else { "episodes" };
+    if row.ci_over != over {
+        return refused(format!(
+            "field `ci_over` is `{}`, expected `{over}` for {} seeds (intervals over the \
+             seeds when there are several, over the episodes of one evaluation otherwise)",
+            row.ci_over, row.seeds
+        ));
+    }
+    let unit = |v: f64| (0.0..=1.0).contains(&v);
+    if !(unit(row.success_rate) && unit(row.success_ci_lo) && unit(row.success_ci_hi))
+        || row.success_ci_lo > row.success_ci_hi
+        || row.reward_ci_lo > row.reward_ci_hi
+        || row.mean_steps < 1.0
+    {
+        return refused(
+            "success_rate and its interval must be in [0, 1], each interval's low end at most \
+             its high end, mean_steps ≥ 1"
+                .into(),
+        );
+    }
+    Ok(())
 }
 
 /// The table of the reproduction folder `dir`, if one was written, once its manifest
