@@ -425,4 +425,22 @@ fn the_fuzz_corpora_replay_without_a_panic() {
     for (_, bytes) in corpus("steps_csv") {
         let _ = pegrl::experiment::parse_steps(&bytes, p);
     }
+    let mut sweeps = 0;
+    for (_, bytes) in corpus("sweep_csv") {
+        use pegrl::experiment::sweep;
+        if let Ok(rows) = sweep::parse_csv(&bytes, p) {
+            sweeps += 1;
+            let _ = (sweep::heat_map(&rows), sweep::best(&rows), sweep::best_uniform(&rows));
+        }
+    }
+    assert!(sweeps > 0, "no sweep_csv corpus file is a sweep: the corpus lost its seeds");
+    let mut tables = 0;
+    for (_, bytes) in corpus("robustness_csv") {
+        use pegrl::report::robustness;
+        if let Ok(rows) = robustness::parse_csv(&bytes, p) {
+            tables += 1;
+            let _ = (robustness::claims(&rows), robustness::markdown(&rows, None, &[]));
+        }
+    }
+    assert!(tables > 0, "no robustness_csv corpus file is a table: the corpus lost its seeds");
 }

@@ -14,8 +14,8 @@
 //! Outputs: `sweep.csv` (columns [`SWEEP_CSV_HEADER`], the selection scores),
 //! `held_out.csv` (the same columns: the best constant, then the best single stiffness, on
 //! the evaluation starts) and `sweep.png`/`.svg`, a heat map of the selection's mean reward
-//! over K1 × K3 with one panel per K2 and the constants that fail in some episodes
-//! outlined.
+//! over K1 × K3 with one panel per K2 and the two constants it selects outlined (the
+//! best constant in black, the best single stiffness in red).
 
 use crate::env::Outcome;
 use crate::error::{Error, Result};
@@ -28,7 +28,7 @@ use crate::experiment::layout::{
     CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
 };
 use crate::experiment::manifest::{self, Depends, Trust};
-use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
+use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
 use crate::experiment::record::{
     EpisodeRecord, csv_bytes, parse_csv as parse_rows_of, read_csv as read_rows_of, require_finite,
 };
@@ -392,11 +392,18 @@ pub fn parse_csv(bytes: &[u8], path: &Path) -> Result<Vec<SweepRow>> {
     Ok(rows)
 }
 
-/// The heat map of the sweep: mean reward over K1 (columns) × K3 (rows), a panel per K2.
+/// The heat map of the sweep: mean reward over K1 (columns) × K3 (rows), a panel per K2,
+/// each cell's mean reward and success rate written in it. The two constants the sweep
+/// selects are outlined, the best constant in black and the best single stiffness in red
+/// (both when they are one): the baseline Table 3 and `check` score on the held-out
+/// starts. An outline of the cells that fail in some episodes would mark nearly every cell
+/// of a sweep, and tell a reader nothing the success rate in the cell does not.
 pub fn heat_map(rows: &[SweepRow]) -> HeatMap {
     let grid = grid_of(rows);
     let find =
         |k1: f64, k2: f64, k3: f64| rows.iter().find(|r| r.k1 == k1 && r.k2 == k2 && r.k3 == k3);
+    let chosen = |r: Option<&SweepRow>| r.map(SweepRow::stiffness);
+    let (best, uniform) = (chosen(best(rows)), chosen(best_uniform(rows)));
     let ticks: Vec<String> = grid.iter().map(|k| format!("{k}")).collect();
     let panels = grid
         .iter()
@@ -414,11 +421,21 @@ pub fn heat_map(rows: &[SweepRow]) -> HeatMap {
                                     r.mean_reward,
                                     100.0 * r.success_rate
                                 ),
-                                flagged: r.success_rate < 1.0,
+                                outline: match (
+                                    best == Some(r.stiffness()),
+                                    uniform == Some(r.stiffness()),
+                                ) {
+                                    (true, true) => Outline::Both,
+                                    (true, false) => Outline::Primary,
+                                    (false, true) => Outline::Secondary,
+                                    (false, false) => Outline::None,
+                                },
                             },
-                            None => {
-                                HeatCell { value: f64::NAN, label: String::new(), flagged: false }
-                            }
+                            None => HeatCell {
+                                value: f64::NAN,
+                                label: String::new(),
+                                outline: Outline::None,
+                            },
                         })
                         .collect()
                 })
@@ -434,6 +451,9 @@ pub fn heat_map(rows: &[SweepRow]) -> HeatMap {
         y_ticks: ticks,
         panels,
         scale_label: "mean reward".to_string(),
+        outline_legend: "black outline: the best constant; red outline: the best single \
+                         stiffness (chosen here, scored on the held-out starts: held_out.csv)"
+            .to_string(),
     }
 }
 
@@ -1050,5 +1070,52 @@ mod tests {
         // --force starts over.
         let replaced = run_sweep(&dir, &cfg, &[1.0], true, &|| {}).unwrap();
         assert_eq!(replaced.rows.len(), 1);
+    }
+
+    #[test]
+    fn the_heat_map_outlines_the_two_selected_constants_only() {
+        let grid = [0.1, 1.0, 4.0];
+        // Most constants fail in some episodes, as in a real sweep: that is no outline.
+        let rows: Vec<SweepRow> = cells(&grid)
+            .into_iter()
+            .map(|k| {
+                let reward = if k == [4.0, 1.0, 0.1] { -1.0 } else { -5.0 - k[0] - k[1] - k[2] };
+                row(k, if k == [1.0; 3] { -2.0 } else { reward }, 0.5)
+            })
+            .collect();
+        let map = heat_map(&rows);
+        let outlined: Vec<(usize, usize, usize, Outline)> = map
+            .panels
+            .iter()
+            .enumerate()
+            .flat_map(|(p, panel)| {
+                panel.cells.iter().enumerate().flat_map(move |(r, row)| {
+                    row.iter().enumerate().map(move |(c, cell)| (p, r, c, cell.outline))
+                })
+            })
+            .filter(|(.., o)| *o != Outline::None)
+            .collect();
+        // Panels are K2, rows K3, columns K1.
+        assert_eq!(outlined, [(1, 0, 2, Outline::Primary), (1, 1, 1, Outline::Secondary)]);
+        assert!(map.outline_legend.contains("best constant"), "{}", map.outline_legend);
+        // One constant both: one cell, both outlines.
+        let uniform_best: Vec<SweepRow> = rows
+            .iter()
+            .map(|r| {
+                if r.stiffness() == [4.0, 1.0, 0.1] {
+                    row(r.stiffness(), -9.0, 0.5)
+                } else {
+                    r.clone()
+                }
+            })
+            .collect();
+        let both = heat_map(&uniform_best);
+        let marks: Vec<Outline> = both
+            .panels
+            .iter()
+            .flat_map(|p| p.cells.iter().flatten().map(|c| c.outline))
+            .filter(|o| *o != Outline::None)
+            .collect();
+        assert_eq!(marks, [Outline::Both]);
     }
 }

@@ -9,7 +9,7 @@ use plotters::element::Rectangle;
 use plotters::prelude::DrawingBackend;
 use plotters::style::full_palette::GREY_500;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use plotters::style::{Color, RED, RGBColor, WHITE};
+use plotters::style::{BLACK, Color, RED, RGBColor, WHITE};
 use std::path::Path;
 
 /// One cell of a heat map: its value and the text written in it.
@@ -19,8 +19,21 @@ pub struct HeatCell {
     pub value: f64,
     /// Text drawn in the cell.
     pub label: String,
-    /// Outlined in red: a cell whose constant fails in some episodes.
-    pub flagged: bool,
+    /// How the cell is outlined: what [`HeatMap::outline_legend`] says the outlines mean.
+    pub outline: Outline,
+}
+
+/// A heat-map cell's outline: a few cells singled out, so that the outline says something.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outline {
+    /// A thin white line, as every cell.
+    None,
+    /// A thick black line.
+    Primary,
+    /// A thick red line.
+    Secondary,
+    /// Both: a thick black line inside a thick red one.
+    Both,
 }
 
 /// One panel of a heat map: `cells[row][column]`, rows bottom to top.
@@ -49,20 +62,31 @@ pub struct HeatMap {
     pub panels: Vec<HeatPanel>,
     /// What the colour shows, for the legend.
     pub scale_label: String,
+    /// What the outlines mean, after the colour scale (empty when no cell is outlined).
+    pub outline_legend: String,
 }
 
 /// Width of one heat-map panel, px.
 const HEAT_PANEL_WIDTH: u32 = 420;
+/// Text size of a cell's first line (its value), px; the other lines are 3 px smaller.
+const CELL_TEXT: u32 = 19;
+/// Line pitch of a cell's text, px.
+const CELL_LINE: i32 = 21;
+
+/// Relative luminance (0 black … 1 white) of a colour, to choose legible text on it.
+fn luminance(c: RGBColor) -> f64 {
+    (0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2)) / 255.0
+}
 
 impl Drawing for HeatMap {
     fn size(&self) -> (u32, u32) {
-        (HEAT_PANEL_WIDTH * self.panels.len().max(1) as u32 + 40, 560)
+        (HEAT_PANEL_WIDTH * self.panels.len().max(1) as u32 + 40, 600)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
         let body = root.margin(10, 0, 0, 0).titled(&self.title, text(24))?;
-        let (body, scale_strip) = body.split_vertically(body.dim_in_pixel().1.saturating_sub(50));
+        let (body, scale_strip) = body.split_vertically(body.dim_in_pixel().1.saturating_sub(64));
         let values: Vec<f64> = self
             .panels
             .iter()
@@ -124,19 +148,38 @@ impl HeatMap {
                     [(x0, y0), (x0 + 1.0, y0 + 1.0)],
                     fill.filled(),
                 )))?;
-                let edge = if cell.flagged { RED.stroke_width(3) } else { WHITE.stroke_width(1) };
-                chart.draw_series(std::iter::once(Rectangle::new(
-                    [(x0 + 0.03, y0 + 0.03), (x0 + 0.97, y0 + 0.97)],
-                    edge,
-                )))?;
-                for (i, line) in cell.label.lines().enumerate() {
-                    let centre = chart.backend_coord(&(x0 + 0.5, y0 + 0.5));
+                let inset = |d: f64| [(x0 + d, y0 + d), (x0 + 1.0 - d, y0 + 1.0 - d)];
+                let thin = Rectangle::new(inset(0.03), WHITE.stroke_width(1));
+                chart.draw_series(std::iter::once(thin))?;
+                let outer = matches!(cell.outline, Outline::Secondary | Outline::Both);
+                let inner = matches!(cell.outline, Outline::Primary | Outline::Both);
+                if outer {
+                    chart.draw_series(std::iter::once(Rectangle::new(
+                        inset(0.04),
+                        RED.stroke_width(5),
+                    )))?;
+                }
+                if inner {
+                    let d = if outer { 0.11 } else { 0.04 };
+                    chart.draw_series(std::iter::once(Rectangle::new(
+                        inset(d),
+                        BLACK.stroke_width(5),
+                    )))?;
+                }
+                // Black text on the light end of the ramp, white on the dark end.
+                let ink = if luminance(fill) > 0.45 { BLACK } else { WHITE };
+                let centre = chart.backend_coord(&(x0 + 0.5, y0 + 0.5));
+                let lines: Vec<&str> = cell.label.lines().collect();
+                for (i, line) in lines.iter().enumerate() {
+                    // The first line (the value) larger than the rest.
+                    let size = if i == 0 { CELL_TEXT } else { CELL_TEXT - 3 };
+                    let offset = (2 * i as i32 + 1 - lines.len() as i32) * CELL_LINE / 2;
                     upper.draw_text(
                         line,
-                        &text(13).pos(Pos::new(HPos::Center, VPos::Center)),
+                        &text(size).color(&ink).pos(Pos::new(HPos::Center, VPos::Center)),
                         (
                             centre.0 - upper.get_base_pixel().0,
-                            centre.1 - upper.get_base_pixel().1 - 8 + 16 * i as i32,
+                            centre.1 - upper.get_base_pixel().1 + offset,
                         ),
                     )?;
                 }
@@ -167,11 +210,11 @@ impl HeatMap {
         let style = text(14).pos(Pos::new(HPos::Right, VPos::Center));
         strip.draw_text(&format!("{lo:.2}"), &style, (x0 - 6, 16))?;
         let style = text(14).pos(Pos::new(HPos::Left, VPos::Center));
-        strip.draw_text(
-            &format!("{hi:.2}   {}; red outline: some episodes fail", self.scale_label),
-            &style,
-            (x0 + span + 6, 16),
-        )?;
+        strip.draw_text(&format!("{hi:.2}   {}", self.scale_label), &style, (x0 + span + 6, 16))?;
+        if !self.outline_legend.is_empty() {
+            let style = text(16).pos(Pos::new(HPos::Center, VPos::Center));
+            strip.draw_text(&self.outline_legend, &style, (w as i32 / 2, 40))?;
+        }
         Ok(())
     }
 }

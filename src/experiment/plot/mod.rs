@@ -18,7 +18,7 @@ mod chart;
 mod heat;
 
 pub use chart::{FONT_FAMILY, figure_paths, register_fonts};
-pub use heat::{HeatCell, HeatMap, HeatPanel, heat_map_figure};
+pub use heat::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
 
 use crate::error::Result;
 use crate::experiment::plot::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};

@@ -362,6 +362,7 @@ mod tests {
         if matches!(method, "sarsa" | "ddpg") {
             rows[0].seeds = MIN_VERDICT_SEEDS;
             rows[0].episodes = MIN_VERDICT_SEEDS * 100;
+            rows[0].ci_over = "seeds".into();
         }
         for (l, s) in ["0-5", "5-10", "10-15"].iter().zip(tilt) {
             rows.push(row(method, "tilt", l, s));
@@ -436,5 +437,29 @@ mod tests {
         std::fs::write(&path, to_csv(&bad, &path).unwrap()).unwrap();
         let e = read_csv(&path).unwrap_err().to_string();
         assert!(e.contains("tilt_20_30") && e.contains(ROBUSTNESS_CSV), "{e}");
+    }
+
+    #[test]
+    fn the_reader_refuses_values_no_table_holds() {
+        let path = Path::new("robustness.csv");
+        let rows = table("fuzzy", 0.9, [0.9, 0.8, 0.5], [0.9, 0.9, 0.7]);
+        let good = to_csv(&rows, path).unwrap();
+        assert_eq!(parse_csv(&good, path).unwrap(), rows);
+        let text = String::from_utf8(good).unwrap();
+        let first = text.lines().nth(1).unwrap().to_string();
+        for (bad, needle) in [
+            (first.replace(",0.9,10.0,", ",NaN,10.0,"), "row 1: field `success_rate` is NaN"),
+            (first.replace(",0.9,10.0,", ",1.5,10.0,"), "row 1: success_rate and its interval"),
+            (first.replace(",1,100,", ",0,100,"), "row 1: 0 seeds and 100 episodes"),
+            (first.replace(",episodes", ",seeds"), "row 1: field `ci_over` is `seeds`"),
+        ] {
+            assert_ne!(bad, first, "{needle}: the edit did not apply");
+            let edited = text.replacen(&first, &bad, 1);
+            let e = parse_csv(edited.as_bytes(), path).unwrap_err().to_string();
+            assert!(e.starts_with("robustness.csv: ") && e.contains(needle), "{e}");
+        }
+        let twice = format!("{text}{first}\n");
+        let e = parse_csv(twice.as_bytes(), path).unwrap_err().to_string();
+        assert!(e.contains("row 8: fuzzy training appears twice"), "{e}");
     }
 }
