@@ -488,6 +488,22 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
         pegrl::experiment::sweep::read_held_out(&sweep_dir.join("held_out.csv"), &rows).unwrap();
     assert_eq!(held.episodes, episodes.len());
     assert_eq!((held.mean_reward, held.mean_steps), (reward, steps), "other start poses");
+    // table3.csv: the saved policy's evaluation and the constants' held-out scores in the
+    // policy_* columns, side by side; no training figure for a constant.
+    let csv_text = report::table3(&opts.out).unwrap().to_csv();
+    let mut reader = csv::Reader::from_reader(csv_text.as_bytes());
+    let rows3: Vec<BTreeMap<String, String>> = reader.deserialize().map(|r| r.unwrap()).collect();
+    let sarsa = rows3.iter().find(|r| r["source"] == "ours" && r["experiment"] == "sarsa").unwrap();
+    assert_eq!(sarsa["policy_reward"].parse::<f64>().unwrap(), reward);
+    assert_eq!(sarsa["policy_steps"].parse::<f64>().unwrap(), steps);
+    let best = rows3.iter().find(|r| r["source"] == "sweep").unwrap();
+    assert_eq!(best["policy_reward"].parse::<f64>().unwrap(), held.mean_reward);
+    assert_eq!(best["policy_steps"].parse::<f64>().unwrap(), held.mean_steps);
+    assert_eq!(best["policy_success"].parse::<f64>().unwrap(), held.success_rate);
+    for training in ["success_rate", "steps_after_convergence", "reward_after_convergence"] {
+        assert_eq!(best[training], "", "{training} of a constant: {best:?}");
+    }
+    assert!(best["note"].contains("selection starts (seed 2000000"), "{}", best["note"]);
 
     let bound = |metric: &str, min: f64| {
         format!("seeds = 1\n[[bound]]\nmetric = \"{metric}\"\nmin = {min}\nwhy = \"test\"\n")

@@ -21,7 +21,7 @@ fn csv_num(x: Option<f64>) -> String {
 }
 
 /// Column names of `table3.csv`.
-pub const TABLE3_CSV_HEADER: [&str; 28] = [
+pub const TABLE3_CSV_HEADER: [&str; 34] = [
     "source",
     "method",
     "experiment",
@@ -47,6 +47,12 @@ pub const TABLE3_CSV_HEADER: [&str; 28] = [
     "policy_success",
     "policy_success_lo",
     "policy_success_hi",
+    "policy_steps",
+    "policy_steps_lo",
+    "policy_steps_hi",
+    "policy_reward",
+    "policy_reward_lo",
+    "policy_reward_hi",
     "evaluated_seeds",
     "note",
     "seed_list",
@@ -76,6 +82,8 @@ fn our_row(r: &OurRow) -> Vec<String> {
     row.extend(estimate(&r.success_after_convergence));
     row.extend(estimate(&r.reward_after_convergence));
     row.extend(estimate(&r.policy_success));
+    row.extend(estimate(&r.policy_steps));
+    row.extend(estimate(&r.policy_reward));
     row.push(r.evaluated_seeds.to_string());
     row.push(if r.experiment.learns() { String::new() } else { "no learning".into() });
     let seeds: Vec<String> = r.seed_list.iter().map(u64::to_string).collect();
@@ -84,21 +92,38 @@ fn our_row(r: &OurRow) -> Vec<String> {
 }
 
 /// A best constant of the sweep named `name` (`source` = `sweep`), at the clearance of our
-/// rows.
-fn sweep_row(name: &str, r: &SweepRow, clearance_mm: f64) -> Vec<String> {
+/// rows. `held` is its score on the held-out evaluation starts, the start poses of every
+/// saved policy's `eval/`: it fills the `policy_*` columns, beside the saved policies', and
+/// the training columns stay empty (a constant is not trained). `selected` is its score on
+/// the selection starts it was chosen on, of `selection_seed`, named in the note.
+fn sweep_row(
+    name: &str,
+    held: &SweepRow,
+    selected: &SweepRow,
+    selection_seed: Option<u64>,
+    clearance_mm: f64,
+) -> Vec<String> {
     let mut row = vec!["sweep".to_string(), name.to_string(), "constant".to_string()];
     row.push(csv_num(Some(clearance_mm)));
-    row.extend(std::iter::repeat_n(String::new(), 6));
+    // seeds … reward_after_convergence_hi: training figures, which a constant has none of.
+    row.extend(std::iter::repeat_n(String::new(), 18));
     let one = |x: f64| [csv_num(Some(x)), String::new(), String::new()];
-    row.extend(one(r.mean_steps));
-    row.extend(one(r.success_rate));
-    row.extend(one(f64::NAN));
-    row.extend(one(r.mean_reward));
-    row.extend(one(f64::NAN));
+    row.extend(one(held.success_rate));
+    row.extend(one(held.mean_steps));
+    row.extend(one(held.mean_reward));
     row.push(String::new());
+    let seed = selection_seed.map_or("unknown".to_string(), |s| s.to_string());
     row.push(format!(
-        "constant [{}; {}; {}] on the held-out starts, {} episodes",
-        r.k1, r.k2, r.k3, r.episodes
+        "constant [{}; {}; {}] chosen on the selection starts (seed {seed}; {} episodes; mean \
+         reward {}, success {}), policy_* columns on the held-out evaluation starts ({} \
+         episodes)",
+        held.k1,
+        held.k2,
+        held.k3,
+        selected.episodes,
+        selected.mean_reward,
+        selected.success_rate,
+        held.episodes
     ));
     row.push(String::new());
     row
@@ -132,7 +157,8 @@ fn paper_row(p: &PaperRow) -> Vec<String> {
         row.extend(range(p.success));
     }
     row.extend([csv_num(p.reward), String::new(), String::new()]);
-    row.extend(range(None));
+    // policy_success, policy_steps, policy_reward: the paper evaluates no saved policy apart.
+    row.extend(std::iter::repeat_n(String::new(), 9));
     row.push(String::new());
     row.push(p.note.to_string());
     row.push(String::new());
@@ -140,22 +166,29 @@ fn paper_row(p: &PaperRow) -> Vec<String> {
 }
 
 impl Table3 {
-    /// The table as CSV, columns [`TABLE3_CSV_HEADER`]: our rows (`source` = `ours`) then the
-    /// paper's (`paper`, or `reference` for \[13\] and \[15\]). Numbers in Rust's shortest
-    /// round-trip form, `inf` for an infinite episode count, empty where there is none; for
-    /// the paper's rows the `_lo`/`_hi` columns hold a reported range, not an interval.
+    /// The table as CSV, columns [`TABLE3_CSV_HEADER`]: our rows (`source` = `ours`), the
+    /// sweep's two best constants (`sweep`: their held-out scores in the `policy_*` columns,
+    /// no training columns), then the paper's (`paper`, or `reference` for \[13\] and
+    /// \[15\]). Numbers in Rust's shortest round-trip form, `inf` for an infinite episode
+    /// count, empty where there is none; for the paper's rows the `_lo`/`_hi` columns hold a
+    /// reported range, not an interval.
     pub fn to_csv(&self) -> String {
         let mut rows: Vec<Vec<String>> = self.ours.iter().map(our_row).collect();
         if let Some(b) = &self.baseline {
             let clearance = self.ours.first().map_or(f64::NAN, |o| o.clearance_mm);
+            let [selected, selected_uniform] = &b.selected;
             rows.push(sweep_row(
                 "Best constant admittance (ours, chosen out of sample)",
                 &b.best,
+                selected,
+                b.seed(),
                 clearance,
             ));
             rows.push(sweep_row(
                 "Best single-stiffness constant (ours, chosen out of sample)",
                 &b.best_uniform,
+                selected_uniform,
+                b.seed(),
                 clearance,
             ));
         }
