@@ -552,7 +552,7 @@ enum Found {
 
 /// What `dir` holds, against the sweep of `cfg` over the constants `cells`.
 fn found(dir: &Path, cfg: &ExperimentConfig, cells: &[[f64; 3]]) -> Found {
-    let owned = std::fs::read_dir(dir).map_or(false, |entries| {
+    let owned = std::fs::read_dir(dir).is_ok_and(|entries| {
         entries.flatten().any(|e| FolderKind::Sweep.owns(&e.file_name().to_string_lossy()))
     });
     if !owned {
