@@ -791,3 +791,41 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("sweep") && e.contains("physics"), "{e}");
 }
+
+/// A reproduction interrupted in its sweep resumes it from the constants it finished (the
+/// rows in `sweep/sweep.partial.csv`), runs only the others, and ends with the sweep an
+/// uninterrupted reproduction writes, byte for byte.
+#[test]
+fn a_reproduction_resumes_its_interrupted_sweep_constant_by_constant() {
+    let a = tempfile::tempdir().unwrap();
+    let mut opts = tiny(a.path());
+    opts.seeds = 1;
+    opts.experiments = vec![ExperimentKind::Constant];
+    opts.sweep_grid = Some(vec![1.0, 2.0]);
+    reproduce_all(&opts).unwrap();
+    let sweep = a.path().join(files::SWEEP_DIR);
+    let whole = tree(&sweep);
+    let rows = pegrl::experiment::sweep::read_csv(&sweep.join(files::SWEEP_CSV)).unwrap();
+    // What a reproduction killed after three of its eight constants leaves in sweep/.
+    for name in std::fs::read_dir(&sweep).unwrap().flatten().map(|e| e.path()) {
+        if !name.ends_with(files::CONFIG) {
+            std::fs::remove_file(name).unwrap();
+        }
+    }
+    let partial = sweep.join("sweep.partial.csv");
+    let done = [rows[7].clone(), rows[1].clone(), rows[4].clone()];
+    std::fs::write(&partial, pegrl::experiment::sweep::to_csv(&done, &partial).unwrap()).unwrap();
+    let calls = Calls(Mutex::new(Vec::new()));
+    let outcome = pegrl::workflow::reproduce(&opts, false, &calls).unwrap();
+    assert!(outcome.summary.swept && outcome.summary.ran == 0);
+    let calls = calls.0.into_inner().unwrap();
+    // One job (finished, skipped) and the five constants left: progress counts those.
+    assert_eq!(calls.first(), Some(&(1, 6)), "{calls:?}");
+    assert_eq!(calls.last(), Some(&(6, 6)), "{calls:?}");
+    assert_eq!(calls.len(), 6, "{calls:?}");
+    let resumed = tree(&sweep);
+    assert_eq!(resumed.keys().collect::<Vec<_>>(), whole.keys().collect::<Vec<_>>());
+    for (path, bytes) in &whole {
+        assert!(resumed[path] == *bytes, "{} differs", path.display());
+    }
+}

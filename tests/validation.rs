@@ -365,6 +365,12 @@ fn the_sweep_reader_wants_each_cell_of_the_grid_once() {
     std::fs::write(&path, format!("{header}{twice}")).unwrap();
     let e = sweep::read_csv(&path).unwrap_err().to_string();
     assert!(e.contains("row 8: the cell (1, 1, 1) appears twice"), "{e}");
+    // Eight rows, each once, but one with a K3 that no row has as K1: not the cube.
+    let mut off: String = cells[..7].iter().map(|&k| row(k, 0.5)).collect();
+    off.push_str(&row([2.0, 2.0, 3.0], 0.5));
+    std::fs::write(&path, format!("{header}{off}")).unwrap();
+    let e = sweep::read_csv(&path).unwrap_err().to_string();
+    assert!(e.contains("row 8: K2 or K3 is not a K1 value of the grid [1.0, 2.0]"), "{e}");
     let mut odd: String = cells[..7].iter().map(|&k| row(k, 0.5)).collect();
     odd.push_str(&row(cells[7], 1.5));
     std::fs::write(&path, format!("{header}{odd}")).unwrap();
