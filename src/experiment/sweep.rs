@@ -519,11 +519,13 @@ impl SweepOptions {
         Ok((out, run))
     }
 
-    /// How many constants of this sweep its folder already holds finished
-    /// ([`finished_cells`]): those a run would not run again.
+    /// How many constants of this sweep its folder already holds finished, which [`run`]
+    /// will not run again ([`finished_cells`]).
+    ///
+    /// [`run`]: SweepOptions::run
     pub fn finished_cells(&self) -> Result<usize> {
         let (cfg, grid) = self.resolve()?;
-        Ok(finished_cells(&self.out_dir(), &cfg, &grid))
+        Ok(finished_cells(&self.out_dir(), &cfg, &grid, self.replace))
     }
 }
 
@@ -708,18 +710,23 @@ pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool 
     matches!(found(dir, cfg, &cells(grid)), Found::Same(_))
 }
 
-/// How many of the constants of the sweep of `cfg` over `grid` in `dir` are finished: all
-/// of them for a finished sweep of the same configuration and grid, those an interrupted
-/// sweep of the same configuration finished, else none.
-pub fn finished_cells(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> usize {
-    finished_of(dir, cfg, &cells(grid))
+/// How many of the constants of the sweep of `cfg` over `grid` in `dir` [`run_sweep`] (with
+/// `replace`) will not run again: those an interrupted sweep of the same configuration
+/// finished, all of them for this finished sweep unless `replace`, else none.
+pub fn finished_cells(dir: &Path, cfg: &ExperimentConfig, grid: &[f64], replace: bool) -> usize {
+    match found(dir, cfg, &cells(grid)) {
+        Found::Same(rows) if !replace => rows.len(),
+        Found::Resumable(rows) => rows.len(),
+        Found::Nothing | Found::Same(_) | Found::Other(_) => 0,
+    }
 }
 
-/// [`finished_cells`] of the constants `cells` (a shard's part).
+/// How many of the constants `cells` (a shard's part) an interrupted part of the sweep of
+/// `cfg` in `dir` finished.
 pub(crate) fn finished_of(dir: &Path, cfg: &ExperimentConfig, cells: &[[f64; 3]]) -> usize {
     match found(dir, cfg, cells) {
-        Found::Same(rows) | Found::Resumable(rows) => rows.len(),
-        Found::Nothing | Found::Other(_) => 0,
+        Found::Resumable(rows) => rows.len(),
+        Found::Nothing | Found::Same(_) | Found::Other(_) => 0,
     }
 }
 
@@ -1022,7 +1029,7 @@ mod tests {
         let partial = cut.join(SWEEP_PARTIAL);
         let finished = [run.rows[5].clone(), run.rows[0].clone(), run.rows[2].clone()];
         std::fs::write(&partial, to_csv(&finished, &partial).unwrap()).unwrap();
-        assert_eq!(finished_cells(&cut, &cfg, &grid), 3);
+        assert_eq!(finished_cells(&cut, &cfg, &grid, false), 3);
         let ran = std::sync::atomic::AtomicUsize::new(0);
         let tick = || {
             ran.fetch_add(1, std::sync::atomic::Ordering::SeqCst);

@@ -30,9 +30,9 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
     };
     let (_, grid) = opts.resolve()?;
     let total = grid.len().pow(3);
-    // Without --force a finished or interrupted sweep of the same configuration is kept,
-    // so the bar counts only the constants left to run.
-    let found = if opts.replace { 0 } else { opts.finished_cells()? };
+    // An interrupted sweep of the same configuration resumes (and a finished one is kept
+    // without --force): the bar counts only the constants left to run.
+    let found = opts.finished_cells()?;
     let bar = Progress::new((total - found) as u64, "sweep");
     let started = std::time::Instant::now();
     let (out, run) = opts.run(&|| bar.inc())?;

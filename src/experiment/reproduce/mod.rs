@@ -188,7 +188,7 @@ fn sweep_todo(opts: &ReproduceOptions, cfg: &ExperimentConfig, grid: &[f64]) -> 
     match opts.shard {
         None => {
             let dir = opts.out.join(SWEEP_DIR);
-            let left = grid.len().pow(3) - sweep::finished_cells(&dir, cfg, grid);
+            let left = grid.len().pow(3) - sweep::finished_cells(&dir, cfg, grid, true);
             (!sweep::sweep_finished(&dir, cfg, grid)).then_some(left)
         }
         Some(shard) => {
