@@ -376,6 +376,12 @@ fn the_sweep_reader_wants_each_cell_of_the_grid_once() {
     std::fs::write(&path, format!("{header}{twice}")).unwrap();
     let e = sweep::read_csv(&path).unwrap_err().to_string();
     assert!(e.contains("row 8: the cell (1, 1, 1) appears twice"), "{e}");
+    // Eight rows, each once, but one with a K3 that no row has as K1: not the cube.
+    let mut off: String = cells[..7].iter().map(|&k| row(k, 0.5)).collect();
+    off.push_str(&row([2.0, 2.0, 3.0], 0.5));
+    std::fs::write(&path, format!("{header}{off}")).unwrap();
+    let e = sweep::read_csv(&path).unwrap_err().to_string();
+    assert!(e.contains("row 8: K2 or K3 is not a K1 value of the grid [1.0, 2.0]"), "{e}");
     let mut odd: String = cells[..7].iter().map(|&k| row(k, 0.5)).collect();
     odd.push_str(&row(cells[7], 1.5));
     std::fs::write(&path, format!("{header}{odd}")).unwrap();
@@ -436,6 +442,24 @@ fn the_fuzz_corpora_replay_without_a_panic() {
     for (_, bytes) in corpus("steps_csv") {
         let _ = pegrl::experiment::parse_steps(&bytes, p);
     }
+    let mut sweeps = 0;
+    for (_, bytes) in corpus("sweep_csv") {
+        use pegrl::experiment::sweep;
+        if let Ok(rows) = sweep::parse_csv(&bytes, p) {
+            sweeps += 1;
+            let _ = (sweep::heat_map(&rows), sweep::best(&rows), sweep::best_uniform(&rows));
+        }
+    }
+    assert!(sweeps > 0, "no sweep_csv corpus file is a sweep: the corpus lost its seeds");
+    let mut tables = 0;
+    for (_, bytes) in corpus("robustness_csv") {
+        use pegrl::report::robustness;
+        if let Ok(rows) = robustness::parse_csv(&bytes, p) {
+            tables += 1;
+            let _ = (robustness::claims(&rows), robustness::markdown(&rows, None, &[]));
+        }
+    }
+    assert!(tables > 0, "no robustness_csv corpus file is a table: the corpus lost its seeds");
 }
 
 /// Every weight and bias of `value` (an actor file's JSON) set to ±`v`, alternating.
