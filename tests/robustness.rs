@@ -183,11 +183,20 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
     let mine = redone.join(".notes.tmp-mine");
     std::fs::write(&stale, "half").unwrap();
     std::fs::write(&mine, "mine").unwrap();
+    // The user's file is refused, by name, as in every folder pegrl writes: the evaluation
+    // it would replace is built beside it and swapped in, which would carry the file away.
+    let before = std::fs::read(redone.join("episodes.csv")).unwrap();
+    let refused = fails(
+        pegrl(tmp.path(), &["robustness", s(&dir), "--episodes", "3"]),
+        "a redo beside a user's file",
+    );
+    assert!(refused.contains(".notes.tmp-mine") && refused.contains("never removes"), "{refused}");
+    assert_eq!(read(&mine), "mine", "a user's file was removed");
+    assert_eq!(std::fs::read(redone.join("episodes.csv")).unwrap(), before);
+    std::fs::remove_file(&mine).unwrap();
     let redo = robustness(tmp.path(), &dir);
     assert!(redo.contains("(12 run now)"), "only SARSA's 12 distinct conditions: {redo}");
     assert!(!stale.exists(), "a stale temporary file survived the redo");
-    assert_eq!(read(&mine), "mine", "a user's file was removed");
-    std::fs::remove_file(&mine).unwrap();
 
     // An evaluation folder whose files fail its manifest is evaluated again.
     let edited = eval_dir(&dir, "friction_0.2", "fuzzy").join("episodes.csv");

@@ -62,6 +62,21 @@ fn claim_with(
     }
 }
 
+/// Refuse `dir` if it holds files pegrl does not write in a `kind` folder, as [`claim`]
+/// does, touching nothing: for a command that checks every folder it will write before
+/// writing any. A missing folder holds none.
+pub fn refuse_foreign(dir: &Path, kind: FolderKind) -> Result<()> {
+    if !dir.is_dir() {
+        return Ok(());
+    }
+    let (mut owned, mut foreign) = (Vec::new(), Vec::new());
+    classify(dir, kind, &mut owned, &mut foreign)?;
+    match foreign.is_empty() {
+        true => Ok(()),
+        false => Err(foreign_files(dir, kind, &foreign)),
+    }
+}
+
 /// A folder claimed by [`claim_beside`]: the new folder is written into [`Claimed::dir`]
 /// and put in place by [`Claimed::commit`] once it is whole. Until then the folder it
 /// replaces is untouched, so a run that fails, panics or is interrupted loses nothing;
@@ -176,35 +191,39 @@ fn check_claim(
         _ => false,
     };
     if !foreign.is_empty() {
-        // The first few names say enough; a folder such as /proc has thousands.
-        const SHOWN: usize = 5;
-        let names: Vec<String> =
-            foreign.iter().take(SHOWN).map(|p| p.display().to_string()).collect();
-        let more = match foreign.len().saturating_sub(SHOWN) {
-            0 => String::new(),
-            n => format!(" and {n} more"),
-        };
-        let what = kind.what();
-        let article = if what.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
-        return Err(Error::refused(
-            format!(
-                "{} holds {} that pegrl does not write in {article} {what} folder: {}{more}; \
-                 pegrl never removes or overwrites them: move them, or choose another folder",
-                dir.display(),
-                if foreign.len() == 1 {
-                    "a file".to_string()
-                } else {
-                    format!("{} files", foreign.len())
-                },
-                names.join(", ")
-            ),
-            None,
-        ));
+        return Err(foreign_files(dir, kind, &foreign));
     }
     if !owned.is_empty() && !replace && !same_evaluation {
         return Err(occupied(dir, kind, &owned));
     }
     Ok(Some(owned))
+}
+
+/// The refusal of `dir`, a `kind` folder holding the files of others `foreign`.
+fn foreign_files(dir: &Path, kind: FolderKind, foreign: &[PathBuf]) -> Error {
+    // The first few names say enough; a folder such as /proc has thousands.
+    const SHOWN: usize = 5;
+    let names: Vec<String> = foreign.iter().take(SHOWN).map(|p| p.display().to_string()).collect();
+    let more = match foreign.len().saturating_sub(SHOWN) {
+        0 => String::new(),
+        n => format!(" and {n} more"),
+    };
+    let what = kind.what();
+    let article = if what.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
+    Error::refused(
+        format!(
+            "{} holds {} that pegrl does not write in {article} {what} folder: {}{more}; \
+             pegrl never removes or overwrites them: move them, or choose another folder",
+            dir.display(),
+            if foreign.len() == 1 {
+                "a file".to_string()
+            } else {
+                format!("{} files", foreign.len())
+            },
+            names.join(", ")
+        ),
+        None,
+    )
 }
 
 /// The refusal of a folder that holds a folder of `kind` (its files `owned`).

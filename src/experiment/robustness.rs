@@ -665,6 +665,11 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
     let ran = AtomicUsize::new(0);
     let dir_of = |w: &Work| subjects[w.subject].dir(&out, &CONDITIONS[w.condition]);
     let finished = |w: &Work| evaluation_finished(&dir_of(w), &w.config, &subjects[w.subject]);
+    // Files of others in a folder to redo stop the pass before any evaluation runs, not
+    // half-way through it.
+    for w in work.iter().filter(|w| !finished(w)) {
+        crate::experiment::claim::refuse_foreign(&dir_of(w), FolderKind::Evaluation)?;
+    }
     let unique: Vec<Option<Vec<EpisodeRecord>>> = work
         .par_iter()
         .map(|w| {

@@ -19,12 +19,12 @@
 
 use crate::env::Outcome;
 use crate::error::{Error, Result};
+use crate::experiment::claim::claim_beside;
 use crate::experiment::config::{
     EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED,
 };
 use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
-use crate::experiment::claim::claim_beside;
 use crate::experiment::layout::{
     CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
 };
