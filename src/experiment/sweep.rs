@@ -27,6 +27,7 @@ use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{
     CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
+    SWEEP_PARTIAL_DEPENDS,
 };
 use crate::experiment::manifest::{self, Depends, Trust};
 use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
@@ -618,6 +619,9 @@ fn unfinished(
     cells: &[[f64; 3]],
 ) -> std::result::Result<Vec<SweepRow>, String> {
     same_config(dir, cfg)?;
+    if dir.join(SWEEP_PARTIAL).is_file() {
+        same_partial_depends(dir)?;
+    }
     let rows = [SWEEP_PARTIAL, SWEEP_CSV]
         .into_iter()
         .map(|name| dir.join(name))
@@ -638,6 +642,46 @@ fn unfinished(
         seen.push(k);
     }
     Ok(rows)
+}
+
+/// What [`SWEEP_PARTIAL_DEPENDS`] records: the rows' machine and build.
+#[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialDepends {
+    pegrl: String,
+    depends: Depends,
+}
+
+impl PartialDepends {
+    fn current() -> Self {
+        PartialDepends { pegrl: env!("CARGO_PKG_VERSION").to_string(), depends: Depends::current() }
+    }
+}
+
+/// The text of [`SWEEP_PARTIAL_DEPENDS`] this build writes on this machine: what a partial
+/// sweep's rows must have been computed under to be resumed.
+pub fn partial_depends_text() -> Result<String> {
+    toml::to_string(&PartialDepends::current())
+        .map_err(|e| Error::format(SWEEP_PARTIAL_DEPENDS, e.to_string()))
+}
+
+/// `Ok` when the partial rows of `dir` were computed by this build on a machine of this
+/// dependency set; else why they cannot be resumed.
+fn same_partial_depends(dir: &Path) -> std::result::Result<(), String> {
+    let path = dir.join(SWEEP_PARTIAL_DEPENDS);
+    let there: PartialDepends = std::fs::read_to_string(&path)
+        .map_err(|e| format!("{SWEEP_PARTIAL_DEPENDS}, which says what its rows ran on: {e}"))
+        .and_then(|t| {
+            toml::from_str(&t).map_err(|e| format!("{SWEEP_PARTIAL_DEPENDS}: {}", e.message()))
+        })?;
+    let now = PartialDepends::current();
+    if there == now {
+        return Ok(());
+    }
+    Err(format!(
+        "its rows ran under pegrl {} on {}; this is pegrl {} on {}",
+        there.pegrl, there.depends, now.pegrl, now.depends
+    ))
 }
 
 /// `Ok` when `dir`'s `config.toml` is `cfg`; else what differs ("another configuration:
@@ -830,6 +874,7 @@ fn resume_cells(
     // The configuration first: a partial file is resumed only under the configuration
     // written beside it.
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
+    write_atomic(&dir.join(SWEEP_PARTIAL_DEPENDS), partial_depends_text()?.as_bytes())?;
     let partial = dir.join(SWEEP_PARTIAL);
     write_atomic(&partial, &to_csv(&done, &partial)?)?;
     let todo: Vec<[f64; 3]> =
@@ -856,9 +901,11 @@ fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], whole: bo
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
     let csv_path = dir.join(SWEEP_CSV);
     write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
-    let partial = dir.join(SWEEP_PARTIAL);
-    if partial.exists() {
-        std::fs::remove_file(&partial).map_err(|e| Error::io(&partial, e))?;
+    for name in [SWEEP_PARTIAL, SWEEP_PARTIAL_DEPENDS] {
+        let partial = dir.join(name);
+        if partial.exists() {
+            std::fs::remove_file(&partial).map_err(|e| Error::io(&partial, e))?;
+        }
     }
     if whole {
         heat_map_figure(&heat_map(rows), &dir.join(SWEEP_FIGURE))?;
@@ -1039,6 +1086,17 @@ mod tests {
         let partial = cut.join(SWEEP_PARTIAL);
         let finished = [run.rows[5].clone(), run.rows[0].clone(), run.rows[2].clone()];
         std::fs::write(&partial, to_csv(&finished, &partial).unwrap()).unwrap();
+        // Rows without the record of the build and machine they ran on, or of another
+        // build, are never mixed with this one's.
+        let e = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran")).unwrap_err().to_string();
+        assert!(e.contains("cannot be resumed") && e.contains(SWEEP_PARTIAL_DEPENDS), "{e}");
+        let depends = cut.join(SWEEP_PARTIAL_DEPENDS);
+        let mut other = PartialDepends::current();
+        other.pegrl = "0.0.1".into();
+        std::fs::write(&depends, toml::to_string(&other).unwrap()).unwrap();
+        let e = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran")).unwrap_err().to_string();
+        assert!(e.contains("its rows ran under pegrl 0.0.1"), "{e}");
+        std::fs::write(&depends, toml::to_string(&PartialDepends::current()).unwrap()).unwrap();
         assert_eq!(finished_cells(&cut, &cfg, &grid, false), 3);
         let ran = std::sync::atomic::AtomicUsize::new(0);
         let tick = || {
@@ -1047,7 +1105,7 @@ mod tests {
         let resumed = run_sweep(&cut, &cfg, &grid, false, &tick).unwrap();
         assert_eq!(ran.into_inner(), 5, "the three finished constants are not run again");
         assert_eq!(resumed.resumed, 3);
-        assert!(!cut.join(SWEEP_PARTIAL).exists());
+        assert!(!cut.join(SWEEP_PARTIAL).exists() && !depends.exists());
         assert_eq!(bytes(&cut), bytes(&whole), "every file, DONE included, as if never cut");
         // Into the finished folder again: nothing runs, nothing is written.
         let again = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran a constant")).unwrap();

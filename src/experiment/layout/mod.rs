@@ -57,6 +57,10 @@ pub const HELD_OUT_CSV: &str = "held_out.csv";
 /// finishes and removed once `sweep.csv` is whole: what an interrupted sweep resumes from
 /// ([`crate::experiment::sweep::run_sweep`]).
 pub const SWEEP_PARTIAL: &str = "sweep.partial.csv";
+/// What the rows of [`SWEEP_PARTIAL`] depend on besides the configuration (the machine's
+/// `Depends` and the pegrl version), written before the first row: rows of another
+/// machine or build are never resumed and mixed with this one's.
+pub const SWEEP_PARTIAL_DEPENDS: &str = "sweep.partial.toml";
 /// Stem of the sweep's heat map (`sweep.png`, `sweep.svg`).
 pub const SWEEP_FIGURE: &str = "sweep";
 
@@ -202,6 +206,7 @@ impl FolderKind {
                     CONFIG.into(),
                     SWEEP_CSV.into(),
                     SWEEP_PARTIAL.into(),
+                    SWEEP_PARTIAL_DEPENDS.into(),
                     HELD_OUT_CSV.into(),
                 ];
                 names.extend(figure_files(SWEEP_FIGURE));
