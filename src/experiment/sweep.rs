@@ -840,24 +840,13 @@ pub fn run_sweep(
     Ok(SweepRun { rows, resumed, already_finished: false })
 }
 
-/// Refuse `dir` when it holds anything pegrl does not write in a sweep folder, as
-/// [`crate::experiment::claim::claim`] does, without removing pegrl's own files (an
-/// interrupted sweep's rows are resumed from).
+/// Refuse `dir` when it holds anything pegrl does not write in a sweep folder
+/// ([`crate::experiment::claim::refuse_foreign`]), without removing pegrl's own files (an
+/// interrupted sweep's rows are resumed from); then remove killed processes' temporaries.
 fn refuse_foreign(dir: &Path) -> Result<()> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let foreign = entries.flatten().any(|e| {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let is_file = e.file_type().is_ok_and(|t| t.is_file());
-        !(is_file && (FolderKind::Sweep.owns(&name) || crate::io::temp_file_pid(&name).is_some()))
-    });
-    match foreign {
-        // The claim names the foreign files; without `replace` it removes nothing.
-        true => crate::experiment::claim::claim(dir, FolderKind::Sweep, false, None),
-        false => {
-            crate::io::remove_stale_temporaries(dir);
-            Ok(())
-        }
-    }
+    crate::experiment::claim::refuse_foreign(dir, FolderKind::Sweep)?;
+    crate::io::remove_stale_temporaries(dir);
+    Ok(())
 }
 
 /// The rows of the constants `cells` of the sweep of `cfg` in `dir`, in that order: `done`
