@@ -99,6 +99,26 @@ fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothi
 }
 
 /// The hidden entries of `dir` (pegrl's staging folders and temporary files among them).
+/// `pegrl args…` started with stdout and stderr discarded and held at `hold` (`<point>:<n>`,
+/// `PEGRL_TEST_HOLD`), returned once it is held there: the marker file exists. The wait has
+/// no deadline of its own: a command that never reaches the point ends (its exit is a
+/// failure), or hangs the test, and neither depends on how fast the machine is.
+fn held_at(cwd: &Path, args: &[&str], hold: &str, marker: &Path) -> std::process::Child {
+    let mut child = cli_support::pegrl_cmd(cwd, args)
+        .env("PEGRL_TEST_HOLD", format!("{hold}:{}", marker.display()))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    while !marker.exists() {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("{args:?} ended ({status:?}) before it reached the hold point {hold}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child
+}
+
 fn hidden(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)
         .unwrap()
@@ -114,21 +134,17 @@ fn an_interrupted_force_loses_nothing_of_the_run_it_was_replacing() {
     ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
     ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]), "eval into r/eval");
     let before = tree(&r);
-    // A long replacement, interrupted (SIGINT, as Ctrl-C) once it has begun writing.
-    let mut child = cli_support::pegrl_cmd(
+    // The replacement, interrupted (SIGINT, as Ctrl-C) with its work done and written, just
+    // before it is swapped in: the process is held there (PEGRL_TEST_HOLD), so the signal
+    // meets it at that point on any machine, however fast the run.
+    let marker = root.path().join("held");
+    let mut child = held_at(
         root.path(),
-        &["run", "sarsa", "--episodes", "5000", "--seed", "4", "--force", "--out", s(&r)],
-    )
-    .stdout(std::process::Stdio::null())
-    .stderr(std::process::Stdio::null())
-    .spawn()
-    .unwrap();
-    let start = std::time::Instant::now();
-    while hidden(root.path()).is_empty() && start.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+        &["run", "sarsa", "--episodes", "30", "--seed", "4", "--force", "--out", s(&r)],
+        "commit:1",
+        &marker,
+    );
     assert!(!hidden(root.path()).is_empty(), "the replacement is built beside the run");
-    std::thread::sleep(std::time::Duration::from_millis(300));
     let killed = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(killed.success());
     let status = child.wait().unwrap();
@@ -579,24 +595,21 @@ fn a_killed_sweep_resumes_constant_by_constant_to_the_same_bytes() {
 
     let cut = root.path().join("cut");
     let a = args(&cut);
-    let mut child =
-        cli_support::pegrl_cmd(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
+    // Held once its third constant is written (PEGRL_TEST_HOLD), then killed: exactly three
+    // finished, whatever the machine's speed.
+    let marker = root.path().join("held");
+    let mut child = held_at(
+        root.path(),
+        &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        "sweep-row:3",
+        &marker,
+    );
     let partial = cut.join("sweep.partial.csv");
     let rows = |p: &Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count().max(1) - 1);
-    let started = std::time::Instant::now();
-    while rows(&partial) < 3 {
-        assert!(started.elapsed().as_secs() < 120, "the sweep never finished 3 constants");
-        assert!(child.try_wait().unwrap().is_none(), "the sweep ended before it was killed");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
     child.kill().unwrap();
     child.wait().unwrap();
     let finished = rows(&partial);
-    assert!((3..8).contains(&finished), "{finished} constants finished when killed");
+    assert_eq!(finished, 3, "constants finished when killed");
     assert!(!cut.join("DONE").exists());
 
     let out = pegrl(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>());

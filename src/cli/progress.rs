@@ -268,13 +268,20 @@ mod tests {
 
     #[test]
     fn a_silent_stretch_of_work_still_gets_a_line_every_interval() {
+        // No update at all: a long first job. The test waits for the lines instead of
+        // counting them after a fixed sleep, so a slow or loaded machine only makes it wait
+        // longer; what it asserts (lines keep coming, never faster than one an interval, none
+        // after finish) no machine's speed can break.
         let every = Duration::from_millis(40);
+        let started = Instant::now();
         let progress = Progress::with_heartbeat(10, "t", false, every);
         let Shape::Plain(plain) = &progress.shape else { panic!("plain expected") };
-        // No update at all for ten intervals: a long first job.
-        std::thread::sleep(every * 10);
+        while plain.lock().unwrap().lines < 3 {
+            std::thread::sleep(every / 4);
+        }
         let lines = plain.lock().unwrap().lines;
-        assert!((3..=11).contains(&lines), "{lines} heartbeat lines in 10 intervals");
+        let intervals = started.elapsed().as_secs_f64() / every.as_secs_f64();
+        assert!(lines as f64 <= intervals, "{lines} heartbeat lines in {intervals:.1} intervals");
         progress.finish();
         let after = plain.lock().unwrap().lines;
         std::thread::sleep(every * 3);

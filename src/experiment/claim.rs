@@ -105,6 +105,7 @@ impl Claimed {
     /// left, with the old folder, under [`crate::io::replaced_name`]).
     pub fn commit(self) -> Result<()> {
         let Some(staging) = self.staging else { return Ok(()) };
+        crate::io::hold_point("commit");
         let kind = self.kind;
         swap_in(staging, &self.target, |old| {
             let mut owned = Vec::new();

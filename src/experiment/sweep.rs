@@ -873,6 +873,8 @@ fn resume_cells(
         let mut rows = finished.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         rows.push(row.clone());
         write_atomic(&partial, &to_csv(&rows, &partial)?)?;
+        // Held with the rows locked: no other worker writes a row while a test kills it.
+        crate::io::hold_point("sweep-row");
         drop(rows);
         progress();
         Ok(())
