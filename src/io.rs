@@ -198,6 +198,37 @@ pub fn remove_stale_temporaries(dir: &Path) -> usize {
     removed
 }
 
+/// The environment variable that holds a process at a named point, for tests that
+/// interrupt a command part-way: `<point>:<n>:<marker>` holds the process the `n`-th time it
+/// reaches `point` ([`hold_point`]). It then creates the file `marker` and waits there until
+/// it is killed, so that a test interrupts it at exactly that point whatever the machine's
+/// speed, instead of racing the work with a timer. Unset (always, outside tests), a hold
+/// point does nothing. docs/run-folders.md lists the points.
+pub(crate) const HOLD_VARIABLE: &str = "PEGRL_TEST_HOLD";
+
+/// A point at which a test may hold the process ([`HOLD_VARIABLE`]).
+pub(crate) fn hold_point(point: &str) {
+    static REACHED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let Some(spec) = std::env::var_os(HOLD_VARIABLE) else { return };
+    let spec = spec.to_string_lossy();
+    let mut parts = spec.splitn(3, ':');
+    let (Some(name), Some(n), Some(marker)) = (parts.next(), parts.next(), parts.next()) else {
+        return;
+    };
+    if name != point {
+        return;
+    }
+    let reached = REACHED.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+    if n.parse::<usize>().ok() != Some(reached) {
+        return;
+    }
+    // The marker says "held here"; what it holds does not matter.
+    let _ = std::fs::write(marker, std::process::id().to_string());
+    loop {
+        std::thread::sleep(std::time::Duration::from_secs(3600));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -248,36 +279,5 @@ mod tests {
         want.push(own);
         want.sort();
         assert_eq!(left, want);
-    }
-}
-
-/// The environment variable that holds a process at a named point, for tests that
-/// interrupt a command part-way: `<point>:<n>:<marker>` holds the process the `n`-th time it
-/// reaches `point` ([`hold_point`]). It then creates the file `marker` and waits there until
-/// it is killed, so that a test interrupts it at exactly that point whatever the machine's
-/// speed, instead of racing the work with a timer. Unset (always, outside tests), a hold
-/// point does nothing. docs/run-folders.md lists the points.
-pub(crate) const HOLD_VARIABLE: &str = "PEGRL_TEST_HOLD";
-
-/// A point at which a test may hold the process ([`HOLD_VARIABLE`]).
-pub(crate) fn hold_point(point: &str) {
-    static REACHED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let Some(spec) = std::env::var_os(HOLD_VARIABLE) else { return };
-    let spec = spec.to_string_lossy();
-    let mut parts = spec.splitn(3, ':');
-    let (Some(name), Some(n), Some(marker)) = (parts.next(), parts.next(), parts.next()) else {
-        return;
-    };
-    if name != point {
-        return;
-    }
-    let reached = REACHED.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-    if n.parse::<usize>().ok() != Some(reached) {
-        return;
-    }
-    // The marker says "held here"; what it holds does not matter.
-    let _ = std::fs::write(marker, std::process::id().to_string());
-    loop {
-        std::thread::sleep(std::time::Duration::from_secs(3600));
     }
 }
