@@ -40,10 +40,13 @@ use serde::{Deserialize, Serialize};
 
 mod closed_form;
 mod inner_loop;
+mod live;
 mod protocol;
 
 pub use inner_loop::CycleRecord;
-pub use protocol::{ContactSampling, ControlConfig, SettleConfig, StepEnd, StepReference};
+pub use protocol::{
+    ContactSampling, ControlConfig, SettleConfig, StepEnd, StepForce, StepReference,
+};
 
 /// The task: start distribution, success and failure (paper §3.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -296,6 +296,14 @@ impl AdmittanceAxis {
         self.x_hist[0] = self.x_hist[0].clamp(-limit, limit);
     }
 
+    /// Set the last displacement X(k−1) to `x`: the filter takes as its own the motion that
+    /// was executed when the robot could not follow its output (anti-windup against the
+    /// robot's speed and acceleration limits), so that it yields from where the peg is, not
+    /// from where a command that ran ahead of the robot would have taken it.
+    pub fn hold(&mut self, x: f64) {
+        self.x_hist[0] = x;
+    }
+
     /// Change the stiffness to `k` (must be positive and finite), recomputing A, B', C.
     /// The history is kept: the variable-stiffness learners switch K between adjustment
     /// steps without a jump in the filter state.
@@ -391,6 +399,11 @@ impl Admittance5 {
     /// [`AdmittanceAxis::saturate`] on the axis at index `i` (x, y, z, rx, ry).
     pub fn saturate(&mut self, i: usize, limit: f64) {
         self.axes[i].saturate(limit);
+    }
+
+    /// [`AdmittanceAxis::hold`] on the axis at index `i` (x, y, z, rx, ry).
+    pub fn hold(&mut self, i: usize, x: f64) {
+        self.axes[i].hold(x);
     }
 
     /// Forget the history of every axis.

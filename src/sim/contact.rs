@@ -115,10 +115,12 @@ pub struct ContactPoint {
     pub penetration_mm: f64,
     /// Index of the hole part touched (a wall stave, or the floor).
     pub part: usize,
-    /// Share of the pair's contact stiffness carried by this point: 1 / (active points of
-    /// its manifold). parry approximates a cap by a square, so a flat face pressed on the
-    /// floor reports five points; without sharing, that face would be five times stiffer
-    /// than a corner and the loop would leave its stability limit (k_env·T < B).
+    /// Share of its region's contact stiffness carried by this point: a region (the points
+    /// on one part, or on wall staves next to each other) presses with k_env times its
+    /// deepest penetration, shared in proportion to the points' penetrations, so
+    /// weight = δ_max / |Σ δ·n| over the region (`share_by_region`). A flat face pressed on the
+    /// floor, which parry reports as five points, is then as stiff as a corner, and a rim
+    /// pressed into the round wall as stiff wherever the staves' corners fall.
     pub weight: f64,
 }
 
@@ -444,6 +446,7 @@ impl ContactModel {
             }
             push_manifold_points(&mut out, manifold, &peg_pose, part);
         }
+        share_by_region(&mut out, scene.floor_part);
         out
     }
 
@@ -702,7 +705,7 @@ fn manifold_of_closest_points(
 
 /// Append the penetrating, not yet reported points of `manifold` (between the peg at
 /// `peg_pose` and hole part `part`) to `out`, each carrying an equal share of the pair's
-/// stiffness.
+/// stiffness (`share_by_region` then shares it over the whole region).
 fn push_manifold_points(
     out: &mut Vec<ContactPoint>,
     manifold: &ContactManifold<(), ()>,
@@ -725,6 +728,80 @@ fn push_manifold_points(
     for p in &mut out[first..] {
         p.weight = 1.0 / active;
     }
+}
+
+/// Share the contact stiffness among the points of each contact region (sets
+/// [`ContactPoint::weight`]): a region presses with k_env times its deepest penetration along
+/// its mean normal, the force shared among its points in proportion to their penetrations
+/// (wᵢ = δ_max / |Σ δⱼ·nⱼ|).
+///
+/// k_env is the lumped stiffness of the chain arm–sensor–peg–block (docs/model.md §2): a
+/// region pushed δ into the hole's surface has deflected that chain by δ, however many points
+/// parry reports for it. A region is the points on one part of the hole, or on wall staves
+/// next to each other: the 24 staves approximate a round wall, and the rim of a peg pressed
+/// 1 mm into it reaches into up to seven of them, each of which, counted as its own contact,
+/// would add its own k_env (a rigid 1 mm push gave 2.9 × k_env·1 mm). The floor is a region of
+/// its own. The rule is continuous in the pose: a point that appears with δ = 0 changes
+/// nothing, where the share 1/n of the points changed the force by its jump in n.
+fn share_by_region(points: &mut [ContactPoint], staves: usize) {
+    let regions = region_labels(points, staves);
+    let weights = region_weights(points.len(), regions.iter().copied(), |i| {
+        (points[i].penetration_mm, points[i].normal)
+    });
+    for (p, w) in points.iter_mut().zip(weights) {
+        p.weight = w;
+    }
+}
+
+/// The contact region of each of `points` as a label, the index of one of its points (see
+/// `share_by_region`): the points on one part, or on wall staves next to each other, of
+/// `staves` staves (the floor's index is `staves`).
+pub(crate) fn region_labels(points: &[ContactPoint], staves: usize) -> Vec<usize> {
+    let adjacent = |a: usize, b: usize| {
+        a == b || (a < staves && b < staves && ((a + 1) % staves == b || (b + 1) % staves == a))
+    };
+    // A point joins the region of every earlier point on a part adjacent to its own.
+    let mut region: Vec<usize> = (0..points.len()).collect();
+    for i in 0..points.len() {
+        for j in 0..i {
+            if adjacent(points[i].part, points[j].part) {
+                let (from, to) = (region[i], region[j]);
+                region.iter_mut().filter(|r| **r == from).for_each(|r| *r = to);
+            }
+        }
+    }
+    region
+}
+
+/// The weights of `n` points in the regions `labels` (as [`region_labels`] gives them), the
+/// penetration and normal of point i being `at(i)`: wᵢ = δ_max / |Σ δⱼ·nⱼ| over its region,
+/// so that the region's points press with k_env·δ_max along its mean normal; 0 for a
+/// region that does not penetrate.
+pub(crate) fn region_weights(
+    n: usize,
+    labels: impl Iterator<Item = usize> + Clone,
+    at: impl Fn(usize) -> (f64, Vector),
+) -> Vec<f64> {
+    let mut weights = vec![0.0; n];
+    for label in 0..n {
+        let members = || labels.clone().enumerate().filter(move |(_, r)| *r == label);
+        let (mut deepest, mut normal) = (0.0f64, Vector::ZERO);
+        for (i, _) in members() {
+            let (depth, n) = at(i);
+            let depth = depth.max(0.0);
+            deepest = deepest.max(depth);
+            normal += n * depth;
+        }
+        // On neighbouring staves, whose normals are 15° apart, the forces' sum is shorter
+        // than their magnitudes' by the mean cosine, which a round wall would not take off.
+        let length = normal.length();
+        if deepest > 0.0 && length > 0.0 {
+            for (i, _) in members() {
+                weights[i] = deepest / length;
+            }
+        }
+    }
+    weights
 }
 
 #[cfg(test)]
@@ -763,6 +840,7 @@ mod tests {
                 .expect("cylinder against cuboid");
             push_manifold_points(&mut out, &manifold, &peg_pose, part);
         }
+        share_by_region(&mut out, scene.floor_part);
         out
     }
 

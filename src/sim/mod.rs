@@ -9,6 +9,7 @@ pub mod admittance;
 pub mod calibrate;
 pub mod contact;
 pub mod geometry;
+pub mod local_contact;
 pub mod sensor;
 pub mod servo;
 pub mod wrench;

@@ -34,40 +34,48 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
-    /// Period at which the robot controller accepts a new target pose, s. 0.008 s: the UR
-    /// CB-series `servoj` runs at 125 Hz (the e-series at 500 Hz, 0.002 s).
+    /// Period at which the robot controller accepts a new target pose, s. By default the
+    /// admittance's own period T = 0.5 ms: the robot takes every output of Eq. 5, and the
+    /// contact loop's stability rule k_env·T < B (docs/model.md §3.1) is this loop's. The UR
+    /// CB-series `servoj` runs at 125 Hz, 0.008 s (the fast-arm overlay), the e-series at
+    /// 500 Hz.
     pub command_period_s: f64,
-    /// Time constant τ of the servo that tracks the held target, s. With the command held
-    /// for half a command period on average, 0.005 s gives a response of about 9 ms, inside
-    /// the 4–10 ms that force loops on such arms achieve in practice; it is also why the
-    /// robot "follows behind its target" (a ramp at speed v is tracked v·τ behind).
+    /// Time constant τ of the servo that tracks the held target, s. By default T: the
+    /// position loop reaches each target within the period where the limits allow (a
+    /// deadbeat servo; the lag is then the one period by which the force is read late). A
+    /// lagging arm (the fast-arm overlay's 5 ms) delays the force the admittance sees by its
+    /// lag, and against a contact of stiffness k_env that delay acts as a negative damping
+    /// k_env·τ: Table 1's B = 0.02 N·s/mm is then exceeded from about 2 N/mm on
+    /// (docs/model.md §3.3, measured in docs/measurements.md).
     pub servo_time_constant_s: f64,
     /// Translation speed limit, mm/s. The paper limits "the velocity and acceleration of the
-    /// robot … (0.001 m/s²)" for safety (§3.1): one number for both, read in SI as 1 mm/s
-    /// (docs/model.md §3.3). A settled step's outcome hardly depends on it (the robot's path
-    /// does not depend on the contact; docs/model.md §6 measures 1, 5 and 20 mm/s); it sets
-    /// how long a step lasts.
+    /// robot … (0.001 m/s²)" for safety (§3.1): read as a speed, 0.001 m/s = 1 mm/s at the
+    /// tool (docs/model.md §3.3).
     pub max_speed_mm_s: f64,
-    /// Translation acceleration limit, mm/s²: the paper's 0.001 m/s², read as 1 mm/s².
+    /// Translation acceleration limit, mm/s²: 1200 mm/s², URScript's default tool
+    /// acceleration. Not the paper's 0.001 m/s² read as an acceleration: an arm that brakes
+    /// at 1 mm/s² overshoots a contact by v²/(2a) = 0.5 mm from 1 mm/s, and an admittance
+    /// closed through it against a stiff contact never settles (docs/model.md §3.3).
     pub max_acceleration_mm_s2: f64,
     /// Rotation speed limit about the peg tip, degrees/s: the linear limit at the sensor end of
     /// the 40 mm peg, (1 mm/s) / (40 mm) = 0.025 rad/s ≈ 1.432 °/s, so that turning the peg
     /// about its tip moves the flange no faster than translating it.
     pub max_angular_speed_deg_s: f64,
-    /// Rotation acceleration limit about the peg tip, degrees/s²: likewise (1 mm/s²) / (40 mm)
-    /// ≈ 1.432 °/s².
+    /// Rotation acceleration limit about the peg tip, degrees/s²: likewise (1200 mm/s²) /
+    /// (40 mm) = 30 rad/s² ≈ 1718.9 °/s².
     pub max_angular_acceleration_deg_s2: f64,
 }
 
 impl Default for RobotConfig {
     fn default() -> Self {
+        let period = crate::sim::admittance::AdmittanceParams::default().period_s;
         RobotConfig {
-            command_period_s: 0.008,
-            servo_time_constant_s: 0.005,
+            command_period_s: period,
+            servo_time_constant_s: period,
             max_speed_mm_s: 1.0,
-            max_acceleration_mm_s2: 1.0,
-            max_angular_speed_deg_s: PAPER_ANGULAR_LIMIT_DEG,
-            max_angular_acceleration_deg_s2: PAPER_ANGULAR_LIMIT_DEG,
+            max_acceleration_mm_s2: 1200.0,
+            max_angular_speed_deg_s: PAPER_ANGULAR_SPEED_DEG_S,
+            max_angular_acceleration_deg_s2: ANGULAR_ACCELERATION_DEG_S2,
         }
     }
 }
@@ -107,10 +115,10 @@ impl RobotConfig {
         require(
             file,
             "robot.servo_time_constant_s",
-            self.servo_time_constant_s >= 2.0 * period_s,
+            self.servo_time_constant_s >= period_s,
             format!(
-                "must be at least twice the inner cycle ({} s) for a stable discrete servo, got {}",
-                2.0 * period_s,
+                "must be at least the inner cycle ({period_s} s): a shorter one overshoots its \
+                 target every cycle, got {}",
                 self.servo_time_constant_s
             ),
         )?;
@@ -133,9 +141,11 @@ impl RobotConfig {
     }
 }
 
-/// The paper's linear limit (1 mm/s, 1 mm/s²) at the far end of the 40 mm peg, in degrees:
-/// 0.025 rad/s (and rad/s²) ≈ 1.432°.
-const PAPER_ANGULAR_LIMIT_DEG: f64 = 1.432_394_487_827_058;
+/// The paper's 1 mm/s at the far end of the 40 mm peg, in degrees: 0.025 rad/s ≈ 1.432 °/s.
+const PAPER_ANGULAR_SPEED_DEG_S: f64 = 1.432_394_487_827_058;
+
+/// URScript's 1200 mm/s² at the far end of the 40 mm peg, in degrees: 30 rad/s² ≈ 1718.9 °/s².
+const ANGULAR_ACCELERATION_DEG_S2: f64 = 1_718.873_385_392_469_6;
 
 /// One servo-driven axis: position, velocity and the target it holds.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -116,26 +116,7 @@ impl PegInHole {
             if t >= end {
                 break;
             }
-            // A step of at least the smallest clearance proven: a part closer than 1 µm is met
-            // at most 1 µm deep, 2 mN at 2 N/mm.
-            let least = crate::sim::contact::CLEARANCE_LADDER_MM[0];
-            let budget = if points == 0 {
-                self.contact.clearance(&self.scene, &self.pose)
-            } else {
-                // The staves beside a touched one are the same wall, met micrometres further
-                // on: they count as touched, or the wall's polygon would shrink every step to
-                // a micrometre.
-                let n = self.scene.floor_part;
-                let wall: Vec<usize> = touched
-                    .iter()
-                    .flat_map(
-                        |&p| if p < n { vec![(p + n - 1) % n, p, (p + 1) % n] } else { vec![p] },
-                    )
-                    .collect();
-                let others = self.contact.clearance_of_others(&self.scene, &self.pose, &wall);
-                plan.resolution.min(others)
-            }
-            .max(least);
+            let budget = self.contact_budget(plan, &touched);
             last = (t, self.contact.springs(), self.pose);
             t = path.next(t, budget, plan.reach).min(end);
         }

@@ -22,7 +22,7 @@
 //!
 //! [`SettleConfig`]: super::SettleConfig
 
-use super::{ContactSampling, PegAction, PegInHole, StepEnd, StepReference};
+use super::{ContactSampling, PegAction, PegInHole, StepEnd, StepForce, StepReference};
 use crate::sim::geometry::PegPose;
 use crate::sim::wrench::Wrench;
 use parry3d_f64::math::Vector;
@@ -88,8 +88,12 @@ pub(super) struct Plan {
     pub(super) limits: [f64; 5],
     /// Position control's rigid x displacement, if this is a position action.
     pub(super) position_dx: Option<f64>,
-    /// The force error held for a settled step.
+    /// The force error held for a settled step under `control.step_force = "held"`.
     pub(super) held: Option<[f64; 5]>,
+    /// Whether the admittance follows the robot it drives: a settled step on the live
+    /// force, whose filter takes as its own the motion the robot executed (anti-windup
+    /// against the robot's limits).
+    pub(super) follow: bool,
     /// Whether the contact is evaluated adaptively (a settled step with adaptive sampling).
     pub(super) adaptive: bool,
     /// The step's most cycles.
@@ -109,13 +113,31 @@ pub(super) struct Plan {
 }
 
 /// What changes from cycle to cycle.
-struct Progress {
-    cycle: usize,
-    max_force: f64,
+pub(super) struct Progress {
+    pub(super) cycle: usize,
+    pub(super) max_force: f64,
     /// Robot and command at the start of the current settling window.
-    window_start: ([f64; 5], [f64; 5]),
-    reading: Wrench,
-    points: usize,
+    pub(super) window_start: ([f64; 5], [f64; 5]),
+    /// The reading of this cycle (the trace's force).
+    pub(super) reading: Wrench,
+    /// Contact points of this cycle's contact (the trace's).
+    pub(super) points: usize,
+    /// Whether this cycle's contact was a full evaluation (the trace's).
+    pub(super) evaluated: bool,
+}
+
+impl Progress {
+    /// A step starting with the robot at `robot` and the command at `command`.
+    pub(super) fn new(robot: [f64; 5], command: [f64; 5]) -> Self {
+        Progress {
+            cycle: 0,
+            max_force: 0.0,
+            window_start: (robot, command),
+            reading: Wrench::zero(),
+            points: 0,
+            evaluated: true,
+        }
+    }
 }
 
 impl PegInHole {
@@ -123,17 +145,12 @@ impl PegInHole {
     /// `control.step_end` (see the module doc).
     pub(super) fn run_inner_loop(&mut self, action: &PegAction) -> InnerLoop {
         let plan = self.plan(action);
-        if plan.adaptive {
-            return self.run_closed_form(&plan);
+        match (plan.adaptive, plan.held.is_some()) {
+            (true, true) => return self.run_closed_form(&plan),
+            (true, false) => return self.run_live(&plan),
+            (false, _) => {}
         }
-        let robot = self.robot.position();
-        let mut p = Progress {
-            cycle: 0,
-            max_force: 0.0,
-            window_start: (robot, self.command),
-            reading: Wrench::zero(),
-            points: 0,
-        };
+        let mut p = Progress::new(self.robot.position(), self.command);
         if plan.hold.is_none() {
             // A fixed slice's friction sees the motion since the last cycle, across the step
             // boundary too; a settled step starts at rest, where the last reading was taken.
@@ -150,7 +167,8 @@ impl PegInHole {
                     settled: false,
                 };
             }
-            self.cycle(&plan, &mut p);
+            let live = self.force_error(&p.reading);
+            self.cycle(&plan, &mut p, live);
             if let Some(end) = self.window_end(&plan, &mut p) {
                 return end;
             }
@@ -209,7 +227,9 @@ impl PegInHole {
             reference,
             limits: [lateral, lateral, f64::INFINITY, rot, rot],
             position_dx,
-            held: settled.then(|| self.force_error(&self.last.wrench)),
+            held: (settled && c.step_force == StepForce::Held)
+                .then(|| self.force_error(&self.last.wrench)),
+            follow: settled && c.step_force == StepForce::Live,
             adaptive: settled && c.contact_sampling == ContactSampling::Adaptive,
             max_cycles,
             hold,
@@ -237,9 +257,9 @@ impl PegInHole {
         p.max_force = p.max_force.max(p.reading.force_norm());
     }
 
-    /// One inner cycle after the contact: admittance, command, robot, pose, trace.
-    fn cycle(&mut self, plan: &Plan, p: &mut Progress) {
-        let live = self.force_error(&p.reading);
+    /// One inner cycle after the contact, driven by the force error `live` of this cycle's
+    /// reading: admittance, command, robot, pose, trace.
+    pub(super) fn cycle(&mut self, plan: &Plan, p: &mut Progress, live: [f64; 5]) {
         let offset = self.admittance.update(plan.held.unwrap_or(live));
         let mut command = plan.reference;
         for i in 0..5 {
@@ -256,10 +276,44 @@ impl PegInHole {
         }
         self.command = command;
         self.robot.step(&command);
-        self.previous = self.pose;
-        self.pose = self.pose_of(&self.robot.position());
+        let q = self.robot.position();
+        if plan.follow {
+            // The filter takes the executed motion as its own: a command that ran ahead of
+            // the robot's speed limit would otherwise have to be taken back before the robot
+            // stopped, and the robot would drive into the contact by as much as it ran ahead.
+            for (i, (&x, &r)) in q.iter().zip(&plan.reference).enumerate() {
+                self.admittance.hold(i, x - r);
+            }
+        }
+        if !plan.adaptive {
+            // The adaptive loop builds the pose only where it evaluates the contact.
+            self.previous = self.pose;
+            self.pose = self.pose_of(&q);
+        }
         p.cycle += 1;
-        self.record(p, live);
+        self.record(p, live, &q);
+    }
+
+    /// How far a point of the peg at the current pose may move before the contact must be
+    /// evaluated again, mm, when it touches the parts `touched` (none: free space). In free
+    /// space, the clearance the geometry proves; in contact, `control.contact_resolution_mm`
+    /// or the clearance to the parts not touched, if less. At least the smallest clearance
+    /// proven, 1 µm: a part closer than that is met at most 1 µm deep.
+    pub(super) fn contact_budget(&self, plan: &Plan, touched: &[usize]) -> f64 {
+        let least = crate::sim::contact::CLEARANCE_LADDER_MM[0];
+        if touched.is_empty() {
+            return self.contact.clearance(&self.scene, &self.pose).max(least);
+        }
+        // The staves beside a touched one are the same wall, met micrometres further on:
+        // they count as touched, or the wall's polygon would shrink every step to a
+        // micrometre.
+        let n = self.scene.floor_part;
+        let wall: Vec<usize> = touched
+            .iter()
+            .flat_map(|&p| if p < n { vec![(p + n - 1) % n, p, (p + 1) % n] } else { vec![p] })
+            .collect();
+        let others = self.contact.clearance_of_others(&self.scene, &self.pose, &wall);
+        plan.resolution.min(others).max(least)
     }
 
     /// The peg's pose at robot displacement `q`.
@@ -268,26 +322,27 @@ impl PegInHole {
     }
 
     /// Append the cycle just run to the trace, when recording.
-    fn record(&mut self, p: &Progress, live: [f64; 5]) {
+    fn record(&mut self, p: &Progress, live: [f64; 5], q: &[f64; 5]) {
+        let depth_mm = -(self.origin.tip.z + q[2]);
         if let Some(trace) = self.trace.as_mut() {
             trace.push(CycleRecord {
                 step: self.steps + 1,
                 cycle: p.cycle,
                 time_s: p.cycle as f64 * self.config.control.translation.period_s,
-                depth_mm: self.pose.depth_mm(),
+                depth_mm,
                 force_n: [p.reading.force.x, p.reading.force.y, p.reading.force.z],
                 torque_nm: [live[3], live[4]],
                 command: self.command,
                 robot: self.robot.position(),
                 robot_velocity: self.robot.velocity(),
                 contact_points: p.points,
-                evaluated: true,
+                evaluated: p.evaluated,
             });
         }
     }
 
     /// At the end of a settling window: the step's end if nothing moved in it.
-    fn window_end(&self, plan: &Plan, p: &mut Progress) -> Option<InnerLoop> {
+    pub(super) fn window_end(&self, plan: &Plan, p: &mut Progress) -> Option<InnerLoop> {
         let hold = plan.hold?;
         if !p.cycle.is_multiple_of(hold) {
             return None;

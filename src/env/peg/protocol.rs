@@ -22,6 +22,10 @@ pub struct ControlConfig {
     pub step_end: StepEnd,
     /// The settling rule of [`StepEnd::Settled`].
     pub settle: SettleConfig,
+    /// What force a settled step's admittance acts on: the live reading of every control
+    /// period (the default, Eq. 5 as a controller runs it), or the reading at rest at the
+    /// step's start, held (the protocol before issue 27, `experiments/held-error.toml`).
+    pub step_force: StepForce,
     /// Inner admittance cycles per adjustment step under [`StepEnd::Fixed`] (80 × 0.5 ms =
     /// 40 ms: the fast-arm overlay's slice of a moving arm). Unused when steps settle.
     pub inner_cycles: usize,
@@ -53,6 +57,19 @@ pub enum ContactSampling {
     /// At every inner cycle: the plain time-stepped loop, the closed form's test reference
     /// (its readings on the way are noiseless too: the step's force error is held).
     EveryCycle,
+}
+
+/// What force the admittance of a settled adjustment step acts on (docs/model.md §3.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepForce {
+    /// The live reading of every control period T, noisy and gravity-compensated: the
+    /// admittance yields while the robot moves, as Eq. 5 does on a real controller.
+    Live,
+    /// The reading taken at rest at the end of the previous step, held through the step:
+    /// the admittance turns it into one pose increment that the robot executes blind (the
+    /// settled protocol of issue 19; the overlay `experiments/held-error.toml`).
+    Held,
 }
 
 /// How an adjustment step ends (docs/model.md §3.2).
@@ -172,6 +189,7 @@ impl Default for ControlConfig {
             desired_force_n: 5.0,
             step_end: StepEnd::Settled,
             settle: SettleConfig::default(),
+            step_force: StepForce::Live,
             inner_cycles: 80,
             max_lateral_step_mm: 1.0,
             max_rotation_step_deg: 5.0,
