@@ -26,6 +26,7 @@ fn dispatch(command: Command) -> pegrl::error::Result<ExitCode> {
         Command::Check(args) => commands::check::run(args),
         Command::Config(args) => done(commands::config::run(args)),
         Command::Animate(args) => done(commands::animate::run(args)),
+        Command::Scene(args) => done(commands::scene::run(args)),
     }
 }
 

@@ -164,6 +164,29 @@ pub(crate) enum Command {
     /// into runs/animation/<experiment>-seed-<seed>-episode-<K>/ (or --out): episode K of
     /// `pegrl run constant|fuzzy`, or of `pegrl eval` of a saved policy, step for step.
     Animate(AnimateArgs),
+    /// Write the contact scene (peg, wall staves, floor, friction, stiffness) as a MuJoCo
+    /// model in metres, and with --poses pegrl's contact points at those poses: the
+    /// cross-check of python/crosscheck/.
+    Scene(SceneArgs),
+}
+
+#[derive(Args)]
+pub(crate) struct SceneArgs {
+    /// The MJCF file to write.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) mjcf: PathBuf,
+    /// Poses to evaluate: CSV with the header tip_x_mm,tip_y_mm,tip_z_mm,qw,qx,qy,qz (the
+    /// tip in the hole frame, the rotation from the peg's frame to the hole's).
+    #[arg(long, value_name = "FILE", requires = "contacts")]
+    pub(crate) poses: Option<PathBuf>,
+    /// Where to write pegrl's contact points at --poses (CSV, one row per point).
+    #[arg(long, value_name = "FILE", requires = "poses")]
+    pub(crate) contacts: Option<PathBuf>,
+    #[command(flatten)]
+    pub(crate) overlay: OverlayArg,
+    /// Replace the files if they exist.
+    #[arg(long)]
+    pub(crate) force: bool,
 }
 
 /// The experiment file of a command.

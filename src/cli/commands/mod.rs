@@ -12,4 +12,5 @@ pub(crate) mod merge;
 pub(crate) mod reproduce;
 pub(crate) mod robustness;
 pub(crate) mod run;
+pub(crate) mod scene;
 pub(crate) mod sweep;
