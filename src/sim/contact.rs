@@ -715,8 +715,10 @@ fn push_manifold_points(
     }
     let first = out.len();
     for c in manifold.points.iter().filter(|c| c.dist < 0.0) {
-        // The deepest point of the pair: halfway between the two surfaces.
-        let point = *peg_pose * c.local_p1 + normal * (-c.dist * 0.5);
+        // The deepest point of the pair: halfway between the two surfaces. `local_p1` is the
+        // peg's surface point inside the part, which the normal (from the peg towards the
+        // part) points away from the part's surface: halfway is back along it.
+        let point = *peg_pose * c.local_p1 - normal * (-c.dist * 0.5);
         if out.iter().all(|p| (p.point - point).length() >= DUPLICATE_MM) {
             out.push(ContactPoint { point, normal, penetration_mm: -c.dist, part, weight: 1.0 });
         }
