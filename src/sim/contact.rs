@@ -429,7 +429,9 @@ impl ContactModel {
             {
                 manifold_cylinder_floor(&pos12, &peg_pose, &scene.peg, cuboid, manifold);
             } else if let Some(cuboid) = shape.as_cuboid() {
-                manifold_cylinder_cuboid(&pos12, &scene.peg, cuboid, manifold, &mut self.epa);
+                if !manifold_cylinder_stave_face(&pos12, &peg_pose, &scene.peg, cuboid, manifold) {
+                    manifold_cylinder_cuboid(&pos12, &scene.peg, cuboid, manifold, &mut self.epa);
+                }
             } else {
                 let supported = DefaultQueryDispatcher.contact_manifold_convex_convex(
                     &pos12,
@@ -653,6 +655,55 @@ fn manifold_cylinder_floor(
     manifold_of_closest_points(pos12, cylinder, cuboid, p1, p2_1, down_local, manifold);
 }
 
+/// The manifold between the peg's cylinder and a wall stave whose inner face it presses, with
+/// that face taken as the plane it is, when that is what GJK and EPA would find: then the
+/// `true` return, else `false` and `manifold` untouched (the caller runs GJK and EPA).
+///
+/// Let u be the stave's outward unit (its box's x axis), the inner face the plane u·p = R,
+/// and q the cylinder's support point along u, δ = u·q − R. If δ ≤ 0 the plane separates the
+/// peg from the box, which lies beyond it: no contact. Else δ is the penetration depth and u
+/// the normal, exactly, whenever the ball of radius δ about q lies in the box: moving the peg
+/// by δ along −u separates it from the half-space u·p ≥ R and so from the box inside it, and
+/// any shorter move t leaves q + t, which is still beyond the plane (u·(q + t) > R) and
+/// within δ of q, inside the box. Penetration depth is the shortest move that separates, so
+/// it is δ. The contacts deep below the mouth and away from the stave's sides (the tip's rim
+/// on the wall in one- and two-point contact) meet the condition; a contact at the mouth's
+/// edge, or one pressed past the stave's overhang at a polygon corner, does not, and goes to
+/// EPA. EPA converges slowly on the cylinder's round support map, so it was most of the cost
+/// of a pressed step; the manifold is then built from the two support features as EPA's
+/// would be. A test compares it with GJK and EPA over tilts, spins, depths and staves.
+fn manifold_cylinder_stave_face(
+    pos12: &Pose,
+    peg_pose: &Pose,
+    cylinder: &Cylinder,
+    cuboid: &Cuboid,
+    manifold: &mut ContactManifold<(), ()>,
+) -> bool {
+    let stave_pose = *peg_pose * *pos12;
+    let u = stave_pose.rotation * Vector::X;
+    let half = cuboid.half_extents;
+    let dir_local = peg_pose.rotation.inverse() * u;
+    let p1 = cylinder.local_support_point(dir_local);
+    let q = peg_pose.transform_point(p1);
+    // The support point in the stave's frame: the inner face is x = −half.x.
+    let q_box = stave_pose.inverse_transform_point(q);
+    let depth = q_box.x + half.x;
+    if depth <= 0.0 {
+        manifold.clear();
+        manifold.local_n1 = dir_local;
+        return true;
+    }
+    let inside =
+        depth <= half.x && q_box.y.abs() + depth <= half.y && q_box.z.abs() + depth <= half.z;
+    if !inside {
+        return false;
+    }
+    manifold.clear();
+    let p2_1 = peg_pose.inverse_transform_point(q - u * depth);
+    manifold_of_closest_points(pos12, cylinder, cuboid, p1, p2_1, dir_local, manifold);
+    true
+}
+
 /// Fill `manifold` from the closest (or deepest) points `p1` (on the cylinder) and `p2_1`
 /// (on the cuboid, in the cylinder's frame) and the normal `dir` from the cylinder, in its
 /// frame: the two support features toward each other, clipped, as parry's own
@@ -749,6 +800,13 @@ mod tests {
                 let pos12 = peg_pose.inv_mul(part_pose);
                 let cuboid = shape.as_cuboid().expect("the floor is a cuboid");
                 manifold_cylinder_floor(&pos12, &peg_pose, &scene.peg, cuboid, &mut manifold);
+                push_manifold_points(&mut out, &manifold, &peg_pose, part);
+                continue;
+            }
+            let pos12 = peg_pose.inv_mul(part_pose);
+            let cuboid = shape.as_cuboid().expect("a stave is a cuboid");
+            if manifold_cylinder_stave_face(&pos12, &peg_pose, &scene.peg, cuboid, &mut manifold) {
+                // The face's plane where it is exact (its own test compares it with EPA).
                 push_manifold_points(&mut out, &manifold, &peg_pose, part);
                 continue;
             }
@@ -1060,6 +1118,66 @@ mod tests {
         }
     }
 
+    /// `a` and `b` are the same points: normals within 1e-6, penetrations within `depth_mm`,
+    /// locations within 1e-5 mm.
+    fn assert_same_points(a: &[ContactPoint], b: &[ContactPoint], depth_mm: f64, case: &str) {
+        assert_eq!(a.len(), b.len(), "{case}: {a:?} vs {b:?}");
+        for (p, q) in a.iter().zip(b) {
+            assert!((p.normal - q.normal).length() < 1e-6, "{case}: {p:?} vs {q:?}");
+            let depth = (p.penetration_mm - q.penetration_mm).abs();
+            assert!(depth < depth_mm, "{case}: {p:?} vs {q:?}");
+            assert!((p.point - q.point).length() < 1e-5, "{case}: {p:?} vs {q:?}");
+        }
+    }
+
+    /// The stave's plane contact is what GJK and EPA find wherever it claims to be exact: the
+    /// same normal, points and depths (within 1e-5 mm), over staves, tilts, spins, heights and
+    /// presses; and it leaves the contacts at the mouth's edge to EPA.
+    #[test]
+    fn the_stave_face_is_the_stave_cuboid_where_it_claims_to_be() {
+        let g = GeometryConfig::default();
+        let scene = Scene::new(&g);
+        let (r, radius) = (g.peg_diameter_mm / 2.0, g.hole_diameter_mm / 2.0);
+        let mut epa = EPA::new();
+        let (mut compared, mut declined) = (0, 0);
+        for i in 0..3000 {
+            let mut rng = seeding::rng(14, Stream::InitialPose, i);
+            let part = rng.random_range(0..g.wall_staves);
+            let (part_pose, shape) = &scene.hole.shapes()[part];
+            let u = part_pose.rotation * Vector::X;
+            // Pressed towards stave `part`, a little off its middle, its top leaning away.
+            let towards = u.y.atan2(u.x) + rng.random_range(-0.15..=0.15);
+            let tilt = rng.random_range(0.0..=15f64.to_radians());
+            let pose = tilted(Vector::ZERO, tilt, towards + std::f64::consts::PI, rng.random());
+            let a = pose.axis();
+            let w = Vector::new(towards.cos(), towards.sin(), 0.0);
+            let rim = (w - a * a.dot(w)).normalize() * r;
+            let press = rng.random_range(1e-4..=1.5);
+            let height = rng.random_range(-g.hole_depth_mm + 0.5..=1.0);
+            let tip = w * (radius + press) - rim + Vector::new(0.0, 0.0, height - rim.z);
+            let pose = PegPose { tip: Vector::new(tip.x, tip.y, tip.z), ..pose };
+            let peg_pose = scene.peg_shape_pose(&pose);
+            let pos12 = peg_pose.inv_mul(part_pose);
+            let cuboid = shape.as_cuboid().unwrap();
+            let (mut by_epa, mut by_plane) = (ContactManifold::new(), ContactManifold::new());
+            manifold_cylinder_cuboid(&pos12, &scene.peg, cuboid, &mut by_epa, &mut epa);
+            if !manifold_cylinder_stave_face(&pos12, &peg_pose, &scene.peg, cuboid, &mut by_plane) {
+                declined += 1;
+                continue;
+            }
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            push_manifold_points(&mut a, &by_epa, &peg_pose, part);
+            push_manifold_points(&mut b, &by_plane, &peg_pose, part);
+            assert_same_points(&a, &b, 1e-5, &format!("case {i}"));
+            compared += a.len();
+        }
+        // Not vacuous: most presses are compared, and the mouth's edge is declined.
+        assert!(
+            compared > 3000 && declined > 100,
+            "{compared} points compared, {declined} declined"
+        );
+    }
+
     /// The floor's plane contact is what GJK and EPA find while the peg is shallow in it:
     /// the same normal, the same points and depths, over tilts and spins.
     #[test]
@@ -1096,15 +1214,7 @@ mod tests {
                         // duplicate); the push on the floor is the same.
                         continue;
                     }
-                    assert_eq!(a.len(), b.len(), "tilt {tilt_deg}°, depth {depth}: {a:?} vs {b:?}");
-                    for (p, q) in a.iter().zip(&b) {
-                        assert!((p.normal - q.normal).length() < 1e-6, "{p:?} vs {q:?}");
-                        assert!(
-                            (p.penetration_mm - q.penetration_mm).abs() < 1e-6,
-                            "{p:?} vs {q:?}"
-                        );
-                        assert!((p.point - q.point).length() < 1e-5, "{p:?} vs {q:?}");
-                    }
+                    assert_same_points(&a, &b, 1e-6, &format!("tilt {tilt_deg}°, depth {depth}"));
                     checked += a.len();
                 }
             }
