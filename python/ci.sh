@@ -76,4 +76,14 @@ if [[ -n "$lowest" ]]; then
 else
     echo "python/ci.sh: no Python 3.9 on this machine: the lowest claimed version (requires-python >= 3.9) is not tested"
 fi
+# The MuJoCo cross-check (python/crosscheck/, issue 28) on 200 poses, in its own venv with the
+# pinned mujoco: the static force law and Whitney's depth must hold in both engines (--check);
+# the agreement fractions are printed. Its results go to $work, never to results/.
+python3 -m venv --clear "$work/venv-mujoco"
+"$work/venv-mujoco/bin/python" -m pip install -q --upgrade pip
+"$work/venv-mujoco/bin/python" -m pip install -q -r "$here/crosscheck/requirements.txt"
+"$work/venv-mujoco/bin/python" "$here/crosscheck/crosscheck.py" --pegrl target/release/pegrl \
+    --poses 200 --bench-poses 32 --out "$work/crosscheck" --no-figure --check | sed -n '/^| all /p'
+phase "MuJoCo cross-check on 200 poses (mujoco $("$work/venv-mujoco/bin/python" -c 'import mujoco; print(mujoco.__version__)'))"
+
 echo "python/ci.sh: total ${total}s"
