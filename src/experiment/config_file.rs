@@ -22,15 +22,18 @@ const REFERENCE_HEADER: &str = "\
 # Units: a field's suffix names its unit (_mm, _n, _nm = N·m, _s, _deg, _mm_s, _kg, _m_s2).
 # [control.translation]: mass N·s²/mm, damping N·s/mm, stiffness N/mm, period_s s (Table 1).
 # [control.rotation]: the same numbers in N·m·s²/rad, N·m·s/rad, N·m/rad, about the peg tip.
-# Stability (fixed slices, where the force is measured one cycle late):
-# contact.stiffness_n_per_mm × period_s must stay well below damping
-# (2 N/mm × 0.5 ms = 0.001 < 0.02 N·s/mm).
-# [control] step_end = \"settled\": each adjustment step completes its pose increment and
-# is read at rest ([control.settle]: speeds mm/s and °/s, hold and longest step s;
-# docs/model.md §3.2); \"fixed\" runs inner_cycles cycles (experiments/fast-arm.toml).
-# [robot]: the arm that executes the increment: the paper's \"(0.001 m/s²)\" read as
-# 1 mm/s and 1 mm/s² at the tool (speed mm/s and °/s, acceleration mm/s² and °/s²; command
-# period and servo time constant s, of the per-cycle loop's servo; docs/model.md §3.3).
+# Stability (the force is measured one cycle late): contact.stiffness_n_per_mm × period_s
+# must stay well below damping (40 N/mm × 0.25 ms = 0.01 < 0.02 N·s/mm), and so must the
+# torque loop's k_env·r²·T (0.016 < 0.02 N·m·s/rad; docs/model.md §3.1).
+# [control] step_end = \"settled\": each adjustment step runs until the robot and the
+# command have come to rest and is read there ([control.settle]: speeds mm/s and °/s, hold
+# and longest step s); step_force = \"live\": its admittance acts on the reading of every
+# period, \"held\" on the reading at its start (experiments/held-error.toml; docs/model.md
+# §3.2); step_end = \"fixed\" runs inner_cycles cycles (experiments/fast-arm.toml).
+# [robot]: the arm that follows the command: the paper's \"(0.001 m/s²)\" read as 1 mm/s
+# at the tool, URScript's 1.2 m/s² as its acceleration (speed mm/s and °/s, acceleration
+# mm/s² and °/s²); a command every period, tracked within it (command period and servo
+# time constant s; docs/model.md §3.3).
 # [discrete]: depth_bins_mm are the SARSA states S (mm), stiffness_actions A (N/mm),
 # position_actions_mm A1 (mm). [continuous].stiffness_range bounds DDPG's K1, K2, K3.
 # [sarsa] Table 1, [ddpg] Table 2; learning rates, rates and discounts are unitless.

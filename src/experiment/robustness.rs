@@ -13,7 +13,7 @@
 //! - `tilt`: initial tilt `task.tilt_deg` 0–5°, 5–10° (training), 10–15°;
 //! - `offset`: initial lateral offset `task.offset_mm` 0–0.75, 0.75–1.5 mm (both inside the
 //!   training range 0–1.5) and 1.5–2 mm, past the 1.5 mm radial clearance;
-//! - `friction`: Coulomb `contact.friction` μ 0.2, 0.3, 0.5 (training);
+//! - `friction`: Coulomb `contact.friction` μ 0.2, 0.3 (training), 0.5;
 //! - `bias`: `sensor.residual_bias_force_n` 0 (training), 0.2, 0.5 N on each force channel
 //!   — bias that the calibrated gravity compensation leaves in every reading;
 //! - `clearance`: diametral clearance 1, 2.5, 3 mm (training): `geometry.hole_diameter_mm`
@@ -182,13 +182,13 @@ pub const CONDITIONS: [Condition; 16] = [
         factor: Factor::Friction,
         level: "0.3",
         setting: Setting::Value(0.3),
-        training: false,
+        training: true,
     },
     Condition {
         factor: Factor::Friction,
         level: "0.5",
         setting: Setting::Value(0.5),
-        training: true,
+        training: false,
     },
     Condition { factor: Factor::Bias, level: "0", setting: Setting::Value(0.0), training: true },
     Condition { factor: Factor::Bias, level: "0.2", setting: Setting::Value(0.2), training: false },
@@ -763,6 +763,6 @@ mod tests {
             .filter(|c| c.factor != Factor::Training && c.inside_training(&base))
             .map(Condition::key)
             .collect();
-        assert_eq!(training, ["tilt_5_10", "friction_0.5", "bias_0", "clearance_1"]);
+        assert_eq!(training, ["tilt_5_10", "friction_0.3", "bias_0", "clearance_1"]);
     }
 }

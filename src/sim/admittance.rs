@@ -41,14 +41,14 @@ pub struct AdmittanceParams {
 }
 
 impl Default for AdmittanceParams {
-    /// Table 1 (M = 0.0001, B = 0.02, K = 1) with a 0.5 ms inner period, the one the
+    /// Table 1 (M = 0.0001, B = 0.02, K = 1) with a 0.25 ms inner period, the one the
     /// experiments run. The force is measured at the pose commanded one cycle earlier, and
     /// that delay acts as a negative damping k_env·T that must stay well below B: against
-    /// the default 2 N/mm contact, 2 N/mm × 0.5 ms = 0.001 < B = 0.02 N·s/mm, and the
-    /// period leaves room up to k_env = B/T = 40 N/mm (see [`loop_gain`]). The robot's
-    /// lag comes on top of this one-cycle delay (crate::sim::servo).
+    /// the default 40 N/mm contact, 40 N/mm × 0.25 ms = 0.01 < B = 0.02 N·s/mm, and the torque
+    /// loop's k_env·r²·T = 40 × 1625 × 10⁻³ × 0.25 ms = 0.016 < B_rot = 0.02 N·m·s/rad
+    /// (docs/model.md §3.1). At 0.5 ms the torque loop would be unstable above 24.6 N/mm.
     fn default() -> Self {
-        AdmittanceParams { mass: 0.0001, damping: 0.02, stiffness: 1.0, period_s: 0.0005 }
+        AdmittanceParams { mass: 0.0001, damping: 0.02, stiffness: 1.0, period_s: 0.00025 }
     }
 }
 

@@ -37,14 +37,15 @@ use serde::{Deserialize, Serialize};
 pub struct ContactConfig {
     /// Penalty stiffness of the contact, N/mm: the series stiffness of peg, hole, sensor
     /// and the robot's own structure along the contact normal, which the softest member
-    /// sets. That is the arm: a UR-class arm's joints (harmonic drives, order 10⁴ N·m/rad)
-    /// at lever arms of about a metre give some 10 N/mm each, and several act in series,
-    /// so a few N/mm at the tool. The paper gives no number; 2 N/mm was identified within
-    /// 2–20 N/mm on the paper's fixed controllers only (docs/model.md §6). The aluminium peg
-    /// and block and the F/T sensor are orders stiffer.
+    /// sets. That is the arm: a UR-class arm's joints (harmonic drives, of the order of
+    /// 10⁴–10⁵ N·m/rad) at lever arms of about a metre give some 10–100 N/mm each, and several
+    /// act in series. The paper gives no number; 40 N/mm was identified within 2–40 N/mm on
+    /// the paper's fixed controllers only (docs/model.md §6 (a)): 40 N at the failure force is
+    /// 1 mm of deflection of that chain. The aluminium peg and block and the F/T sensor are
+    /// orders stiffer.
     pub stiffness_n_per_mm: f64,
-    /// Coulomb friction coefficient μ between peg and hole: 0.5, identified within 0.2–0.5
-    /// with the contact stiffness (docs/model.md §6; dry aluminium on steel is about 0.5).
+    /// Coulomb friction coefficient μ between peg and hole: 0.3, identified within 0.2–0.5
+    /// with the contact stiffness (docs/model.md §6 (a); dry aluminium on steel is 0.3–0.6).
     pub friction: f64,
     /// How friction is modelled.
     pub friction_model: FrictionModel,
@@ -77,8 +78,8 @@ pub enum FrictionModel {
 impl Default for ContactConfig {
     fn default() -> Self {
         ContactConfig {
-            stiffness_n_per_mm: 2.0,
-            friction: 0.5,
+            stiffness_n_per_mm: 40.0,
+            friction: 0.3,
             friction_model: FrictionModel::Spring,
             tangential_stiffness_ratio: 1.0,
             friction_regularisation_mm_s: 1.0,

@@ -177,6 +177,10 @@ impl ServoAxis {
     /// Advance one inner cycle of `dt` seconds towards the held target.
     pub fn step(&mut self, dt: f64) {
         let e = self.target - self.position;
+        if e == 0.0 && self.velocity == 0.0 {
+            // At rest on its target: the law below would leave it there, to the bit.
+            return;
+        }
         let speed = (e.abs() / self.time_constant)
             .min((2.0 * self.max_acceleration * e.abs()).sqrt())
             .min(self.max_speed);
@@ -381,12 +385,23 @@ impl Robot {
 mod tests {
     use super::*;
 
+    /// The UR CB-series arm of the fast-arm overlay: a command every 8 ms, τ = 5 ms.
+    fn cb_series() -> RobotConfig {
+        RobotConfig {
+            command_period_s: 0.008,
+            servo_time_constant_s: 0.005,
+            ..RobotConfig::default()
+        }
+    }
+
     #[test]
     fn a_command_period_between_two_cycle_counts_is_refused_not_rounded() {
         let period = 0.0005;
-        let mut robot = RobotConfig::default();
+        let mut robot = cb_series();
         robot.validate("r.toml", period).unwrap();
         assert_eq!(robot.cycles_per_command(period), 16);
+        let own = crate::sim::admittance::AdmittanceParams::default().period_s;
+        assert_eq!(RobotConfig::default().cycles_per_command(own), 1, "every period");
         robot.command_period_s = 0.0081;
         let e = robot.validate("r.toml", period).unwrap_err().to_string();
         assert!(
@@ -472,7 +487,7 @@ mod tests {
     /// command instants waits for the next.
     #[test]
     fn targets_are_taken_at_the_command_rate() {
-        let config = RobotConfig::default();
+        let config = cb_series();
         let mut robot = Robot::new(&config, DT);
         let per = config.cycles_per_command(DT);
         assert_eq!(per, 16);
@@ -492,11 +507,8 @@ mod tests {
     #[test]
     fn peak_force_of_an_approach_into_a_spring() {
         // The fast arm of the fast-arm overlay: a UR10-class arm at 250 mm/s and 1.2 m/s².
-        let config = RobotConfig {
-            max_speed_mm_s: 250.0,
-            max_acceleration_mm_s2: 1200.0,
-            ..RobotConfig::default()
-        };
+        let config =
+            RobotConfig { max_speed_mm_s: 250.0, max_acceleration_mm_s2: 1200.0, ..cb_series() };
         let k_env = 20.0;
         for v in [25.0, 50.0, 100.0, 200.0] {
             let mut robot = Robot::new(&config, DT);
@@ -594,15 +606,16 @@ mod tests {
 
     #[test]
     fn bad_configs_name_the_field() {
-        let mut c = RobotConfig { command_period_s: 0.0001, ..RobotConfig::default() };
-        let e = c.validate("f.toml", 0.0005).unwrap_err().to_string();
+        let period = crate::sim::admittance::AdmittanceParams::default().period_s;
+        let mut c = RobotConfig { command_period_s: period / 5.0, ..RobotConfig::default() };
+        let e = c.validate("f.toml", period).unwrap_err().to_string();
         assert!(e.contains("robot.command_period_s") && e.contains("f.toml"), "{e}");
-        c = RobotConfig { servo_time_constant_s: 0.0005, ..RobotConfig::default() };
-        let e = c.validate("f.toml", 0.0005).unwrap_err().to_string();
-        assert!(e.contains("robot.servo_time_constant_s"), "{e}");
+        c = RobotConfig { servo_time_constant_s: 0.8 * period, ..RobotConfig::default() };
+        let e = c.validate("f.toml", period).unwrap_err().to_string();
+        assert!(e.contains("robot.servo_time_constant_s") && e.contains("overshoots"), "{e}");
         c = RobotConfig { max_acceleration_mm_s2: f64::NAN, ..RobotConfig::default() };
-        let e = c.validate("f.toml", 0.0005).unwrap_err().to_string();
+        let e = c.validate("f.toml", period).unwrap_err().to_string();
         assert!(e.contains("robot.max_acceleration_mm_s2"), "{e}");
-        RobotConfig::default().validate("f.toml", 0.0005).unwrap();
+        RobotConfig::default().validate("f.toml", period).unwrap();
     }
 }

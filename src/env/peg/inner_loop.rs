@@ -76,7 +76,7 @@ pub struct CycleRecord {
 pub(super) fn moved_bound(a: &[f64; 5], b: &[f64; 5], reach: f64) -> f64 {
     let translation =
         ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-    let rotation = (a[3] - b[3]).hypot(a[4] - b[4]);
+    let rotation = ((a[3] - b[3]).powi(2) + (a[4] - b[4]).powi(2)).sqrt();
     translation + 1.01 * reach * rotation
 }
 
