@@ -103,7 +103,8 @@ fn table1_settles_against_a_stiff_wall_without_a_growing_oscillation() {
         let swings: Vec<f64> = forces
             .chunks(window)
             .map(|w| {
-                let (lo, hi) = w.iter().fold((f64::MAX, f64::MIN), |(l, h), &f| (l.min(f), h.max(f)));
+                let (lo, hi) =
+                    w.iter().fold((f64::MAX, f64::MIN), |(l, h), &f| (l.min(f), h.max(f)));
                 hi - lo
             })
             .collect();

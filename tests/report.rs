@@ -786,8 +786,8 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     );
     let cfg_path = a.path().join(files::SWEEP_DIR).join(files::CONFIG);
     let text = std::fs::read_to_string(&cfg_path).unwrap();
-    assert!(text.contains("friction = 0.5"), "{text}");
-    std::fs::write(&cfg_path, text.replace("friction = 0.5", "friction = 0.3")).unwrap();
+    assert!(text.contains("friction = 0.3"), "{text}");
+    std::fs::write(&cfg_path, text.replace("friction = 0.3", "friction = 0.5")).unwrap();
     // Edited under its manifest, the sweep is damaged, and refused as such.
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(

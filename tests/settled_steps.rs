@@ -1,5 +1,6 @@
 //! The settled adjustment step (docs/model.md §3.2): what one step does in free space, how it
-//! ends, what its trace shows, and that the adaptive numerics give the plain loop's episodes.
+//! ends, what its trace shows; the held-error protocol's closed form against its plain loop;
+//! the fast-arm overlay's slices. (The live step's physics and numerics: `live_steps.rs`.)
 
 use parry3d_f64::math::Vector;
 use pegrl::env::Environment;
@@ -65,41 +66,58 @@ fn a_step_that_does_not_settle_ends_at_its_longest_duration() {
     let step = env.step(&PegAction::uniform(1.0)).unwrap();
     assert!(!step.info.settled);
     assert!((step.info.duration_s - 2.0).abs() < 1e-9, "{} s", step.info.duration_s);
-    assert!(step.info.depth_mm > 0.5 && step.info.depth_mm < 2.0, "{} mm", step.info.depth_mm);
+    // At 1 mm/s the robot covers at most 2 mm in the 2 s.
+    let reach = 2.0 * env.config().robot.max_speed_mm_s + 1e-9;
+    assert!(step.info.depth_mm > 0.5 && step.info.depth_mm < reach, "{} mm", step.info.depth_mm);
 }
 
-/// The trace of a free-space step shows it settle: the command reaches its increment early
-/// and holds it, the robot follows within its speed limit and ends on the command at rest.
+/// The trace of a free-space step shows it settle: the robot cruises at its speed limit
+/// with the command a period ahead (the filter holds the motion the robot executed, so the
+/// command never runs ahead of a robot that cannot follow it), and both come to rest on the
+/// admittance's fixed point, F_d / K below the start.
 #[test]
 fn the_trace_of_a_step_shows_it_settle() {
     let config = PegEnvConfig::default();
-    let v = config.robot.max_speed_mm_s;
+    let (v, period) = (config.robot.max_speed_mm_s, config.control.translation.period_s);
     let mut env = env(config);
     env.record_cycles(true);
     let step = env.step(&PegAction::uniform(1.0)).unwrap();
     let trace = env.take_trace();
-    let period = env.config().control.translation.period_s;
     assert_eq!(trace.len() as f64 * period, step.info.duration_s);
     assert!(trace.iter().all(|c| c.robot_velocity[2].abs() <= v + 1e-9));
     let last = trace.last().unwrap();
     assert!((last.command[2] + 5.0).abs() < 0.01, "command {:?}", last.command);
     assert!((last.robot[2] - last.command[2]).abs() < 1e-3);
-    assert!(last.robot_velocity.iter().all(|v| v.abs() < 1e-3), "{:?}", last.robot_velocity);
-    // Halfway through, the robot cruises at its speed limit towards a command already there.
+    // At rest: over the last settling window the robot's net motion is below the settling
+    // threshold (the live reading's noise keeps its velocity jittering at hundredths of mm/s).
+    let settle = &env.config().control.settle;
+    let window = (settle.hold_s / period).round() as usize;
+    let first = &trace[trace.len() - window - 1];
+    let moved = (0..3).map(|i| (last.robot[i] - first.robot[i]).abs()).fold(0.0, f64::max);
+    assert!(moved < settle.speed_mm_s * settle.hold_s, "moved {moved} mm in the last window");
+    // Halfway through, the robot cruises at its speed limit towards the fixed point, the
+    // command at most a few periods of that motion ahead of it.
     let mid = &trace[trace.len() / 2];
     assert!((mid.robot_velocity[2] + v).abs() < 1e-9, "{:?}", mid.robot_velocity);
-    assert_eq!(mid.command[2], last.command[2]);
+    let lead = mid.robot[2] - mid.command[2];
+    assert!(lead > 0.0 && lead < 10.0 * v * period, "the command leads by {lead} mm");
     assert!(env.take_trace().is_empty());
 }
 
-/// The episodes of a run, one experiment and overlay, with the contact sampled as `sampling`.
+/// The held-error overlay (`experiments/held-error.toml`).
+fn held_error() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/held-error.toml")
+}
+
+/// The episodes of a run of the held-error protocol, one experiment, with the contact
+/// sampled as `sampling`.
 fn episodes(
     kind: ExperimentKind,
     stiffness: [f64; 3],
     sampling: ContactSampling,
     episodes: usize,
 ) -> Vec<experiment::record::EpisodeRecord> {
-    let mut cfg = config_file::resolve(Some(kind), None).unwrap();
+    let mut cfg = config_file::resolve(Some(kind), Some(&held_error())).unwrap();
     cfg.run.episodes = episodes;
     cfg.run.seed = 4242;
     cfg.constant.stiffness = stiffness;
@@ -108,9 +126,10 @@ fn episodes(
     experiment::run(&cfg, &mut |_, _| {}).unwrap().episodes
 }
 
-/// The adaptive numerics (the motion in closed form, the contact evaluated only where it
-/// can have changed) against the plain loop that evaluates it at every 0.5 ms cycle, on 100
-/// episodes: Table 1's K = 1 and the fuzzy controller, 50 each, at the paper's 1 mm/s. Issue 19 asks every episode to end the same way after the
+/// The held-error protocol's adaptive numerics (the motion in closed form, the contact
+/// evaluated only where it can have changed) against the plain loop that evaluates it at
+/// every 0.5 ms cycle, on 100 episodes: Table 1's K = 1 and the fuzzy controller, 50 each, at
+/// 1 mm/s and 1 mm/s². Issue 19 asks every episode to end the same way after the
 /// same number of steps at a depth within 0.05 mm. Measured (docs/measurements.md, "Settled
 /// steps"): outcome and steps agree in all but an occasional fuzzy episode (fuzzy switches
 /// stiffness on thresholds, so a hundredth of a millimetre can change its next action), and
@@ -160,21 +179,33 @@ fn kind_is_constant(kind: ExperimentKind) -> bool {
     kind == ExperimentKind::Constant
 }
 
-/// The fast-arm overlay is the regime before the settled steps, bit for bit: Table 1's K = 1
-/// on the held-out starts gives the sweep row main recorded then (results/fast-arm/sweep.csv).
+/// The fast-arm overlay keeps the regime before the settled steps: each adjustment step is
+/// a fixed slice of `control.inner_cycles` periods of a UR10-class arm whose motion carries
+/// over into the next, and Table 1's K = 1 bounces there (docs/model.md §6 (c)): on the 100
+/// held-out starts it succeeds far less often than on the default's settled live steps.
+/// (Before the contact fixes of 2026-12-22, midpoint points and one k_env per region, the
+/// overlay gave main's numbers of that regime bit for bit: 55 successes, −8.27.)
 #[test]
 fn the_fast_arm_overlay_is_the_old_regime() {
     let overlay = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/fast-arm.toml");
-    let mut cfg = config_file::resolve(Some(ExperimentKind::Constant), Some(&overlay)).unwrap();
-    cfg.run.episodes = 100;
-    cfg.run.seed = experiment::EVAL_SEED;
-    cfg.constant.stiffness = [1.0; 3];
-    let episodes = experiment::run(&cfg, &mut |_, _| {}).unwrap().episodes;
-    let success = episodes.iter().filter(|e| e.success).count();
-    let reward: f64 = episodes.iter().map(|e| e.reward).sum::<f64>() / 100.0;
-    // Main before settled steps: 55 successes, mean reward −8.272806497487343. The floor's
-    // contact is now the plane, not EPA's answer (within 1e-6 mm of it), so the numbers
-    // are the old regime's up to that rounding, far inside their intervals.
-    assert_eq!(success, 55);
-    assert!((reward - -8.272806497487343).abs() < 1e-6, "{reward}");
+    let held_out = |overlay: Option<&Path>| {
+        let mut cfg = config_file::resolve(Some(ExperimentKind::Constant), overlay).unwrap();
+        cfg.run.episodes = 100;
+        cfg.run.seed = experiment::EVAL_SEED;
+        cfg.constant.stiffness = [1.0; 3];
+        let result = experiment::run(&cfg, &mut |_, _| {}).unwrap();
+        let successes = result.episodes.iter().filter(|e| e.success).count();
+        (cfg, result, successes)
+    };
+    let (cfg, fast, fast_successes) = held_out(Some(&overlay));
+    let slice = cfg.control.inner_cycles as f64 * cfg.control.translation.period_s;
+    // Every step but an episode's last (which the failure force may cut) is one slice.
+    for pair in fast.steps.windows(2).filter(|w| w[0].episode == w[1].episode) {
+        assert!((pair[0].duration_s - slice).abs() < 1e-9, "{} s", pair[0].duration_s);
+    }
+    let (_, _, settled_successes) = held_out(None);
+    assert!(
+        fast_successes <= 80 && settled_successes >= 95,
+        "K = 1 succeeds {fast_successes}/100 on the fast arm, {settled_successes}/100 settled"
+    );
 }

@@ -115,18 +115,22 @@ fn a_traced_episode_shows_each_settled_step_come_to_rest() {
     }
     let config: toml::Value =
         toml::from_str(&String::from_utf8(read(&traced.join("config.toml"))).unwrap()).unwrap();
-    let threshold = config["control"]["settle"]["speed_mm_s"].as_float().unwrap();
+    let settle = &config["control"]["settle"];
+    let threshold = settle["speed_mm_s"].as_float().unwrap();
+    let hold = settle["hold_s"].as_float().unwrap();
+    let period = config["control"]["translation"]["period_s"].as_float().unwrap();
+    let window = (hold / period).round() as usize;
     let steps = rows(&traced.join("steps.csv"));
     for (i, cycles) in steps_of_trace(&traced, 1).iter().enumerate() {
         if steps[i]["settled"] != "true" {
             continue;
         }
-        // The last 50 ms of a settled step: the robot stands on its command.
-        for c in &cycles[cycles.len() - 100..] {
-            let v = number(c, "robot_speed_mm_s");
-            assert!(v < threshold, "step {}: {v} mm/s at cycle {}", i + 1, c["cycle"]);
-        }
-        let last = cycles.last().unwrap();
+        // The last settling window of a settled step: the robot's net motion in it is below
+        // the threshold (the live reading's noise makes it jitter, its net drift is µm), and it
+        // stands on its command.
+        let (first, last) = (&cycles[cycles.len() - window - 1], cycles.last().unwrap());
+        let moved = number(last, "robot_z_mm") - number(first, "robot_z_mm");
+        assert!(moved.abs() < threshold * hold, "step {}: moved {moved} mm", i + 1);
         let gap = number(last, "robot_z_mm") - number(last, "command_z_mm");
         assert!(gap.abs() < 1e-3, "step {}: the robot ends {gap} mm from its command", i + 1);
     }

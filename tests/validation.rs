@@ -204,7 +204,7 @@ fn unstable_contact_loops_are_refused_with_the_formula() {
             &[
                 "bad.toml: field `control.translation.damping`",
                 rule,
-                "2 N/mm × 0.0005 s = 0.001 N·s/mm is not below control.translation.damping = 0",
+                "40 N/mm × 0.00025 s = 0.01 N·s/mm is not below control.translation.damping = 0",
             ][..],
         ),
         (
@@ -212,20 +212,20 @@ fn unstable_contact_loops_are_refused_with_the_formula() {
             &[
                 rule,
                 "contact.stiffness_n_per_mm × control.translation.period_s = 1e6 N/mm",
-                "= 500 N·s/mm",
+                "= 250 N·s/mm",
             ],
         ),
         (
             "[contact]\nstiffness_n_per_mm = 1e300\n",
-            &[rule, "1e300 N/mm × 0.0005 s = 5e296 N·s/mm"],
+            &[rule, "1e300 N/mm × 0.00025 s = 2.5e296 N·s/mm"],
         ),
-        // Exactly at the limit is not below it: 40 N/mm × 0.5 ms = 0.02.
-        ("[contact]\nstiffness_n_per_mm = 40.0\n", &[rule, "= 0.02 N·s/mm is not below"]),
+        // Exactly at the limit is not below it: 80 N/mm × 0.25 ms = 0.02.
+        ("[contact]\nstiffness_n_per_mm = 80.0\n", &[rule, "= 0.02 N·s/mm is not below"]),
         ("[control.rotation]\ndamping = 0.0\n", &["field `control.rotation.damping`", "> 0"]),
-        // Inside the translation's rule (30 N/mm × 0.5 ms = 0.015 < 0.02) but not the
-        // torque loop's: 30 N/mm × (40.31 mm)² × 0.5 ms = 0.0244 N·m·s/rad.
+        // Inside the translation's rule (60 N/mm × 0.25 ms = 0.015 < 0.02) but not the
+        // torque loop's: 60 N/mm × (40.31 mm)² × 0.25 ms = 0.0244 N·m·s/rad.
         (
-            "[contact]\nstiffness_n_per_mm = 30.0\n",
+            "[contact]\nstiffness_n_per_mm = 60.0\n",
             &[
                 "field `control.rotation.damping`",
                 "k_env·r²·T < B_rot",

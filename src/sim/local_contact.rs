@@ -135,10 +135,8 @@ impl LocalContact {
             let forces: Vec<f64> = group.iter().map(|p| p.penetration_mm * p.weight).collect();
             // (The shares of the full evaluation: the part's normal force there.)
             let total: f64 = forces.iter().sum();
-            let centroid = group
-                .iter()
-                .zip(&forces)
-                .fold(Vector::ZERO, |c, (p, f)| c + p.point * (f / total));
+            let centroid =
+                group.iter().zip(&forces).fold(Vector::ZERO, |c, (p, f)| c + p.point * (f / total));
             let normal = group[0].normal;
             let stretch = springs.get(group[0].part).copied().flatten().unwrap_or(Vector::ZERO);
             let index = parts.len();

@@ -144,10 +144,17 @@ impl FtSensor {
         rotation: &Rotation3<f64>,
         rng: &mut R,
     ) -> Wrench {
+        self.read_noiseless(contact_hole, rotation) + self.noise(rng)
+    }
+
+    /// The noise of one reading, sensor frame: six independent Gaussian channels, the force
+    /// ones drawn first. [`read`](Self::read) adds exactly this to the noiseless reading, so
+    /// a loop that computes the noiseless part another way draws the same stream.
+    pub fn noise<R: Rng + ?Sized>(&self, rng: &mut R) -> Wrench {
         let mut normal = || -> f64 { StandardNormal.sample(rng) };
-        let noise_f = Vector3::new(normal(), normal(), normal()) * self.config.noise_force_n;
-        let noise_t = Vector3::new(normal(), normal(), normal()) * self.config.noise_torque_nm;
-        self.read_noiseless(contact_hole, rotation) + Wrench { force: noise_f, torque: noise_t }
+        let force = Vector3::new(normal(), normal(), normal()) * self.config.noise_force_n;
+        let torque = Vector3::new(normal(), normal(), normal()) * self.config.noise_torque_nm;
+        Wrench { force, torque }
     }
 }
 

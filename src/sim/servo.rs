@@ -191,6 +191,25 @@ impl ServoAxis {
     }
 }
 
+impl ServoAxis {
+    /// Advance one inner cycle of `dt` seconds following the held target as a trajectory:
+    /// the proportional law without the braking term, v* = clamp(e/τ, ±v_max), the velocity
+    /// moving toward v* by at most a_max·dt. A point-to-point move brakes in time for its
+    /// target ([`step`](Self::step)); a robot that follows an admittance's output, which
+    /// moves every period, leaves the deceleration to the admittance and brakes only as fast
+    /// as its acceleration limit allows when the admittance asks for more.
+    pub fn follow(&mut self, dt: f64) {
+        let e = self.target - self.position;
+        if e == 0.0 && self.velocity == 0.0 {
+            return;
+        }
+        let wanted = (e / self.time_constant).clamp(-self.max_speed, self.max_speed);
+        let dv = self.max_acceleration * dt;
+        self.velocity += (wanted - self.velocity).clamp(-dv, dv);
+        self.position += self.velocity * dt;
+    }
+}
+
 /// One piece of a [`Profile`]: constant acceleration from `t0`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Piece {
@@ -342,6 +361,25 @@ impl Robot {
         self.cycle += 1;
         for a in &mut self.axes {
             a.step(self.period_s);
+        }
+    }
+
+    /// One inner cycle following `command` as a trajectory ([`ServoAxis::follow`]) on every
+    /// axis but those marked in `point_to_point`, which move to it as a target
+    /// ([`ServoAxis::step`]: position control's rigid x). The command is taken at the
+    /// controller's command rate as in [`step`](Self::step).
+    pub fn follow(&mut self, command: &[f64; 5], point_to_point: [bool; 5]) {
+        if self.cycle.is_multiple_of(self.cycles_per_command) {
+            for (a, c) in self.axes.iter_mut().zip(command) {
+                a.target = *c;
+            }
+        }
+        self.cycle += 1;
+        for (a, target) in self.axes.iter_mut().zip(point_to_point) {
+            match target {
+                true => a.step(self.period_s),
+                false => a.follow(self.period_s),
+            }
         }
     }
 
@@ -560,11 +598,8 @@ mod tests {
     #[test]
     fn the_profile_is_the_servos_motion_without_its_lag() {
         for (v, a) in [(1.0, 1.0), (5.0, 5.0), (20.0, 20.0), (250.0, 1200.0)] {
-            let config = RobotConfig {
-                max_speed_mm_s: v,
-                max_acceleration_mm_s2: a,
-                ..RobotConfig::default()
-            };
+            let config =
+                RobotConfig { max_speed_mm_s: v, max_acceleration_mm_s2: a, ..cb_series() };
             let lag = v * (config.command_period_s + config.servo_time_constant_s);
             for (start, speed, target) in
                 [(0.0, 0.0, 7.5), (0.0, 0.0, 0.3), (0.0, 0.8 * v, 0.05), (2.0, -0.5 * v, 4.0)]

@@ -104,6 +104,9 @@ pub(super) struct Plan {
     pub(super) still: [f64; 5],
     /// The farthest point of the peg from its tip, mm.
     pub(super) reach: f64,
+    /// The most any point of the peg can move in one period at the robot's speed limits
+    /// (a bound in the sense of [`moved_bound`]), mm.
+    pub(super) fastest: f64,
     /// Contact resolution in contact, mm.
     pub(super) resolution: f64,
     /// The failure force, N.
@@ -223,6 +226,7 @@ impl PegInHole {
         };
         let (lateral, rot) = (c.max_lateral_step_mm, c.max_rotation_step_deg.to_radians());
         let g = &self.config.geometry;
+        let reach = g.peg_length_mm.hypot(g.peg_diameter_mm / 2.0);
         Plan {
             reference,
             limits: [lateral, lateral, f64::INFINITY, rot, rot],
@@ -234,7 +238,12 @@ impl PegInHole {
             max_cycles,
             hold,
             still,
-            reach: g.peg_length_mm.hypot(g.peg_diameter_mm / 2.0),
+            reach,
+            fastest: {
+                let r = &self.config.robot;
+                let (v, w) = (r.max_speed_mm_s, r.max_angular_speed_deg_s.to_radians());
+                (3f64.sqrt() * v + 1.01 * reach * 2f64.sqrt() * w) * period
+            },
             resolution: c.contact_resolution_mm,
             failure: self.config.task.failure_force_n,
             period,
@@ -271,11 +280,16 @@ impl PegInHole {
         }
         if let Some(dx) = plan.position_dx {
             // Position control: x is commanded rigidly to its displacement, whatever the
-            // force; the servo takes it there at the robot's pace.
+            // force; the servo takes it there at the robot's pace, as a point-to-point move.
             command[0] = plan.reference[0] + dx;
         }
         self.command = command;
-        self.robot.step(&command);
+        if plan.follow {
+            let rigid_x = plan.position_dx.is_some();
+            self.robot.follow(&command, [rigid_x, false, false, false, false]);
+        } else {
+            self.robot.step(&command);
+        }
         let q = self.robot.position();
         if plan.follow {
             // The filter takes the executed motion as its own: a command that ran ahead of

@@ -13,11 +13,12 @@
 //!   the contact is carried by the points of the last full evaluation
 //!   ([`LocalContact`]): their penetrations and the friction springs follow the motion to
 //!   first order, within 0.2 µm of the motion the full evaluation would see.
-//! - **The noise.** The readings within the step are taken without sensor noise. The
-//!   admittance low-passes the noise: white noise of σ per sample of period T moves a
-//!   first-order admittance by σ·√(T / (2·B·K)), 1.4 µm at σ = 4 mN and K = 0.1, the
-//!   softest stiffness, and less at the others. The reading at rest that ends the step, which
-//!   the agent sees, carries its noise as in the plain loop.
+//!
+//! The readings carry the sensor's noise as in the plain loop, drawn from the same stream in
+//! the same order (six normals a period), turned into the hole frame at the pose of the last
+//! full evaluation. The noise matters beyond its size: its dither lets a peg held by friction
+//! against a wall creep, which a noiseless loop does not (without it the adaptive loop ended
+//! K = 1's episodes 0.06 mm shallower than the plain one, docs/measurements.md).
 //!
 //! `tests/live_steps.rs` holds it to the plain loop's episodes.
 //!
@@ -25,10 +26,12 @@
 
 use super::PegInHole;
 use super::inner_loop::{InnerLoop, Plan, Progress, moved_bound};
-use crate::sim::geometry::to_vector3;
+use crate::seeding;
+use crate::sim::geometry::{to_rotation3, to_vector3};
 use crate::sim::local_contact::LocalContact;
+use crate::sim::sensor::{FtSensor, to_hole_frame};
 use crate::sim::wrench::Wrench;
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Vector3};
 
 /// The contact of the last full evaluation, and how far it carries.
 struct Carried {
@@ -37,11 +40,27 @@ struct Carried {
     at: [f64; 5],
     /// How far a point of the peg may move from there before the next full evaluation, mm.
     budget: f64,
+    /// Periods before the motion since `at` must be measured again: it cannot have used the
+    /// budget sooner at the robot's speed limits.
+    unchecked: usize,
     /// The reading's force error less the contact's [F, τ_tip(x, y)]: the gravity
     /// compensation's residual and the desired force, held between full evaluations.
     error_rest: [f64; 5],
     /// The reading's force less the contact's, N.
     force_rest: Vector3<f64>,
+    /// The peg's rotation at the full evaluation: the sensor frame in the hole frame.
+    rotation: Rotation3<f64>,
+    /// From the sensor origin to the tip at the full evaluation, mm.
+    lever: Vector3<f64>,
+}
+
+impl Carried {
+    /// This period's sensor noise, as [`PegInHole::measure`] adds it: the force, and the force
+    /// error's five components ([F, τ_tip(x, y)]), hole frame.
+    fn noise(&self, sensor: &FtSensor, rng: &mut seeding::Rng) -> (Vector3<f64>, [f64; 5]) {
+        let w = to_hole_frame(&sensor.noise(rng), &self.rotation).about(&self.lever);
+        (w.force, [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y])
+    }
 }
 
 impl PegInHole {
@@ -56,8 +75,18 @@ impl PegInHole {
         let mut evaluated_at = self.robot.position();
         loop {
             let q = self.robot.position();
-            let due =
-                carried.as_ref().is_none_or(|c| moved_bound(&c.at, &q, plan.reach) >= c.budget);
+            let due = match carried.as_mut() {
+                None => true,
+                Some(c) if c.unchecked > 0 => {
+                    c.unchecked -= 1;
+                    false
+                }
+                Some(c) => {
+                    let left = c.budget - moved_bound(&c.at, &q, plan.reach);
+                    c.unchecked = (left / plan.fastest).max(0.0) as usize;
+                    left <= 0.0
+                }
+            };
             let (error, force) = if due {
                 if let Some(c) = &carried {
                     self.contact.set_springs(c.local.springs(parts));
@@ -70,16 +99,17 @@ impl PegInHole {
             } else {
                 let c = carried.as_mut().expect("a carried contact");
                 let w = c.local.wrench(&q, &evaluated_at, plan.period);
+                let (noise_force, noise) = c.noise(&self.sensor, &mut self.noise);
                 let e = &c.error_rest;
                 let error = [
-                    e[0] + w.force.x,
-                    e[1] + w.force.y,
-                    e[2] + w.force.z,
-                    e[3] + w.torque.x,
-                    e[4] + w.torque.y,
+                    e[0] + w.force.x + noise[0],
+                    e[1] + w.force.y + noise[1],
+                    e[2] + w.force.z + noise[2],
+                    e[3] + w.torque.x + noise[3],
+                    e[4] + w.torque.y + noise[4],
                 ];
                 p.evaluated = false;
-                (error, c.force_rest + to_vector3(w.force))
+                (error, c.force_rest + to_vector3(w.force) + noise_force)
             };
             evaluated_at = q;
             p.reading = Wrench { force, torque: Vector3::zeros() };
@@ -87,7 +117,12 @@ impl PegInHole {
             if p.max_force > plan.failure {
                 self.finish_live(carried.as_ref(), parts, &evaluated_at);
                 let cycles = p.cycle + 1;
-                return InnerLoop { max_force: p.max_force, overloaded: true, cycles, settled: false };
+                return InnerLoop {
+                    max_force: p.max_force,
+                    overloaded: true,
+                    cycles,
+                    settled: false,
+                };
             }
             self.cycle(plan, &mut p, error);
             let end = self.window_end(plan, &mut p).or_else(|| {
@@ -106,8 +141,8 @@ impl PegInHole {
     }
 
     /// Evaluate the contact with parry at the robot's coordinates `q`, the peg having come
-    /// from `from` one period earlier: the contact to carry from here, and this cycle's
-    /// noiseless force error and force.
+    /// from `from` one period earlier: the contact to carry from here, and this period's
+    /// force error and force, read with noise as the plain loop reads them.
     fn evaluate_fully(
         &mut self,
         plan: &Plan,
@@ -118,14 +153,16 @@ impl PegInHole {
         let previous = self.pose_of(from);
         let state = self.contact.evaluate(&self.scene, &self.pose, &previous, plan.period);
         self.evaluated = self.pose;
-        let reading = self.measure_noiseless(&state.wrench);
+        let noiseless = self.measure_noiseless(&state.wrench);
+        let reading = self.measure(&state.wrench);
         let error = self.force_error(&reading);
         let length = self.config.geometry.peg_length_mm;
         let lever = to_vector3(self.pose.tip - self.pose.sensor_origin(length));
         let at_tip = state.wrench.about(&lever);
         let contact =
             [at_tip.force.x, at_tip.force.y, at_tip.force.z, at_tip.torque.x, at_tip.torque.y];
-        let error_rest = std::array::from_fn(|i| error[i] - contact[i]);
+        let rest = self.force_error(&noiseless);
+        let error_rest = std::array::from_fn(|i| rest[i] - contact[i]);
         let mut touched: Vec<usize> = state.points.iter().map(|p| p.part).collect();
         touched.dedup();
         let budget = self.contact_budget(plan, &touched);
@@ -137,8 +174,11 @@ impl PegInHole {
             local,
             at: *q,
             budget,
+            unchecked: 0,
             error_rest,
-            force_rest: reading.force - at_tip.force,
+            force_rest: noiseless.force - at_tip.force,
+            rotation: to_rotation3(&self.pose.rotation),
+            lever,
         };
         (carried, error, reading.force)
     }
