@@ -5,12 +5,23 @@
 //! ([`TEMP_PREFIX`]), so that a later run can tell its own stale ones (those of a process
 //! that no longer runs, e.g. one killed with `kill -9`) from anything else, and remove only
 //! those ([`remove_stale_temporaries`]).
+//!
+//! A folder being written is locked ([`FolderLock`]: an advisory lock on the folder), so
+//! that a second command into the same folder is refused at once instead of doing all the
+//! work and then finding the folder finished.
 
-use crate::error::{Error, Result};
-use std::path::Path;
+use crate::error::{Error, Remedy, Result};
+use std::path::{Path, PathBuf};
 
 /// The start of the name of every temporary file pegrl writes.
 pub const TEMP_PREFIX: &str = ".pegrl-tmp-";
+
+/// Whether `name` is one of pegrl's own passing entries in a folder, never one of its
+/// results: a temporary file or staging folder ([`temp_file_pid`]), or the folder a
+/// replacement moved aside ([`replaced_name`]).
+pub fn is_transient(name: &str) -> bool {
+    temp_file_pid(name).is_some() || name.starts_with(REPLACED_PREFIX)
+}
 
 /// Write `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -76,11 +87,14 @@ pub fn staging_dir(target: &Path) -> Result<tempfile::TempDir> {
         .map_err(|e| Error::io(target, e))
 }
 
+/// The start of the name of a folder that [`swap_in`] moved aside.
+pub const REPLACED_PREFIX: &str = ".pegrl-replaced-";
+
 /// The name beside `target` under which [`swap_in`] keeps the folder it replaces until the
 /// new one is in place. Not a temporary name: nothing removes it but `swap_in` itself.
-pub fn replaced_name(target: &Path) -> std::path::PathBuf {
+pub fn replaced_name(target: &Path) -> PathBuf {
     let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    target.with_file_name(format!(".pegrl-replaced-{}-{name}", std::process::id()))
+    target.with_file_name(format!("{REPLACED_PREFIX}{}-{name}", std::process::id()))
 }
 
 /// Put the finished folder `staged` in place of `target`: `target` is renamed aside
@@ -201,9 +215,10 @@ pub fn remove_stale_temporaries(dir: &Path) -> usize {
 /// The environment variable that holds a process at a named point, for tests that
 /// interrupt a command part-way: `<point>:<n>:<marker>` holds the process the `n`-th time it
 /// reaches `point` ([`hold_point`]). It then creates the file `marker` and waits there until
-/// it is killed, so that a test interrupts it at exactly that point whatever the machine's
-/// speed, instead of racing the work with a timer. Unset (always, outside tests), a hold
-/// point does nothing. docs/run-folders.md lists the points.
+/// it is killed, or until the test removes `marker`, when it goes on: a test acts at
+/// exactly that point whatever the machine's speed, instead of racing the work with a
+/// timer. Unset (always, outside tests), a hold point does nothing. docs/run-folders.md
+/// lists the points.
 pub(crate) const HOLD_VARIABLE: &str = "PEGRL_TEST_HOLD";
 
 /// A point at which a test may hold the process ([`HOLD_VARIABLE`]).
@@ -223,9 +238,108 @@ pub(crate) fn hold_point(point: &str) {
         return;
     }
     // The marker says "held here"; what it holds does not matter.
-    let _ = std::fs::write(marker, std::process::id().to_string());
-    loop {
-        std::thread::sleep(std::time::Duration::from_secs(3600));
+    if std::fs::write(marker, std::process::id().to_string()).is_err() {
+        return;
+    }
+    while Path::new(marker).exists() {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// The lock of a folder being written: held from the claim of the folder until its writer
+/// ends, so that a second pegrl claiming the same folder meanwhile is refused at once
+/// ([`FolderLock::acquire`]). It is the operating system's advisory lock (`flock`) on the
+/// folder itself, not a file in it: it ends with the process however that ends (a
+/// `kill -9` included) and leaves nothing behind, so a killed writer's folder is exactly
+/// as it left it. Where the file system keeps no such locks (some network file systems),
+/// the folder is written unlocked, as before locks.
+#[derive(Debug)]
+pub struct FolderLock {
+    _held: Option<std::fs::File>,
+}
+
+impl FolderLock {
+    /// Lock the folder `dir`, which must exist.
+    ///
+    /// # Errors
+    /// [`Error::Refused`] when another process holds the lock, naming it when the system
+    /// says which; [`Error::Io`] naming `dir` when it cannot be opened.
+    pub fn acquire(dir: &Path) -> Result<FolderLock> {
+        loop {
+            let folder = std::fs::File::open(dir).map_err(|e| Error::io(dir, e))?;
+            match folder.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => return Err(busy(dir, &folder)),
+                Err(std::fs::TryLockError::Error(_)) => return Ok(FolderLock { _held: None }),
+            }
+            // A swap may have put another folder at `dir` between the open and the lock:
+            // the lock must be that of the folder found there now.
+            if is_same_file(&folder, dir) {
+                return Ok(FolderLock { _held: Some(folder) });
+            }
+        }
+    }
+}
+
+/// The refusal of `dir`, whose lock another process holds (`folder`, opened).
+fn busy(dir: &Path, folder: &std::fs::File) -> Error {
+    let who = lock_owner(folder).map_or("another process".to_string(), |p| format!("process {p}"));
+    Error::refused(
+        format!(
+            "{} is being written by another pegrl ({who}): two commands never write one \
+             folder at once; wait for it to end",
+            dir.display()
+        ),
+        Some(Remedy::OtherFolder),
+    )
+}
+
+/// The process holding the `flock` of the open `folder`, as Linux lists it in /proc/locks
+/// (`1: FLOCK  ADVISORY  WRITE <pid> <major>:<minor>:<inode> 0 EOF`); `None` elsewhere.
+fn lock_owner(folder: &std::fs::File) -> Option<u32> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        let inode = folder.metadata().ok()?.ino().to_string();
+        let locks = std::fs::read_to_string("/proc/locks").ok()?;
+        locks.lines().find_map(|line| {
+            let fields: Vec<&str> = line.split_whitespace().collect();
+            let held = fields.get(1) == Some(&"FLOCK")
+                && fields.get(5).and_then(|id| id.rsplit(':').next()) == Some(inode.as_str());
+            held.then(|| fields.get(4)?.parse().ok()).flatten()
+        })
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = folder;
+        None
+    }
+}
+
+/// Whether the open file `file` is the one at `path` now.
+fn is_same_file(file: &std::fs::File, path: &Path) -> bool {
+    let (Ok(open), Ok(named)) = (file.metadata(), std::fs::metadata(path)) else { return false };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        (open.dev(), open.ino()) == (named.dev(), named.ino())
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (open, named);
+        true
+    }
+}
+
+/// The process id holding the lock of the folder `dir` ([`FolderLock`]), `Some("")` when
+/// the system does not say which; `None` when no process holds it.
+pub fn lock_holder(dir: &Path) -> Option<String> {
+    let folder = std::fs::File::open(dir).ok()?;
+    match folder.try_lock_shared() {
+        Err(std::fs::TryLockError::WouldBlock) => {
+            Some(lock_owner(&folder).map(|p| p.to_string()).unwrap_or_default())
+        }
+        _ => None,
     }
 }
 

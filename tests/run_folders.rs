@@ -98,16 +98,17 @@ fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothi
     assert_same_tree(&tree(&fresh), &tree(&r), "forced and fresh run");
 }
 
-/// The hidden entries of `dir` (pegrl's staging folders and temporary files among them).
-/// `pegrl args…` started with stdout and stderr discarded and held at `hold` (`<point>:<n>`,
-/// `PEGRL_TEST_HOLD`), returned once it is held there: the marker file exists. The wait has
-/// no deadline of its own: a command that never reaches the point ends (its exit is a
-/// failure), or hangs the test, and neither depends on how fast the machine is.
+/// `pegrl args…` started with stdout discarded and stderr into `<marker>.err`, and held at
+/// `hold` (`<point>:<n>`, `PEGRL_TEST_HOLD`), returned once it is held there: the marker
+/// file exists. Removing the marker lets it go on. The wait has no deadline of its own: a
+/// command that never reaches the point ends (its exit is a failure), or hangs the test,
+/// and neither depends on how fast the machine is.
 fn held_at(cwd: &Path, args: &[&str], hold: &str, marker: &Path) -> std::process::Child {
+    let log = std::fs::File::create(marker.with_extension("err")).unwrap();
     let mut child = cli_support::pegrl_cmd(cwd, args)
         .env("PEGRL_TEST_HOLD", format!("{hold}:{}", marker.display()))
         .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
+        .stderr(log)
         .spawn()
         .unwrap();
     while !marker.exists() {
@@ -119,6 +120,7 @@ fn held_at(cwd: &Path, args: &[&str], hold: &str, marker: &Path) -> std::process
     child
 }
 
+/// The hidden entries of `dir` (pegrl's staging folders and temporary files among them).
 fn hidden(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)
         .unwrap()
@@ -154,6 +156,166 @@ fn an_interrupted_force_loses_nothing_of_the_run_it_was_replacing() {
     ok(run(root.path(), "constant", 3, &r, &["--force"]), "run --force again");
     assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
     assert!(!r.join("policy.qtable").exists() && r.join("DONE").is_file());
+}
+
+/// A second command into a folder another is writing is refused at once, before any work,
+/// and the first goes on to the same bytes as a run alone.
+#[test]
+fn a_second_run_into_a_folder_being_written_is_refused_at_once() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    let args = ["run", "sarsa", "--episodes", "2", "--seed", "3", "--out", s(&r)];
+    // The first holds the folder, claimed, before its first episode.
+    let marker = root.path().join("held");
+    let mut first = held_at(root.path(), &args, "claimed:1", &marker);
+    let err = fails(pegrl(root.path(), &args), "the same run while the first writes it");
+    let busy = format!("{} is being written by another pegrl (process {}", s(&r), first.id());
+    assert!(err.contains(&busy), "{err}");
+    assert!(tree(&r).is_empty(), "the second wrote nothing: {:?}", tree(&r).keys());
+    std::fs::remove_file(&marker).unwrap();
+    assert!(first.wait().unwrap().success(), "the first run goes on and finishes");
+    let fresh = root.path().join("fresh");
+    ok(run(root.path(), "sarsa", 3, &fresh, &[]), "the same run alone");
+    assert_same_tree(&tree(&fresh), &tree(&r), "the first run and a run alone");
+}
+
+/// The staging folder of a killed `--force` goes with the next command into the folder,
+/// whatever that command does: a refused run, a sweep that finds its folder finished.
+#[test]
+fn a_killed_replacements_staging_folder_goes_with_the_next_command_into_the_folder() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let before = tree(&r);
+    let marker = root.path().join("held");
+    let forced = ["run", "sarsa", "--episodes", "2", "--seed", "4", "--force", "--out", s(&r)];
+    let mut child = held_at(root.path(), &forced, "commit:1", &marker);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(hidden(root.path()).len(), 1, "the killed replacement's staging folder");
+    let err = fails(run(root.path(), "sarsa", 3, &r, &[]), "run into the finished run");
+    assert!(err.contains("finished") && err.contains("--force"), "{err}");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    assert_same_tree(&before, &tree(&r), "the run after both");
+
+    let sweep = root.path().join("sweep");
+    let args = ["sweep", "--grid", "1", "--episodes", "2", "--threads", "1", "--out", s(&sweep)];
+    ok(pegrl(root.path(), &args), "sweep");
+    let before = tree(&sweep);
+    std::fs::remove_file(&marker).unwrap();
+    let mut child = held_at(root.path(), &[&args[..], &["--force"]].concat(), "commit:1", &marker);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(hidden(root.path()).len(), 1, "the killed sweep's staging folder");
+    let said = ok(pegrl(root.path(), &args), "the same sweep into its finished folder");
+    assert!(said.contains("best constant"), "{said}");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    assert_same_tree(&before, &tree(&sweep), "the sweep after both");
+}
+
+/// A file that appears in the old run while its replacement runs keeps the old run in
+/// place: the new one is not swapped in, and nothing is moved aside.
+#[test]
+fn a_file_added_to_a_run_while_it_is_replaced_keeps_the_old_run() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let marker = root.path().join("held");
+    let forced = ["run", "constant", "--episodes", "2", "--force", "--out", s(&r)];
+    let mut child = held_at(root.path(), &forced, "commit:1", &marker);
+    std::fs::write(r.join("notes.txt"), b"mine").unwrap();
+    let before = tree(&r);
+    std::fs::remove_file(&marker).unwrap();
+    let status = child.wait().unwrap();
+    let err = std::fs::read_to_string(marker.with_extension("err")).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("notes.txt") && err.contains("was not put in place"), "{err}");
+    assert_same_tree(&before, &tree(&r), "the old run and the added file");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+}
+
+/// `--out` a symbolic link: pegrl writes, and replaces, the folder it names; the link
+/// stays a link, and a link to nothing is refused.
+#[cfg(unix)]
+#[test]
+fn a_symlinked_out_is_followed_and_the_link_kept() {
+    let root = TempDir::new().unwrap();
+    let real = root.path().join("real");
+    std::fs::create_dir(&real).unwrap();
+    let link = root.path().join("link");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    ok(run(root.path(), "sarsa", 3, &link, &[]), "run --out a link");
+    ok(run(root.path(), "constant", 3, &link, &["--force"]), "run --force --out the link");
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    let fresh = root.path().join("fresh");
+    ok(run(root.path(), "constant", 3, &fresh, &[]), "the same run into a folder");
+    assert_same_tree(&tree(&fresh), &tree(&real), "the run through the link");
+    let mut names: Vec<String> = std::fs::read_dir(root.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["fresh", "link", "real"], "nothing beside them");
+    let dangling = root.path().join("dangling");
+    std::os::unix::fs::symlink(root.path().join("nowhere"), &dangling).unwrap();
+    let err = fails(run(root.path(), "constant", 3, &dangling, &[]), "--out a link to nothing");
+    assert!(err.contains("a symbolic link to") && err.contains("nowhere"), "{err}");
+    assert!(!root.path().join("nowhere").exists());
+}
+
+/// `pegrl args…` in `cwd` as a user the permission bits hold: this user unless it is root
+/// (which may write any folder), else `nobody` through `setpriv`.
+#[cfg(unix)]
+fn pegrl_unprivileged(cwd: &Path, args: &[&str]) -> Output {
+    use std::os::unix::fs::MetadataExt as _;
+    let probe = cwd.join(".uid-probe");
+    std::fs::write(&probe, b"").unwrap();
+    let root = std::fs::metadata(&probe).unwrap().uid() == 0;
+    std::fs::remove_file(&probe).unwrap();
+    if !root {
+        return pegrl(cwd, args);
+    }
+    Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+        .arg(env!("CARGO_BIN_EXE_pegrl"))
+        .args(args)
+        .current_dir(cwd)
+        .env_remove("SLURM_CPUS_PER_TASK")
+        .output()
+        .expect("setpriv runs the binary as nobody (util-linux)")
+}
+
+/// A `--force` that could not remove the old run's files is refused before any work,
+/// naming the folder: nothing is swapped in and nothing is moved aside.
+#[cfg(unix)]
+#[test]
+fn a_force_into_a_read_only_run_is_refused_before_any_work() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let root = TempDir::new().unwrap();
+    let mode = |p: &Path, m: u32| std::fs::set_permissions(p, std::fs::Permissions::from_mode(m));
+    mode(root.path(), 0o777).unwrap();
+    let r = root.path().join("r");
+    let args = |force: bool| {
+        let mut a = vec!["run", "sarsa", "--episodes", "2", "--out", s(&r)];
+        a.extend(force.then_some("--force"));
+        a
+    };
+    ok(pegrl_unprivileged(root.path(), &args(false)), "run sarsa");
+    ok(
+        pegrl_unprivileged(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]),
+        "eval into r/eval",
+    );
+    let before = tree(&r);
+    for read_only in [r.clone(), r.join("eval")] {
+        mode(&read_only, 0o555).unwrap();
+        let err = fails(pegrl_unprivileged(root.path(), &args(true)), "--force of a read-only run");
+        assert!(err.contains(&format!("{} cannot be replaced", s(&r))), "{err}");
+        assert!(err.contains(s(&read_only)) && err.contains("Permission denied"), "{err}");
+        assert!(!err.contains("sarsa: 1/2"), "refused before its first episode: {err}");
+        mode(&read_only, 0o755).unwrap();
+        assert_same_tree(&before, &tree(&r), "the read-only run");
+        assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    }
 }
 
 #[cfg(unix)]

@@ -1,29 +1,36 @@
 //! Who may write into a folder: every folder is written once.
 //!
-//! A command claims its output folder before any work ([`claim`]): it refuses a folder that
-//! holds files pegrl does not write there, and one that holds a finished folder of pegrl
-//! unless told to replace it; it then removes only the files pegrl writes there.
-//! docs/run-folders.md describes the rules.
+//! A command claims its output folder before any work ([`claim`], [`claim_beside`]): it
+//! locks it ([`FolderLock`]: a second command into the same folder is refused at once),
+//! refuses a folder that holds files pegrl does not write there, and one that holds a
+//! finished folder of pegrl unless told to replace it, and one whose files it could not
+//! remove; it then removes only the files pegrl writes there, or builds the new folder
+//! beside the old one. docs/run-folders.md describes the rules.
 
 use crate::error::{Error, Remedy, Result};
 use crate::experiment::config::ExperimentConfig;
 use crate::experiment::layout::{ACTOR_FILE, CONFIG, DONE, EVAL_DIR, FolderKind, QTABLE_FILE};
 use crate::experiment::manifest::{self, Done};
 use crate::io::{
-    TEMP_PREFIX, create_dir_all, remove_stale_temporaries, staging_dir, swap_in, temp_file_pid,
+    FolderLock, REPLACED_PREFIX, create_dir_all, is_transient, lock_holder,
+    remove_stale_temporaries, staging_dir, swap_in,
 };
 use std::path::{Path, PathBuf};
 
 /// Make `dir` ready for a `kind` folder, written once. Refused, with the folder untouched:
+/// - a folder another pegrl is writing (it holds the folder's lock);
 /// - files or folders pegrl does not write in such a folder, named (never removed);
 /// - for an evaluation, a training run (even when `replace`);
 /// - unless `replace`, any file pegrl writes there (a finished or an interrupted folder),
 ///   but for an evaluation of the same policy under the same configuration
 ///   ([`claim_evaluation`]): `replace` is what a user asks for explicitly, or a
-///   reproduction rerunning its own job.
+///   reproduction rerunning its own job;
+/// - a folder whose files pegrl could not remove (a read-only one).
 ///
 /// Then the files pegrl writes there are removed (sub-folder included), with the stale
-/// temporary files of killed processes, and `dir` is created if missing.
+/// temporary files of killed processes, and `dir` is created if missing. A `dir` that is a
+/// symbolic link is followed ([`real_target`]). The folder is not held locked once this
+/// returns: [`claim_beside`] holds it for the work.
 pub fn claim(
     dir: &Path,
     kind: FolderKind,
@@ -56,16 +63,16 @@ fn claim_with(
     replace: bool,
     evaluation: Evaluated<'_>,
 ) -> Result<()> {
-    match check_claim(dir, kind, replace, evaluation)? {
-        None => create_dir_all(dir),
-        Some(owned) => remove_owned(dir, kind, owned),
-    }
+    let (dir, _lock, owned) = lock_and_check(dir, kind, replace, evaluation)?;
+    remove_owned(&dir, kind, owned)
 }
 
 /// Refuse `dir` if it holds files pegrl does not write in a `kind` folder, as [`claim`]
-/// does, touching nothing: for a command that checks every folder it will write before
-/// writing any. A missing folder holds none.
+/// does, touching nothing but the stale temporary files of killed processes beside and in
+/// it: for a command that checks every folder it will write before writing any. A missing
+/// folder holds none.
 pub fn refuse_foreign(dir: &Path, kind: FolderKind) -> Result<()> {
+    remove_stale_beside(dir);
     if !dir.is_dir() {
         return Ok(());
     }
@@ -77,15 +84,83 @@ pub fn refuse_foreign(dir: &Path, kind: FolderKind) -> Result<()> {
     }
 }
 
+/// Remove the stale temporary files and staging folders that killed commands left beside
+/// `dir` (in its parent) and in it: what every claim of a folder does first, refused or
+/// not, so that a killed replacement's staging folder goes with the next command into it.
+pub fn remove_stale_beside(dir: &Path) {
+    if let Some(parent) = dir.parent() {
+        let parent = if parent.as_os_str().is_empty() { Path::new(".") } else { parent };
+        remove_stale_temporaries(parent);
+    }
+    remove_stale_temporaries(dir);
+}
+
+/// The folder pegrl writes for `dir`: `dir` itself, or, when `dir` is a symbolic link, the
+/// folder it names, which is written (and replaced) in place of the link, the link left
+/// as it is: a link is how a user puts results on another disk, and it is the user's, never
+/// pegrl's to replace. A link to nothing is refused, naming where it points.
+pub fn real_target(dir: &Path) -> Result<PathBuf> {
+    let is_link = std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink());
+    if !is_link {
+        return Ok(dir.to_path_buf());
+    }
+    std::fs::canonicalize(dir).map_err(|e| {
+        let to = std::fs::read_link(dir).map(|t| t.display().to_string()).unwrap_or_default();
+        Error::io(
+            dir,
+            std::io::Error::new(
+                e.kind(),
+                format!(
+                    "a symbolic link to {to}, which cannot be followed ({e}): pegrl writes the \
+                     folder a link names, so create that folder, or name another"
+                ),
+            ),
+        )
+    })
+}
+
+/// The claim's checks of `dir`, with the folder locked first, so that what is checked is
+/// what the work then finds: the folder written (the link followed), its lock, and the
+/// files pegrl wrote there, which the claim may replace.
+fn lock_and_check(
+    dir: &Path,
+    kind: FolderKind,
+    replace: bool,
+    evaluation: Evaluated<'_>,
+) -> Result<(PathBuf, FolderLock, Vec<PathBuf>)> {
+    let dir = real_target(dir)?;
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::io(
+            &dir,
+            std::io::Error::new(std::io::ErrorKind::AlreadyExists, "exists and is not a folder"),
+        ));
+    }
+    remove_stale_beside(&dir);
+    create_dir_all(&dir)?;
+    let lock = match FolderLock::acquire(&dir) {
+        Ok(lock) => lock,
+        // A folder that takes no file (read-only) is refused for what it holds first,
+        // when that refuses it; else it cannot be written.
+        Err(e) => {
+            check_claim(&dir, kind, replace, evaluation)?;
+            return Err(e);
+        }
+    };
+    let owned = check_claim(&dir, kind, replace, evaluation)?;
+    Ok((dir, lock, owned))
+}
+
 /// A folder claimed by [`claim_beside`]: the new folder is written into [`Claimed::dir`]
 /// and put in place by [`Claimed::commit`] once it is whole. Until then the folder it
 /// replaces is untouched, so a run that fails, panics or is interrupted loses nothing;
-/// dropped without `commit`, what was written is removed.
+/// dropped without `commit`, what was written is removed. The folder stays locked until
+/// this is dropped or committed.
 #[derive(Debug)]
 pub struct Claimed {
     target: PathBuf,
     kind: FolderKind,
     staging: Option<tempfile::TempDir>,
+    _lock: FolderLock,
 }
 
 impl Claimed {
@@ -95,29 +170,59 @@ impl Claimed {
         self.staging.as_ref().map_or(self.target.as_path(), |s| s.path())
     }
 
-    /// The folder being written, as its readers will find it.
+    /// The folder being written, as its readers will find it (a symbolic link followed).
     pub fn target(&self) -> &Path {
         &self.target
     }
 
     /// Put the finished folder in place of the one it replaces, then remove the files pegrl
-    /// wrote in the old one (and only those: a file that appeared there since the claim is
-    /// left, with the old folder, under [`crate::io::replaced_name`]).
+    /// wrote in the old one. The old folder is checked again first: one that gained a file
+    /// of another since the claim, or whose files can no longer be removed, is left as it
+    /// is, and the new folder is not put in place.
     pub fn commit(self) -> Result<()> {
         let Some(staging) = self.staging else { return Ok(()) };
         crate::io::hold_point("commit");
-        let kind = self.kind;
-        swap_in(staging, &self.target, |old| {
-            let mut owned = Vec::new();
-            let mut foreign = Vec::new();
-            classify(old, kind, &mut owned, &mut foreign)?;
-            remove_owned(old, kind, owned)?;
-            if foreign.is_empty() {
-                std::fs::remove_dir(old).map_err(|e| Error::io(old, e))?;
-            }
-            Ok(())
+        let (kind, target) = (self.kind, self.target.as_path());
+        let (mut owned, mut foreign) = (Vec::new(), Vec::new());
+        classify(target, kind, &mut owned, &mut foreign)?;
+        if !foreign.is_empty() {
+            let names: Vec<String> = foreign.iter().map(|p| p.display().to_string()).collect();
+            return Err(Error::refused(
+                format!(
+                    "{} gained files that pegrl does not write in a {} folder while the new \
+                     one was being made: {}; the new folder was not put in place, and {} is as \
+                     it was (pegrl never removes the files of others: move them, then run \
+                     again)",
+                    target.display(),
+                    kind.what(),
+                    names.join(", "),
+                    target.display()
+                ),
+                None,
+            ));
+        }
+        require_removable(target, kind)?;
+        swap_in(staging, target, |old| {
+            let removed = remove_owned(old, kind, owned_in(old, kind)?)
+                .and_then(|()| std::fs::remove_dir(old).map_err(|e| Error::io(old, e)));
+            removed.map_err(|e| {
+                Error::Other(format!(
+                    "the new {} is in place in {}, but the folder it replaced, moved aside to \
+                     {}, could not be removed: {e}; remove that folder yourself",
+                    kind.what(),
+                    target.display(),
+                    old.display()
+                ))
+            })
         })
     }
+}
+
+/// The files pegrl wrote in `dir`, a `kind` folder ([`classify`]).
+fn owned_in(dir: &Path, kind: FolderKind) -> Result<Vec<PathBuf>> {
+    let (mut owned, mut foreign) = (Vec::new(), Vec::new());
+    classify(dir, kind, &mut owned, &mut foreign)?;
+    Ok(owned)
 }
 
 /// [`claim`], but the folder is built beside what it replaces ([`Claimed`]): the same
@@ -147,43 +252,26 @@ fn claim_beside_with(
     replace: bool,
     evaluation: Evaluated<'_>,
 ) -> Result<Claimed> {
-    let target = dir.to_path_buf();
-    let staging = match check_claim(dir, kind, replace, evaluation)? {
-        None => {
-            create_dir_all(dir)?;
-            None
-        }
-        Some(owned) if owned.is_empty() => {
-            remove_stale_temporaries(dir);
-            None
-        }
-        Some(_) => {
-            if let Some(parent) = dir.parent() {
-                remove_stale_temporaries(parent);
-            }
-            Some(staging_dir(dir)?)
-        }
-    };
-    Ok(Claimed { target, kind, staging })
+    let (target, lock, owned) = lock_and_check(dir, kind, replace, evaluation)?;
+    let staging = if owned.is_empty() { None } else { Some(staging_dir(&target)?) };
+    crate::io::hold_point("claimed");
+    Ok(Claimed { target, kind, staging, _lock: lock })
 }
 
-/// The checks of a claim of `dir`: `None` when it does not exist, else the files pegrl
-/// wrote there, which the claim may replace.
+/// Lock `dir` for a command that writes into it in place, without a claim (an interrupted
+/// sweep resuming): refused while another pegrl writes it. `dir` must exist.
+pub fn lock(dir: &Path) -> Result<FolderLock> {
+    FolderLock::acquire(&real_target(dir)?)
+}
+
+/// The checks of a claim of the existing folder `dir`, locked: the files pegrl wrote there,
+/// which the claim may replace.
 fn check_claim(
     dir: &Path,
     kind: FolderKind,
     replace: bool,
     evaluation: Evaluated<'_>,
-) -> Result<Option<Vec<PathBuf>>> {
-    if !dir.exists() {
-        return Ok(None);
-    }
-    if !dir.is_dir() {
-        return Err(Error::io(
-            dir,
-            std::io::Error::new(std::io::ErrorKind::AlreadyExists, "exists and is not a folder"),
-        ));
-    }
+) -> Result<Vec<PathBuf>> {
     let mut owned = Vec::new();
     let mut foreign = Vec::new();
     classify(dir, kind, &mut owned, &mut foreign)?;
@@ -197,7 +285,44 @@ fn check_claim(
     if !owned.is_empty() && !replace && !same_evaluation {
         return Err(occupied(dir, kind, &owned));
     }
-    Ok(Some(owned))
+    if let Some((sub, _)) = kind.sub_folder()
+        && let Some(pid) = lock_holder(&dir.join(sub))
+    {
+        return Err(Error::refused(
+            format!(
+                "{} is being written by another pegrl (process {pid}): its {} cannot be \
+                 replaced meanwhile; wait for it to end",
+                dir.join(sub).display(),
+                kind.what()
+            ),
+            Some(Remedy::OtherFolder),
+        ));
+    }
+    if !owned.is_empty() {
+        require_removable(dir, kind)?;
+    }
+    Ok(owned)
+}
+
+/// `Ok` when pegrl can remove the files it wrote in `dir`, a `kind` folder, and in its
+/// sub-folder: a file can be created there (and is removed at once). Checked before any
+/// work, and again before a swap, so that a replacement never puts its new folder in place
+/// and then fails to remove the old one.
+fn require_removable(dir: &Path, kind: FolderKind) -> Result<()> {
+    let sub = kind.sub_folder().map(|(name, _)| dir.join(name)).filter(|s| s.is_dir());
+    for folder in std::iter::once(dir.to_path_buf()).chain(sub) {
+        if let Err(e) = crate::io::prepare_out_dir(&folder) {
+            return Err(Error::refused(
+                format!(
+                    "{} cannot be replaced: pegrl could not remove the files it wrote there \
+                     ({e}); make the folder writable, or choose another one",
+                    dir.display()
+                ),
+                None,
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The refusal of `dir`, a `kind` folder holding the files of others `foreign`.
@@ -318,7 +443,8 @@ fn other_configuration(dir: &Path) -> String {
 }
 
 /// Sort the entries of `dir` into the files pegrl writes in a `kind` folder (its
-/// sub-folder's included) and the rest; pegrl's temporary files are neither.
+/// sub-folder's included) and the rest; pegrl's temporary files and staging folders are
+/// neither. A symbolic link is never one of pegrl's files or folders.
 fn classify(
     dir: &Path,
     kind: FolderKind,
@@ -331,14 +457,16 @@ fn classify(
     for entry in entries {
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
-        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        // pegrl's temporary files, and the staging folder of an evaluation being built
-        // beside the one it replaces, are neither the folder's files nor foreign.
-        if temp_file_pid(&name).is_some() && (is_file || name.starts_with(TEMP_PREFIX)) {
+        let file_type = entry.file_type().ok();
+        let is_file = file_type.is_some_and(|t| t.is_file());
+        let is_dir = file_type.is_some_and(|t| t.is_dir());
+        // A folder moved aside by a swap that could not remove it holds what pegrl did not
+        // write: it is the user's to look at, so it counts as foreign here.
+        if is_transient(&name) && !name.starts_with(REPLACED_PREFIX) && (is_file || is_dir) {
             continue;
         }
         match kind.sub_folder() {
-            Some((sub, sub_kind)) if name == sub && path.is_dir() => {
+            Some((sub, sub_kind)) if name == sub && is_dir => {
                 classify(&path, sub_kind, owned, foreign)?;
                 continue;
             }
@@ -433,6 +561,42 @@ mod tests {
     }
 
     #[test]
+    fn a_claimed_folder_is_refused_to_a_second_claim_until_the_first_ends() {
+        let root = tempfile::tempdir().unwrap();
+        let run = root.path().join("r");
+        let first = claim_beside(&run, FolderKind::Run, false, None).unwrap();
+        // The lock is held per open folder: a second claim, even of this process, is
+        // another writer.
+        let e = claim_beside(&run, FolderKind::Run, false, None).unwrap_err().to_string();
+        assert!(e.contains("is being written by another pegrl (process "), "{e}");
+        let e = claim(&run, FolderKind::Run, true, None).unwrap_err().to_string();
+        assert!(e.contains("is being written"), "{e}");
+        std::fs::write(first.dir().join(EPISODES), b"e").unwrap();
+        first.commit().unwrap();
+        assert_eq!(names(&run), ["episodes.csv"], "the lock leaves nothing in the folder");
+        let second = claim_beside(&run, FolderKind::Run, true, None).unwrap();
+        drop(second);
+        assert_eq!(names(root.path()), ["r"]);
+        assert_eq!(names(&run), ["episodes.csv"]);
+    }
+
+    #[test]
+    fn a_file_added_while_a_replacement_is_made_keeps_the_old_folder() {
+        let root = tempfile::tempdir().unwrap();
+        let run = root.path().join("r");
+        std::fs::create_dir(&run).unwrap();
+        std::fs::write(run.join(EPISODES), b"old").unwrap();
+        let claimed = claim_beside(&run, FolderKind::Run, true, None).unwrap();
+        std::fs::write(claimed.dir().join(EPISODES), b"new").unwrap();
+        std::fs::write(run.join("notes.txt"), b"mine").unwrap();
+        let e = claimed.commit().unwrap_err().to_string();
+        assert!(e.contains("notes.txt") && e.contains("was not put in place"), "{e}");
+        assert_eq!(std::fs::read(run.join(EPISODES)).unwrap(), b"old");
+        assert_eq!(names(&run), ["episodes.csv", "notes.txt"]);
+        assert_eq!(names(root.path()), ["r"], "no staging folder, nothing moved aside");
+    }
+
+    #[test]
     fn a_killed_replacements_staging_folder_is_removed_by_the_next_claim() {
         let root = tempfile::tempdir().unwrap();
         let run = root.path().join("r");
@@ -442,9 +606,10 @@ mod tests {
         let stale = root.path().join(".pegrl-tmp-4194305-abc-r");
         std::fs::create_dir(&stale).unwrap();
         std::fs::write(stale.join(EPISODES), b"half").unwrap();
-        let claimed = claim_beside(&run, FolderKind::Run, true, None).unwrap();
+        // Even a claim that is refused (the run is there, and no replacement was asked).
+        let e = claim_beside(&run, FolderKind::Run, false, None).unwrap_err();
+        assert!(matches!(e, Error::Refused { remedy: Some(Remedy::Replace), .. }), "{e:?}");
         assert!(!stale.exists());
-        drop(claimed);
         assert_eq!(names(root.path()), ["r"]);
     }
 }

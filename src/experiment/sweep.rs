@@ -810,6 +810,9 @@ pub fn run_sweep(
 ) -> Result<SweepRun> {
     validate_grid(grid, cfg, "grid")?;
     let cells = cells(grid);
+    // Locked before it is read: what is found is what is resumed, and a second sweep into
+    // the folder meanwhile is refused at once.
+    let lock = in_place_lock(dir)?;
     let done = match found(dir, cfg, &cells) {
         Found::Same(rows) if !replace => {
             return Ok(SweepRun { resumed: rows.len(), rows, already_finished: true });
@@ -825,8 +828,10 @@ pub fn run_sweep(
             ));
         }
         Found::Nothing | Found::Same(_) | Found::Other(_) => {
-            // A sweep it replaces stays whole until the new one is (claim_beside); an
-            // empty folder is written in place, so an interruption there resumes.
+            // A sweep it replaces stays whole until the new one is (claim_beside, which
+            // locks the folder again); an empty folder is written in place, so an
+            // interruption there resumes.
+            drop(lock);
             let claimed = claim_beside(dir, FolderKind::Sweep, replace, None)?;
             let rows = resume_cells(claimed.dir(), cfg, &cells, Vec::new(), progress)?;
             write_folder(claimed.dir(), cfg, &rows, true)?;
@@ -837,16 +842,26 @@ pub fn run_sweep(
     let resumed = done.len();
     let rows = resume_cells(dir, cfg, &cells, done, progress)?;
     write_folder(dir, cfg, &rows, true)?;
+    drop(lock);
     Ok(SweepRun { rows, resumed, already_finished: false })
+}
+
+/// The lock of the sweep folder `dir` for a sweep that may resume in place, after the
+/// staging folders and temporary files killed commands left beside and in it are removed
+/// (as every claim removes them); `None` when `dir` does not exist yet (a claim makes it).
+fn in_place_lock(dir: &Path) -> Result<Option<crate::io::FolderLock>> {
+    crate::experiment::claim::remove_stale_beside(dir);
+    if !dir.is_dir() {
+        return Ok(None);
+    }
+    crate::experiment::claim::lock(dir).map(Some)
 }
 
 /// Refuse `dir` when it holds anything pegrl does not write in a sweep folder
 /// ([`crate::experiment::claim::refuse_foreign`]), without removing pegrl's own files (an
-/// interrupted sweep's rows are resumed from); then remove killed processes' temporaries.
+/// interrupted sweep's rows are resumed from).
 fn refuse_foreign(dir: &Path) -> Result<()> {
-    crate::experiment::claim::refuse_foreign(dir, FolderKind::Sweep)?;
-    crate::io::remove_stale_temporaries(dir);
-    Ok(())
+    crate::experiment::claim::refuse_foreign(dir, FolderKind::Sweep)
 }
 
 /// The rows of the constants `cells` of the sweep of `cfg` in `dir`, in that order: `done`
@@ -947,6 +962,7 @@ pub fn run_part(
 ) -> Result<()> {
     let dir = part_dir(out, shard);
     let cells = part_cells(grid, shard);
+    let lock = in_place_lock(&dir)?;
     // A reproduction owns its parts' folders: what is not an interrupted part of the same
     // configuration is replaced.
     let done = match found(&dir, cfg, &cells) {
@@ -955,6 +971,7 @@ pub fn run_part(
             rows
         }
         _ => {
+            drop(lock);
             let claimed = claim_beside(&dir, FolderKind::Sweep, true, None)?;
             let rows = resume_cells(claimed.dir(), cfg, &cells, Vec::new(), progress)?;
             write_folder(claimed.dir(), cfg, &rows, false)?;
@@ -962,7 +979,9 @@ pub fn run_part(
         }
     };
     let rows = resume_cells(&dir, cfg, &cells, done, progress)?;
-    write_folder(&dir, cfg, &rows, false)
+    write_folder(&dir, cfg, &rows, false)?;
+    drop(lock);
+    Ok(())
 }
 
 /// Write the whole sweep of `cfg` into `dir` from the rows of its parts, put back in the
