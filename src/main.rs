@@ -29,8 +29,44 @@ fn dispatch(command: Command) -> pegrl::error::Result<ExitCode> {
     }
 }
 
+/// The command line parsed, or the exit status of what clap said instead: its help or
+/// version on stdout, written as every other output is (a failed write is an error, exit 1,
+/// as `pegrl run … > /dev/full`), or its error on stderr (exit 2).
+fn parse() -> Result<Cli, ExitCode> {
+    let args = cli::args::attach_negative_values(std::env::args_os());
+    let e = match Cli::try_parse_from(args) {
+        Ok(cli) => return Ok(cli),
+        Err(e) => e,
+    };
+    if !matches!(
+        e.kind(),
+        clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion
+    ) {
+        let _ = e.print();
+        return Err(ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2)));
+    }
+    // Styled on a terminal, as clap itself prints it; plain text elsewhere.
+    let text = e.render();
+    let shown = if std::io::stdout().is_terminal() {
+        cli::output::emit(format_args!("{}", text.ansi()))
+    } else {
+        cli::output::emit(format_args!("{text}"))
+    };
+    match shown {
+        Ok(()) => Err(ExitCode::SUCCESS),
+        Err(e) if cli::output::is_closed_pipe(&e) => Err(ExitCode::from(1)),
+        Err(e) => {
+            tell!("error: {}", cli::exit::message(&e));
+            Err(cli::exit::code(&e))
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse_from(cli::args::attach_negative_values(std::env::args_os()));
+    let cli = match parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     // Only the commands that run work in parallel read the thread count (and
     // SLURM_CPUS_PER_TASK), so that a bad value never stops `config`, `compare` and the
     // other commands, which run on the main thread.

@@ -132,6 +132,31 @@ fn a_full_stdout_is_an_error_with_exit_one_and_a_closed_pipe_is_not_success() {
     assert!(tmp.path().join("piped").join("DONE").is_file());
 }
 
+/// A failed write of what a command prints is a failure, whatever it printed: `--help >
+/// /dev/full` exits 1 as `run … > /dev/full` does, and the run's message says that its
+/// folder is finished and whole, which is why a rerun finds it finished.
+#[test]
+fn help_and_a_runs_summary_into_a_full_stdout_both_exit_one_and_say_what_is_whole() {
+    let tmp = TempDir::new().unwrap();
+    let full = || Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap());
+    for args in [&["--help"][..], &["run", "--help"], &["--version"]] {
+        let out = pegrl_cmd(tmp.path(), args).stdout(full()).output().unwrap();
+        let err = fails_with(&out, 1, &format!("{args:?} > /dev/full"));
+        assert!(err.contains("error: writing to standard output: No space left"), "{err}");
+    }
+    let out = pegrl_cmd(tmp.path(), &["--help"]).output().unwrap();
+    assert!(out.status.success() && stdout(&out).contains("Usage: pegrl"), "{}", stderr(&out));
+
+    let out = pegrl_cmd(tmp.path(), &["run", "constant", "--episodes", "1", "--out", "r"])
+        .stdout(full())
+        .output()
+        .unwrap();
+    let err = fails_with(&out, 1, "run > /dev/full");
+    assert!(err.contains("writing to standard output: No space left"), "{err}");
+    assert!(err.contains("the results in r are finished and whole"), "{err}");
+    assert!(tmp.path().join("r").join("DONE").is_file());
+}
+
 #[test]
 fn compare_with_a_closed_stdout_says_where_the_table_went() {
     // With `>&-`, the Rust runtime puts /dev/null where stdout was before main runs, so

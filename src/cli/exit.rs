@@ -4,8 +4,10 @@
 //! refuses, or a configuration the flags made invalid, as clap's own errors exit 2), 1 for
 //! everything else.
 
+use crate::cli::output::{STDOUT, results};
 use pegrl::error::{Error, Remedy};
 use pegrl::experiment::options::SETTINGS;
+use std::path::Path;
 use std::process::ExitCode;
 
 /// What the command line calls the values of its flags in a configuration error.
@@ -50,6 +52,14 @@ pub(crate) fn message(e: &Error) -> String {
     match e {
         Error::Argument { argument, message } => format!("{}: {message}", flag(argument)),
         Error::Refused { message, remedy: Some(r) } => format!("{message}: {}", remedy(*r)),
+        Error::Io { path, source } if path == Path::new(STDOUT) => match results() {
+            Some(results) => format!(
+                "{STDOUT}: {source}; the results in {} are finished and whole (a rerun finds \
+                 them finished): only what the command prints was lost",
+                results.display()
+            ),
+            None => e.to_string(),
+        },
         Error::Config { file, field, message } if file == SETTINGS => {
             let by =
                 FIELD_FLAGS.iter().find(|(f, _)| f == field).map_or(COMMAND_LINE, |(_, flag)| flag);

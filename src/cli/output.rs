@@ -12,11 +12,31 @@
 //!   for a complete one, and not 141 (a signal), which scripts treat as a crash.
 //!
 //! Result files are written before anything is printed where the command writes both, so
-//! a failed write to stdout leaves no half-written result.
+//! a failed write to stdout leaves no half-written result. What stdout loses is part of
+//! the command's output all the same: `pegrl run … > /dev/full` exits 1, as `pegrl --help`
+//! into a full disk does, and its message says that the results are finished and whole
+//! where they were written ([`results_written`]), so that a rerun finding them finished is
+//! no surprise.
 
 use pegrl::error::Error;
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Where the command wrote its results, once they are finished ([`results_written`]).
+static RESULTS: Mutex<Option<PathBuf>> = Mutex::new(None);
+
+/// Say that the command's results are finished and whole in `path` (a folder or a file),
+/// before it prints what it did: a failed write to stdout after this is told as output
+/// lost beside whole results ([`results`]).
+pub(crate) fn results_written(path: &Path) {
+    *RESULTS.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(path.to_path_buf());
+}
+
+/// Where the command's finished results are, if it said so ([`results_written`]).
+pub(crate) fn results() -> Option<PathBuf> {
+    RESULTS.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone()
+}
 
 /// The path that names standard output in an [`Error::Io`].
 pub(crate) const STDOUT: &str = "writing to standard output";

@@ -21,6 +21,7 @@ pub(crate) fn run(args: AnimateArgs) -> Result<()> {
         replace: args.output.force,
     };
     let animation = opts.run()?;
+    crate::cli::output::results_written(&animation.out);
     say!(
         "animate: episode {}, {} adjustment steps, outcome {}: {} frames in {}",
         opts.episode,

@@ -25,6 +25,7 @@ pub(crate) fn run(args: BudgetArgs) -> Result<()> {
     let outcome = budget::budget(&opts, &stages);
     stages.finish();
     let outcome = outcome?;
+    crate::cli::output::results_written(&opts.out);
     say!("{}", outcome.markdown.trim_end())?;
     say!(
         "\nbudget: {} saved policies in {:.1} s, results in {}",

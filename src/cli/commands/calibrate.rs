@@ -15,6 +15,7 @@ pub(crate) fn run(args: CalibrateArgs) -> Result<()> {
         replace: args.output.force,
     };
     let report = opts.run()?;
+    crate::cli::output::results_written(&opts.out_dir());
     say!("{}", report.summary())?;
     say!("results in {}", opts.out_dir().display())
 }

@@ -39,6 +39,7 @@ pub(crate) fn run(args: FolderArg) -> Result<()> {
         ))
     });
     if let Ok((md, csv)) = &written {
+        crate::cli::output::results_written(&dir);
         // On stderr too, so that the table is found when stdout went nowhere (`>&-`, which
         // the Rust runtime turns into /dev/null before main, so it cannot be detected).
         tell!("compare: Table 3 written to {} and {}", md.display(), csv.display());

@@ -1,7 +1,7 @@
 //! `pegrl eval`: a saved policy run greedily.
 
 use crate::cli::args::EvalArgs;
-use crate::cli::output::say;
+use crate::cli::output::{results_written, say};
 use crate::cli::paths;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
@@ -23,6 +23,7 @@ pub(crate) fn run(args: EvalArgs) -> Result<()> {
     let result = episodes(evaluation.config.run.episodes, "eval", |progress| {
         evaluation.run(opts.replace, progress)
     })?;
+    results_written(&evaluation.out);
     let n = result.episodes.len();
     let ok = result.successes();
     say!(

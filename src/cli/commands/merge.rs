@@ -10,6 +10,7 @@ pub(crate) fn run(args: FolderArg) -> Result<()> {
     let dir = args.dir;
     paths::existing_folder(&dir, paths::REPRODUCTION)?;
     let aggregate = pegrl::workflow::merge(&dir)?;
+    crate::cli::output::results_written(&dir);
     show_table(&aggregate.table, &dir)?;
     say!("merge: {} figures and Table 3 in {}", aggregate.figures.len(), dir.display())?;
     say!(

@@ -39,6 +39,7 @@ pub(crate) fn reproduce(opts: &ReproduceOptions, with_robustness: bool) -> Resul
     let outcome = workflow::reproduce(opts, with_robustness, &stages);
     stages.finish();
     let outcome = outcome?;
+    crate::cli::output::results_written(&opts.out);
     for (dir, why) in &outcome.summary.damaged {
         tell!("warning: {} failed its manifest and was run again: {why}", dir.display());
     }

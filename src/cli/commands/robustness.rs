@@ -6,6 +6,7 @@ use crate::cli::output::say;
 use crate::cli::paths;
 use crate::cli::progress::Stages;
 use pegrl::error::Result;
+use pegrl::experiment::layout::ROBUSTNESS_DIR;
 
 pub(crate) fn run(args: RobustnessArgs) -> Result<()> {
     paths::existing_folder(&args.folder.dir, paths::REPRODUCTION)?;
@@ -13,5 +14,7 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<()> {
     let outcome =
         pegrl::workflow::robustness(&args.folder.dir, args.episodes.episodes as usize, &stages);
     stages.finish();
-    say!("{}", robustness_lines(&outcome?))
+    let outcome = outcome?;
+    crate::cli::output::results_written(&args.folder.dir.join(ROBUSTNESS_DIR));
+    say!("{}", robustness_lines(&outcome))
 }

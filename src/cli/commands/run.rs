@@ -1,7 +1,7 @@
 //! `pegrl run`: one experiment.
 
 use crate::cli::args::{RunArgs, StiffnessList};
-use crate::cli::output::say;
+use crate::cli::output::{results_written, say};
 use crate::cli::paths;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
@@ -23,6 +23,7 @@ pub(crate) fn run(args: RunArgs) -> Result<()> {
     let cfg = opts.config()?;
     let kind = opts.experiment;
     let (out, result) = episodes(cfg.run.episodes, kind.name(), |progress| opts.run(progress))?;
+    results_written(&out);
     let n = result.episodes.len();
     let ok = result.successes();
     say!(

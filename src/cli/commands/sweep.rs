@@ -38,6 +38,7 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
     let bar = Progress::new((total - found) as u64, "sweep");
     let started = std::time::Instant::now();
     let (out, run) = opts.run(&|| bar.inc())?;
+    crate::cli::output::results_written(&out);
     bar.finish();
     let rows = &run.rows;
     let empty = || Error::Other("empty sweep".into());
