@@ -4,6 +4,7 @@
 use pegrl::env::Outcome;
 use pegrl::error::Result;
 use pegrl::experiment::layout::{self as files, run_dir};
+use pegrl::experiment::manifest;
 use pegrl::experiment::record::{EpisodeRecord, write_episodes};
 use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
 use pegrl::experiment::{self, ExperimentConfig, ExperimentKind};
@@ -17,7 +18,8 @@ use std::sync::Mutex;
 mod cli_support;
 use cli_support::tree;
 
-/// Write a finished run folder of `kind`, `seed` with the given episodes by hand.
+/// Write a finished run folder of `kind`, `seed` with the given episodes by hand, with its
+/// manifest.
 fn write_fixture_run(
     dir: &Path,
     kind: ExperimentKind,
@@ -49,7 +51,7 @@ fn write_fixture_run(
     std::fs::write(run.join(files::CONFIG), cfg.to_toml()).unwrap();
     let ep = run.join(files::EPISODES);
     write_episodes(&ep, &records).unwrap();
-    std::fs::write(run.join(files::DONE), b"").unwrap();
+    manifest::write(&run, files::FolderKind::Run, None).unwrap();
 }
 
 /// Write the default evaluation of a fixture run's saved policy by hand: `successes` of its
@@ -73,7 +75,7 @@ fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, success
     std::fs::write(eval.join(files::CONFIG), cfg.to_toml()).unwrap();
     let ep = eval.join(files::EPISODES);
     write_episodes(&ep, &records).unwrap();
-    std::fs::write(eval.join(files::DONE), b"").unwrap();
+    manifest::write(&eval, files::FolderKind::Evaluation, None).unwrap();
 }
 
 /// Two experiments × two seeds of 10 episodes whose convergence is known by hand:

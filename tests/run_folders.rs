@@ -348,16 +348,18 @@ fn result_files_get_the_umask_mode_not_owner_only() {
     }
 }
 
+/// Every finished folder pegrl writes has a manifest, so an empty `DONE` is damage
+/// wherever it is: the audit's forgery (an episode turned into a success, every `DONE`
+/// emptied, `reproduction.toml` deleted) is refused by every reader.
 #[test]
-fn an_emptied_done_is_damage_inside_a_reproduction_and_beside_manifests() {
+fn an_emptied_done_is_damage_everywhere_even_with_every_manifest_emptied() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");
-    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
+    tiny_reproduction(root.path(), &d, &[]);
     let job = d.join("sarsa").join("seed-1");
-    // The audit's forgery: DONE emptied, then an episode turned into a success.
-    std::fs::write(job.join("DONE"), b"").unwrap();
     let episodes = std::fs::read_to_string(job.join("episodes.csv")).unwrap();
     let forged = episodes.replacen(",false,", ",true,", 1);
+    assert_ne!(forged, episodes, "a failed episode to forge:\n{episodes}");
     std::fs::write(job.join("episodes.csv"), forged).unwrap();
     let expect = root.path().join("easy.toml");
     std::fs::write(
@@ -365,27 +367,50 @@ fn an_emptied_done_is_damage_inside_a_reproduction_and_beside_manifests() {
         "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0.0\nwhy = \"holds\"\n",
     )
     .unwrap();
-    for (args, what) in [
-        (vec!["compare", s(&d)], "compare"),
-        (vec!["robustness", s(&d), "--episodes", "1"], "robustness"),
-        (vec!["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)], "check --reuse"),
-    ] {
-        let err = fails(pegrl(root.path(), &args), what);
-        assert!(
-            err.contains(s(&job)) && err.contains("DONE is empty") && err.contains("reproduction"),
-            "{what}: {err}"
-        );
+    let readers = |what: &str| {
+        for (args, command) in [
+            (vec!["compare", s(&d)], "compare"),
+            (vec!["robustness", s(&d), "--episodes", "1"], "robustness"),
+            (vec!["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)], "check --reuse"),
+        ] {
+            let err = fails(pegrl(root.path(), &args), &format!("{command}, {what}"));
+            assert!(err.contains(s(&job)) && err.contains("DONE is empty"), "{what}: {err}");
+            let spaced = err.lines().any(|line| line.trim_start().contains("  "));
+            assert!(!spaced, "one space between words: {err}");
+        }
+    };
+    std::fs::write(job.join("DONE"), b"").unwrap();
+    readers("the job's DONE emptied");
+    // Every DONE emptied, and the record gone: nothing is left to compare with.
+    for done in tree(&d).into_keys().filter(|p| p.ends_with("DONE")) {
+        std::fs::write(d.join(done), b"").unwrap();
     }
-    // Outside a reproduction, beside runs with manifests, the same.
     std::fs::remove_file(d.join("reproduction.toml")).unwrap();
-    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare without the record");
-    assert!(err.contains("DONE is empty") && err.contains("has a manifest"), "{err}");
-    // Its own eval/ has a manifest too: alone in a folder, the run is still refused.
-    let alone = root.path().join("alone");
-    std::fs::create_dir_all(alone.join("sarsa")).unwrap();
-    std::fs::rename(&job, alone.join("sarsa").join("seed-1")).unwrap();
-    let err = fails(pegrl(root.path(), &["compare", s(&alone)]), "compare of the lone run");
-    assert!(err.contains("DONE is empty") && err.contains("eval/ has a manifest"), "{err}");
+    readers("every DONE emptied, reproduction.toml deleted");
+    assert!(!d.join("robustness").exists());
+}
+
+/// A file added to a finished run is damage: the folder is what pegrl wrote, and nothing
+/// else is read as part of it.
+#[test]
+fn a_file_added_to_a_finished_run_is_damage() {
+    let root = TempDir::new().unwrap();
+    let d = root.path().join("rep");
+    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
+    let table = std::fs::read(d.join("table3.md")).unwrap();
+    let job = d.join("sarsa").join("seed-1");
+    std::fs::write(job.join("notes.txt"), b"hi\n").unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with notes.txt");
+    assert!(err.contains(s(&job)) && err.contains("notes.txt: not in the manifest"), "{err}");
+    assert_eq!(std::fs::read(d.join("table3.md")).unwrap(), table, "Table 3 not written");
+    // A folder added to its eval/ too; pegrl's own temporary files are no damage.
+    std::fs::remove_file(job.join("notes.txt")).unwrap();
+    std::fs::create_dir(job.join("eval").join("plots")).unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with eval/plots/");
+    assert!(err.contains("plots/: a folder pegrl does not write there"), "{err}");
+    std::fs::remove_dir(job.join("eval").join("plots")).unwrap();
+    std::fs::write(job.join(".pegrl-tmp-4194305-x-steps.csv"), b"half").unwrap();
+    ok(pegrl(root.path(), &["compare", s(&d)]), "compare beside a killed writer's temporary");
 }
 
 #[test]

@@ -301,10 +301,16 @@ fn reproduction() -> (TempDir, PathBuf, PathBuf) {
     for f in ["config.toml", "episodes.csv", "steps.csv", "policy.qtable"] {
         std::fs::copy(run.join(f), dir.join(f)).unwrap();
     }
-    // An empty DONE, as pegrl.RunRecorder or a pegrl before manifests writes it: no manifest
-    // to check the files against, so their contents are all that the readers can check.
-    std::fs::write(dir.join("DONE"), "").unwrap();
+    forge_manifest(&dir);
     (tmp, repro, dir)
+}
+
+/// A manifest of the files of the run folder `dir` as they are now, as a forger who edits a
+/// file and writes its manifest again would leave it: then the files' contents are all
+/// that the readers can check.
+fn forge_manifest(dir: &Path) {
+    use pegrl::experiment::{layout::FolderKind, manifest};
+    manifest::write(dir, FolderKind::Run, None).unwrap();
 }
 
 #[test]
@@ -327,6 +333,7 @@ fn compare_refuses_a_damaged_episodes_csv_naming_the_count() {
         (nan_reward, &["row 2: field `reward` is NaN"]),
     ] {
         std::fs::write(&episodes, &damaged).unwrap();
+        forge_manifest(&dir);
         let m = refused(pegrl(tmp.path(), &["compare", s(&repro)]), &damaged);
         contains_all(&m, &[&format!("{}: ", episodes.display())]);
         contains_all(&m, wants);
@@ -342,6 +349,7 @@ fn a_truncated_steps_csv_is_refused_not_drawn() {
     let cut: String =
         whole.lines().take(whole.lines().count() - 2).map(|l| format!("{l}\n")).collect();
     std::fs::write(&steps, cut).unwrap();
+    forge_manifest(&dir);
     let e = pegrl::experiment::read_steps(&steps).unwrap_err().to_string();
     contains_all(&e, &[&format!("{}: ", steps.display()), "should have", "incomplete"]);
     // The figures of a reproduction read it: they are refused too.

@@ -5,20 +5,20 @@
 //! is finished when its `DONE` file exists, written last. `DONE` is a TOML manifest
 //! ([`Manifest`]): every file pegrl wrote there with its size and SHA-256, the pegrl
 //! version, and what the bytes depend on besides the configuration and the seed
-//! ([`Depends`]). A finished folder whose files no longer match, or whose `DONE` is neither
-//! a manifest nor empty, is damaged: every reader refuses it, and `reproduce` runs its own
-//! job again. An empty `DONE` is what pegrl before manifests (and `pegrl.RunRecorder`
-//! before it wrote them) left: it is read as it is, with nothing to check it against, but
-//! only where no manifest was ever written ([`manifest_context`]): inside a reproduction,
-//! beside its run's or its evaluation's manifest, an emptied `DONE` is damage, not history.
-//! Who may write into a folder is [`crate::experiment::claim`]'s; docs/run-folders.md
-//! describes both.
+//! ([`Depends`]). A finished folder whose files no longer match (a file changed, missing,
+//! or added after the folder finished), or whose `DONE` is not a manifest, is damaged:
+//! every reader refuses it, and `reproduce` runs its own job again. Every folder pegrl
+//! writes carries a manifest, so an empty `DONE` is damage wherever it is: an emptied
+//! manifest cannot be told from the empty `DONE` of a pegrl before manifests (or of a
+//! `pegrl.RunRecorder` before it wrote them), and trusting one anywhere would let an
+//! emptied `DONE` switch every check off. Who may write into a folder is
+//! [`crate::experiment::claim`]'s; docs/run-folders.md describes both.
 
 pub use crate::experiment::layout::FolderKind;
 
 use crate::error::{Error, Result};
-use crate::experiment::layout::{DONE, EVAL_DIR, RECORD_FILE};
-use crate::io::write_atomic;
+use crate::experiment::layout::DONE;
+use crate::io::{is_transient, write_atomic};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::Path;
@@ -225,7 +225,12 @@ pub fn read(dir: &Path) -> Result<Done> {
     Ok(Done::Manifest(Box::new(manifest)))
 }
 
-/// How the files of `dir` differ from `manifest`, one line per file; empty when intact.
+/// How the files of `dir` differ from `manifest`, one line per file; empty when intact. A
+/// file (or folder) the manifest does not list is a difference too, whatever its name:
+/// the folder is what pegrl wrote and nothing else. Not counted: `DONE`, the sub-folders
+/// of the kind ([`FolderKind::holds_folder`], each with a manifest of its own) and pegrl's
+/// own passing entries ([`is_transient`]: a temporary file, a staging folder, which the
+/// next command into the folder removes).
 pub fn problems(dir: &Path, manifest: &Manifest) -> Vec<String> {
     let mut out = Vec::new();
     for entry in &manifest.files {
@@ -245,13 +250,34 @@ pub fn problems(dir: &Path, manifest: &Manifest) -> Vec<String> {
             Ok(_) => {}
         }
     }
-    for name in manifest.kind.files() {
-        if name != DONE
-            && dir.join(&name).is_file()
-            && !manifest.files.iter().any(|e| e.path == name)
-        {
-            out.push(format!("{name}: not in the manifest (written after the folder finished)"));
-        }
+    let Ok(entries) = std::fs::read_dir(dir) else { return out };
+    let mut added: Vec<(String, bool)> = entries
+        .flatten()
+        .filter_map(|entry| {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let folder = entry.file_type().is_ok_and(|t| t.is_dir());
+            let listed = name == DONE
+                || is_transient(&name)
+                || manifest.files.iter().any(|e| e.path == name)
+                || (folder && manifest.kind.holds_folder(&name));
+            (!listed).then_some((name, folder))
+        })
+        .collect();
+    added.sort();
+    for (name, folder) in added {
+        out.push(match (folder, manifest.kind.owns(&name)) {
+            (false, true) => {
+                format!("{name}: not in the manifest (written after the folder finished)")
+            }
+            (false, false) => format!(
+                "{name}: not in the manifest, and pegrl writes no such file there (added after \
+                 the folder finished)"
+            ),
+            (true, _) => format!(
+                "{name}/: a folder pegrl does not write there (added after the folder \
+                 finished)"
+            ),
+        });
     }
     out
 }
@@ -269,13 +295,10 @@ pub fn manifest(dir: &Path) -> Option<Manifest> {
 pub enum Trust {
     /// No `DONE`: not finished (interrupted, still running, or never started).
     Unfinished,
-    /// An empty `DONE`: finished by another tool or a pegrl before manifests, read as it
-    /// is, with nothing to check its files against.
-    Unrecorded,
     /// A manifest that its files match.
     Intact(Box<Manifest>),
-    /// A `DONE` that is neither empty nor a manifest, or files that differ from it (one line
-    /// per file, joined): refused wherever the folder is read.
+    /// A `DONE` that is not a manifest (an empty one included), or files that differ from
+    /// it (one line per file, joined): refused wherever the folder is read.
     Damaged(String),
 }
 
@@ -302,59 +325,22 @@ impl Trust {
     }
 }
 
+/// What is wrong with a folder whose `DONE` is empty.
+pub const EMPTY_DONE: &str = "DONE is empty, so its files cannot be checked: pegrl writes \
+    every finished folder with a manifest of its files, and an empty DONE is one emptied, or \
+    the DONE of a pegrl before manifests (run the folder again to get one)";
+
 /// The verdict on `dir` ([`Trust`]): the one rule of which finished folders are read.
 pub fn trust(dir: &Path) -> Trust {
     match read(dir) {
         Ok(Done::Missing) => Trust::Unfinished,
-        Ok(Done::Unrecorded) => match manifest_context(dir) {
-            Some(context) => Trust::Damaged(empty_done_where_manifests_are(&context)),
-            None => Trust::Unrecorded,
-        },
+        Ok(Done::Unrecorded) => Trust::Damaged(EMPTY_DONE.to_string()),
         Ok(Done::Manifest(m)) => {
             let p = problems(dir, &m);
             if p.is_empty() { Trust::Intact(m) } else { Trust::Damaged(p.join("; ")) }
         }
         Err(e) => Trust::Damaged(e.to_string()),
     }
-}
-
-/// How many folders above a finished folder may hold the reproduction it belongs to: a job
-/// is `R/<experiment>/seed-<k>`, its evaluation one deeper, a robustness evaluation
-/// `R/robustness/<condition>/<method>/seed-<k>`.
-const RECORD_DEPTH: usize = 4;
-
-/// Why a manifest is expected of `dir`, a folder with an empty `DONE`: it lies in a
-/// reproduction (every folder of which pegrl writes with a manifest), or the run it is the
-/// evaluation of, or the evaluation it holds, has a manifest. `None` where nothing around it
-/// was ever written with one, the only place an empty `DONE` may stand.
-pub fn manifest_context(dir: &Path) -> Option<String> {
-    // Canonical, so that `..` and a relative path climb the real folders, not the text.
-    let real = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-    if let Some(root) =
-        real.ancestors().skip(1).take(RECORD_DEPTH).find(|a| a.join(RECORD_FILE).is_file())
-    {
-        return Some(format!(
-            "it lies in the reproduction {} ({RECORD_FILE}), whose folders pegrl writes with              a manifest",
-            root.display()
-        ));
-    }
-    if real.file_name().is_some_and(|n| n == EVAL_DIR)
-        && let Some(run) = real.parent()
-        && matches!(read(run), Ok(Done::Manifest(_)))
-    {
-        return Some(format!("the run it evaluates ({}) has a manifest", run.display()));
-    }
-    if matches!(read(&real.join(EVAL_DIR)), Ok(Done::Manifest(_))) {
-        return Some(format!("its evaluation {EVAL_DIR}/ has a manifest"));
-    }
-    None
-}
-
-/// The damage of an empty `DONE` found where a manifest belongs, `context` saying why.
-pub fn empty_done_where_manifests_are(context: &str) -> String {
-    format!(
-        "DONE is empty, but {context}: an empty DONE is trusted only where no manifest was          ever written (pegrl before manifests), so its files cannot be checked"
-    )
 }
 
 #[cfg(test)]
@@ -380,8 +366,20 @@ mod tests {
         std::fs::write(dir.path().join(EPISODES), b"episode\n1\n2\n").unwrap();
         std::fs::write(dir.path().join(STEPS), b"late").unwrap();
         assert!(damage(dir.path()).unwrap().contains("steps.csv: not in the manifest"));
+        std::fs::remove_file(dir.path().join(STEPS)).unwrap();
+        // Any file or folder it does not list, whatever its name; not pegrl's temporaries.
+        std::fs::write(dir.path().join(".pegrl-tmp-4194305-x-steps.csv"), b"half").unwrap();
+        std::fs::create_dir(dir.path().join(crate::experiment::layout::EVAL_DIR)).unwrap();
+        assert_eq!(damage(dir.path()), None);
+        std::fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
+        std::fs::create_dir(dir.path().join("extra")).unwrap();
+        let why = damage(dir.path()).unwrap();
+        assert!(why.contains("notes.txt: not in the manifest, and pegrl writes no"), "{why}");
+        assert!(why.contains("extra/: a folder pegrl does not write there"), "{why}");
+        std::fs::remove_file(dir.path().join("notes.txt")).unwrap();
+        std::fs::remove_dir(dir.path().join("extra")).unwrap();
         std::fs::write(dir.path().join(DONE), b"").unwrap();
-        assert_eq!(trust(dir.path()), Trust::Unrecorded);
+        assert_eq!(damage(dir.path()).as_deref(), Some(EMPTY_DONE));
         std::fs::write(dir.path().join(DONE), b"not = [a manifest").unwrap();
         assert!(damage(dir.path()).unwrap().contains("not a pegrl manifest"));
     }

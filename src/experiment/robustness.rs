@@ -493,7 +493,7 @@ fn best_constant(dir: &Path, episodes: usize) -> Result<Option<Subject>> {
     match manifest::trust(&sweep_dir) {
         Trust::Unfinished => return Ok(None),
         Trust::Damaged(why) => return Err(damaged(&sweep_dir, &why)),
-        Trust::Intact(_) | Trust::Unrecorded => {}
+        Trust::Intact(_) => {}
     }
     let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
     let base = ExperimentConfig::load(&sweep_dir.join(CONFIG))?;

@@ -234,6 +234,17 @@ impl FolderKind {
         self.files().iter().any(|f| f == name)
     }
 
+    /// Whether pegrl writes a sub-folder of this name in a folder of this kind: a run's
+    /// `eval/`, and every folder of a robustness table (its evaluations, one folder per
+    /// condition and method, docs/run-folders.md). Each holds
+    /// its own manifest.
+    pub fn holds_folder(self, name: &str) -> bool {
+        match self {
+            FolderKind::Robustness => true,
+            kind => kind.sub_folder().is_some_and(|(sub, _)| sub == name),
+        }
+    }
+
     /// The sub-folder pegrl writes inside a folder of this kind, and its kind.
     pub fn sub_folder(self) -> Option<(&'static str, FolderKind)> {
         match self {

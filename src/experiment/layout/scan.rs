@@ -1,16 +1,14 @@
 //! The one walk over the run folders of a reproduction folder, `DIR/<experiment>/seed-<k>/`,
 //! and the one rule of which finished ones are read: a folder whose manifest fails
-//! ([`Trust::Damaged`]) is refused, wherever it is read; an empty `DONE` (a pegrl before
-//! manifests) is read as it is only where no manifest was ever written: not in a
-//! reproduction, not beside its evaluation's manifest, not beside runs that have one. Table 3, `check`, the figures, the robustness
-//! evaluations and the checker of a reproduction's state
-//! ([`crate::experiment::reproduce::state`]) all find their runs here.
+//! ([`Trust::Damaged`], an empty `DONE` among them) is refused, wherever it is read. Table
+//! 3, `check`, the figures, the robustness evaluations and the checker of a reproduction's
+//! state ([`crate::experiment::reproduce::state`]) all find their runs here.
 
 use crate::error::{Error, Result};
 use crate::experiment::config::{EVAL_EPISODES, ExperimentConfig, eval_config};
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{CONFIG, EPISODES, EVAL_DIR, METHOD_FILE, seed_of_folder};
-use crate::experiment::manifest::{self, Done, Trust, empty_done_where_manifests_are, trust};
+use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::record::{EpisodeRecord, read_episodes};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -54,39 +52,10 @@ pub fn kind_folders(dir: &Path, kind: ExperimentKind) -> Result<Vec<SeedFolder>>
         }
     }
     found.sort();
-    let mut folders: Vec<SeedFolder> = found
+    Ok(found
         .into_iter()
         .map(|(seed, path)| SeedFolder { kind, seed, trust: trust(&path), path })
-        .collect();
-    // An emptied DONE beside runs written with manifests is damage, not a run of another
-    // tool: an empty DONE stands only where no manifest was ever written.
-    if folders.iter().any(|f| f.trust == Trust::Unrecorded)
-        && let Some(witness) = a_run_with_a_manifest(dir)?
-    {
-        let context = format!("{} beside it has a manifest", witness.display());
-        for f in folders.iter_mut().filter(|f| f.trust == Trust::Unrecorded) {
-            f.trust = Trust::Damaged(empty_done_where_manifests_are(&context));
-        }
-    }
-    Ok(folders)
-}
-
-/// The first `seed-<k>` folder of any experiment under `dir` whose `DONE` is a manifest.
-fn a_run_with_a_manifest(dir: &Path) -> Result<Option<PathBuf>> {
-    for kind in ExperimentKind::ALL {
-        let kind_dir = dir.join(kind.name());
-        let Ok(entries) = std::fs::read_dir(&kind_dir) else { continue };
-        for entry in entries {
-            let entry = entry.map_err(|e| Error::io(&kind_dir, e))?;
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if seed_of_folder(&name).is_some()
-                && matches!(manifest::read(&entry.path()), Ok(Done::Manifest(_)))
-            {
-                return Ok(Some(entry.path()));
-            }
-        }
-    }
-    Ok(None)
+        .collect())
 }
 
 /// The refusal of the finished folder `path`, whose manifest fails for `why`.
@@ -239,7 +208,7 @@ fn check_one_configuration(runs: &[RunFolder]) -> Result<()> {
 /// one, one that another evaluation wrote over with another seed, start distribution or
 /// episode count, or unreadable files. A reproduction evaluates such a run again.
 pub fn evaluation_of(dir: &Path, run: &ExperimentConfig) -> Option<Vec<EpisodeRecord>> {
-    if !matches!(trust(dir), Trust::Intact(_) | Trust::Unrecorded) {
+    if !matches!(trust(dir), Trust::Intact(_)) {
         return None;
     }
     let config = ExperimentConfig::load(&dir.join(CONFIG)).ok()?;

@@ -72,9 +72,6 @@ enum Work {
     Evaluate(PathBuf),
 }
 
-/// What an empty `DONE` of a job's own folder means to a reproduction.
-const UNRECORDED: &str = "its DONE is empty, with no manifest to check the files against";
-
 /// What the job of `report`, configured by `cfg`, still needs, by its state: nothing for a
 /// finished job of this configuration and machine with its default evaluation. A finished
 /// run of another configuration, or one written under other [`Depends`], is an error:
@@ -93,11 +90,7 @@ fn work_of(
         }
         JobState::Finished(run) => run,
     };
-    let Some(manifest) = &run.manifest else {
-        damaged.push((dir.clone(), UNRECORDED.to_string()));
-        return Ok(Some(Work::Run));
-    };
-    refuse_other_depends(dir, &manifest.depends)?;
+    refuse_other_depends(dir, &run.manifest.depends)?;
     if run.config.as_ref() != Some(cfg) {
         let what = match &run.config {
             Some(found) => format!(
@@ -121,11 +114,8 @@ fn work_of(
     };
     let eval_dir = dir.join(EVAL_DIR);
     match evaluation {
-        EvalState::Finished { recorded: true, default: true } => return Ok(None),
+        EvalState::Finished { default: true } => return Ok(None),
         EvalState::Damaged(why) => damaged.push((eval_dir, why.clone())),
-        EvalState::Finished { recorded: false, .. } => {
-            damaged.push((eval_dir, UNRECORDED.to_string()))
-        }
         _ => {}
     }
     if !policy.exists() {

@@ -31,11 +31,9 @@ pub enum EvalState {
     Missing,
     /// Its manifest fails.
     Damaged(String),
-    /// Finished: whether its `DONE` is a manifest (not empty), and whether it is the run's
-    /// default evaluation ([`evaluation_of`]).
+    /// Finished, its manifest intact: whether it is the run's default evaluation
+    /// ([`evaluation_of`]).
     Finished {
-        /// A manifest, not an empty `DONE`.
-        recorded: bool,
         /// The default evaluation of the run's policy.
         default: bool,
     },
@@ -44,8 +42,8 @@ pub enum EvalState {
 /// What a finished run folder holds.
 #[derive(Debug, Clone)]
 pub struct FinishedRun {
-    /// Its manifest; `None` for an empty `DONE`.
-    pub manifest: Option<Box<Manifest>>,
+    /// Its manifest.
+    pub manifest: Box<Manifest>,
     /// Its configuration as written (parsed, not validated: a file of an older layout still
     /// compares), `None` when it cannot be read.
     pub config: Option<ExperimentConfig>,
@@ -291,10 +289,9 @@ impl<'a> Found<'a> {
                 self.problems.push(Problem::Damaged { path: path.clone(), why: why.clone() });
                 return;
             }
-            Trust::Unrecorded => None,
-            Trust::Intact(m) => Some(m.clone()),
+            Trust::Intact(m) => m.clone(),
         };
-        self.note_depends(manifest.as_deref(), path);
+        self.note_depends(Some(&manifest), path);
         let config = std::fs::read_to_string(path.join(CONFIG))
             .ok()
             .and_then(|t| toml::from_str::<ExperimentConfig>(&t).ok());
@@ -319,7 +316,7 @@ impl<'a> Found<'a> {
             t => {
                 self.note_depends(t.manifest(), &eval);
                 let default = config.is_some_and(|c| evaluation_of(&eval, c).is_some());
-                EvalState::Finished { recorded: matches!(t, Trust::Intact(_)), default }
+                EvalState::Finished { default }
             }
         };
         match &state {
@@ -395,7 +392,7 @@ impl<'a> Found<'a> {
                 record.config_sha256.get(SWEEP_DIR) == Some(&sha256_hex(c.to_toml().as_bytes()))
             })
         };
-        let whole = matches!(sweep_trust, Trust::Intact(_) | Trust::Unrecorded)
+        let whole = matches!(sweep_trust, Trust::Intact(_))
             && of_record(&sweep_dir).is_some()
             && sweep::read_csv(&sweep_dir.join(SWEEP_CSV))
                 .is_ok_and(|rows| sweep::grid_of(&rows) == record.sweep_grid);

@@ -259,9 +259,6 @@ pub fn read(dir: &Path) -> Result<Option<Vec<RobustnessRow>>> {
         Trust::Intact(m) if m.files.iter().any(|f| f.path == ROBUSTNESS_CSV) => None,
         Trust::Intact(_) => Some(format!("its manifest does not list {ROBUSTNESS_CSV}")),
         Trust::Unfinished => Some("unfinished (no DONE)".to_string()),
-        Trust::Unrecorded => {
-            Some("its DONE is empty, with no manifest to check the files against".to_string())
-        }
         Trust::Damaged(why) => Some(why),
     };
     if let Some(why) = why {

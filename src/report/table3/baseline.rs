@@ -44,7 +44,7 @@ impl Baseline {
         match trust(&sweep_dir) {
             Trust::Unfinished => return Ok(None),
             Trust::Damaged(why) => return Err(damaged(&sweep_dir, &why)),
-            Trust::Intact(_) | Trust::Unrecorded => {}
+            Trust::Intact(_) => {}
         }
         let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
         let [best, best_uniform] = sweep::read_held_out(&sweep_dir.join(HELD_OUT_CSV), &rows)?;
