@@ -63,6 +63,74 @@ fn eval_refuses_a_training_run_and_another_policys_evaluation_and_loses_nothing(
     assert!(done.contains("kind = \"evaluation\"") && done.contains("policy_sha256"), "{done}");
 }
 
+/// `pegrl eval` checks the run it evaluates: a run whose files are not those it wrote, or
+/// an unfinished one, is refused before any episode, and nothing is written.
+#[test]
+fn eval_refuses_a_run_whose_files_are_not_the_ones_it_wrote() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let other = root.path().join("other");
+    ok(run(root.path(), "sarsa", 4, &other, &[]), "run sarsa seed 4");
+    let whole = tree(&r);
+    // What is done to the run, how, and what the refusal names.
+    type Edit<'a> = (&'a str, &'a dyn Fn(&Path), &'a str);
+    let edits: [Edit; 5] = [
+        (
+            "config.toml edited",
+            &|r| {
+                let config = std::fs::read_to_string(r.join("config.toml")).unwrap();
+                let edited = config.replacen("friction = 0.5\n", "friction = 0.4\n", 1);
+                assert_ne!(edited, config);
+                std::fs::write(r.join("config.toml"), edited).unwrap();
+            },
+            "config.toml: its SHA-256 differs",
+        ),
+        ("a garbage DONE", &|r| std::fs::write(r.join("DONE"), b"garbage").unwrap(), "DONE"),
+        (
+            "episodes.csv truncated",
+            &|r| {
+                let episodes = std::fs::read_to_string(r.join("episodes.csv")).unwrap();
+                let first: Vec<&str> = episodes.lines().take(2).collect();
+                std::fs::write(r.join("episodes.csv"), first.join("\n") + "\n").unwrap();
+            },
+            "episodes.csv: ",
+        ),
+        (
+            "the policy swapped",
+            &|r| {
+                let theirs = root.path().join("other").join("policy.qtable");
+                std::fs::copy(theirs, r.join("policy.qtable")).unwrap();
+            },
+            "policy.qtable: ",
+        ),
+        (
+            "DONE removed",
+            &|r| std::fs::remove_file(r.join("DONE")).unwrap(),
+            "is an unfinished training run",
+        ),
+    ];
+    let e = root.path().join("e");
+    for (what, edit, names) in edits {
+        edit(&r);
+        let policy = r.join("policy.qtable");
+        for args in [
+            vec!["eval", "--policy", s(&r), "--episodes", "2"],
+            vec!["eval", "--policy", s(&r), "--episodes", "2", "--out", s(&e)],
+            vec!["eval", "--policy", s(&policy), "--episodes", "2"],
+        ] {
+            let err = fails(pegrl(root.path(), &args), &format!("{args:?} of a run with {what}"));
+            assert!(err.contains(s(&r)) && err.contains(names), "{what}: {err}");
+        }
+        assert!(!r.join("eval").exists() && !e.exists(), "{what}: nothing written");
+        for (path, bytes) in &whole {
+            std::fs::write(r.join(path), bytes).unwrap();
+        }
+    }
+    assert_same_tree(&whole, &tree(&r), "the run put back");
+    ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]), "eval of the run");
+}
+
 #[test]
 fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothing_else() {
     let root = TempDir::new().unwrap();

@@ -7,7 +7,7 @@ use crate::experiment::config::{ExperimentConfig, eval_seed};
 use crate::experiment::config_file;
 use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{CONFIG, EVAL_DIR, default_run_dir};
-use crate::experiment::policy::{Policy, load_policy};
+use crate::experiment::policy::{Policy, check_policy_folder, load_policy, policy_folder};
 use crate::experiment::run::{
     Progress, RunResult, check_trace_episode, run_into, write_evaluation,
 };
@@ -130,16 +130,13 @@ pub struct Evaluation {
 }
 
 impl EvalOptions {
-    /// Load the policy and resolve its configuration: the experiment is the policy's
-    /// ([`Policy::kind`]), the file the one beside it unless another is given, then the
-    /// options.
+    /// Load the policy, check the run folder that holds it ([`check_policy_folder`]), and
+    /// resolve its configuration: the experiment is the policy's ([`Policy::kind`]), the
+    /// file the one beside it unless another is given, then the options.
     pub fn resolve(&self) -> Result<Evaluation> {
         let policy = load_policy(&self.policy)?;
-        let policy_dir = if self.policy.is_dir() {
-            self.policy.clone()
-        } else {
-            self.policy.parent().map(PathBuf::from).unwrap_or_default()
-        };
+        check_policy_folder(&self.policy)?;
+        let policy_dir = policy_folder(&self.policy);
         let beside = policy_dir.join(CONFIG);
         let overlay = self.overlay.clone().or_else(|| beside.exists().then_some(beside));
         let mut cfg = config_file::resolve(Some(policy.kind()), overlay.as_deref())?;

@@ -8,8 +8,8 @@ use crate::error::{Error, Result};
 use crate::experiment::config::ExperimentConfig;
 use crate::experiment::envs::{continuous_env, discrete_values};
 use crate::experiment::kind::ExperimentKind;
-use crate::experiment::layout::{ACTOR_FILE, QTABLE_FILE};
-use crate::experiment::manifest::sha256_hex;
+use crate::experiment::layout::{ACTOR_FILE, EPISODES, QTABLE_FILE, STEPS};
+use crate::experiment::manifest::{self, Trust, sha256_hex};
 use crate::io::write_atomic;
 use std::path::{Path, PathBuf};
 
@@ -137,6 +137,54 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
     }
     let text = std::fs::read_to_string(&file).map_err(|e| Error::io(&file, e))?;
     parse_policy(&text, &file)
+}
+
+/// The folder that holds the policy `path` names (a run folder, or a policy file's folder;
+/// empty for a file named without one, in the current folder).
+pub fn policy_folder(path: &Path) -> PathBuf {
+    if path.is_dir() {
+        return path.to_path_buf();
+    }
+    path.parent().map(PathBuf::from).unwrap_or_default()
+}
+
+/// `Ok` when the run folder that holds the policy `path` names may be evaluated: a
+/// finished run whose files match its manifest, or a folder that is no run of pegrl's (a
+/// policy file kept on its own, perhaps with a `config.toml` written for it). Refused: a
+/// run whose manifest fails (an edited `config.toml`, a swapped policy, a truncated
+/// `episodes.csv`, a `DONE` that is not a manifest, an empty one included), and an
+/// unfinished run (its episodes recorded, no `DONE`: interrupted, or still running). An
+/// evaluation of either would be a result no one can trust, under a configuration or of a
+/// policy its run never had.
+pub fn check_policy_folder(path: &Path) -> Result<()> {
+    let dir = match policy_folder(path) {
+        d if d.as_os_str().is_empty() => PathBuf::from("."),
+        d => d,
+    };
+    match manifest::trust(&dir) {
+        Trust::Intact(_) => Ok(()),
+        Trust::Damaged(why) => Err(Error::refused(
+            format!(
+                "{} fails its manifest ({why}): its policy and configuration are not the ones \
+                 its run wrote, so it is not evaluated; run it again, or evaluate a policy file \
+                 kept outside any run folder",
+                dir.display()
+            ),
+            None,
+        )),
+        Trust::Unfinished if [EPISODES, STEPS].iter().any(|f| dir.join(f).exists()) => {
+            Err(Error::refused(
+                format!(
+                    "{} is an unfinished training run (its episodes are recorded, but it has no \
+                     DONE: it was interrupted, or is still running), so its policy is not \
+                     evaluated; finish the run first",
+                    dir.display()
+                ),
+                None,
+            ))
+        }
+        Trust::Unfinished => Ok(()),
+    }
 }
 
 /// Parse a saved policy (a Q-table or an actor file) from its text; `path` only names the
