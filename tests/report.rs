@@ -826,8 +826,8 @@ fn a_reproduction_resumes_its_interrupted_sweep_constant_by_constant() {
     let partial = sweep.join("sweep.partial.csv");
     let done = [rows[7].clone(), rows[1].clone(), rows[4].clone()];
     std::fs::write(&partial, pegrl::experiment::sweep::to_csv(&done, &partial).unwrap()).unwrap();
-    let depends = pegrl::experiment::sweep::partial_depends_text().unwrap();
-    std::fs::write(sweep.join("sweep.partial.toml"), depends).unwrap();
+    let record = pegrl::experiment::sweep::partial_record_text(&done).unwrap();
+    std::fs::write(sweep.join("sweep.partial.toml"), record).unwrap();
     let calls = Calls(Mutex::new(Vec::new()));
     let outcome = pegrl::workflow::reproduce(&opts, false, &calls).unwrap();
     assert!(outcome.summary.swept && outcome.summary.ran == 0);

@@ -867,6 +867,33 @@ fn a_killed_sweep_resumes_constant_by_constant_to_the_same_bytes() {
     assert_eq!(finished, 3, "constants finished when killed");
     assert!(!cut.join("DONE").exists());
 
+    // A copy whose first row is made a perfect one (success 1, reward −1, no failure): its
+    // rows are refused as a finished folder's edited files are, and nothing is run.
+    let tampered = root.path().join("tampered");
+    for (path, bytes) in tree(&cut) {
+        std::fs::create_dir_all(tampered.join(&path).parent().unwrap()).unwrap();
+        std::fs::write(tampered.join(&path), bytes).unwrap();
+    }
+    let rows_text = std::fs::read_to_string(tampered.join("sweep.partial.csv")).unwrap();
+    let mut lines: Vec<String> = rows_text.lines().map(String::from).collect();
+    let mut fields: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let k: Vec<f64> = fields[..3].iter().map(|f| f.parse().unwrap()).collect();
+    for (i, value) in [(4, "1.0"), (6, "-1.0"), (7, "0"), (8, "0"), (9, "0")] {
+        fields[i] = value.to_string();
+    }
+    lines[1] = fields.join(",");
+    std::fs::write(tampered.join("sweep.partial.csv"), lines.join("\n") + "\n").unwrap();
+    let before = tree(&tampered);
+    let a_tampered = args(&tampered);
+    let out = pegrl(root.path(), &a_tampered.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = fails(out, "the resume of a tampered sweep");
+    assert!(
+        err.contains("cannot be resumed") && err.contains("is not one this sweep wrote"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("constant {k:?}")), "{err}");
+    assert_same_tree(&before, &tree(&tampered), "the tampered sweep after the refusal");
+
     let out = pegrl(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>());
     let err = text(&out.stderr);
     let said = ok(out, "the resumed sweep");

@@ -612,21 +612,43 @@ fn finished(
 }
 
 /// The rows finished by the interrupted sweep in `dir` if it is one of `cfg` over (a part
-/// of) `cells`; else why it cannot be resumed.
+/// of) `cells`; else why it cannot be resumed. The rows (of `sweep.partial.csv`, or of a
+/// `sweep.csv` written whole but not yet sealed by `DONE`) are resumed only when
+/// `sweep.partial.toml` vouches for each ([`row_digest`]), as a manifest vouches for a
+/// finished folder's files: a row edited after it was written is refused, naming it. A
+/// `sweep.csv` with no record left (a sweep killed between removing the record and writing
+/// `DONE`) has no row that can be checked: if its constants are those asked for, none is
+/// resumed (they run again), else it is refused as any other sweep.
 fn unfinished(
     dir: &Path,
     cfg: &ExperimentConfig,
     cells: &[[f64; 3]],
 ) -> std::result::Result<Vec<SweepRow>, String> {
     same_config(dir, cfg)?;
-    if dir.join(SWEEP_PARTIAL).is_file() {
-        same_partial_depends(dir)?;
+    let Some(path) =
+        [SWEEP_PARTIAL, SWEEP_CSV].into_iter().map(|name| dir.join(name)).find(|p| p.is_file())
+    else {
+        return Ok(Vec::new());
+    };
+    let record = match read_partial_record(dir) {
+        Err(_) if !path.ends_with(SWEEP_PARTIAL) => None,
+        record => Some(record?),
+    };
+    let rows = read_rows(&path).map_err(|e| e.to_string())?;
+    let vouched = |row: &SweepRow, record: &PartialRecord| {
+        row_digest(row).is_ok_and(|digest| record.rows.contains(&digest))
+    };
+    if let Some(record) = &record
+        && let Some(row) = rows.iter().find(|row| !vouched(row, record))
+    {
+        return Err(format!(
+            "the row of the constant {:?} in {} is not one this sweep wrote ({} records no \
+             such row): it was edited after it was written",
+            row.stiffness(),
+            path.display(),
+            SWEEP_PARTIAL_DEPENDS
+        ));
     }
-    let rows = [SWEEP_PARTIAL, SWEEP_CSV]
-        .into_iter()
-        .map(|name| dir.join(name))
-        .find(|path| path.is_file())
-        .map_or(Ok(Vec::new()), |path| read_rows(&path).map_err(|e| e.to_string()))?;
     let mut seen = Vec::new();
     for row in &rows {
         let k = row.stiffness();
@@ -641,42 +663,60 @@ fn unfinished(
         }
         seen.push(k);
     }
-    Ok(rows)
+    Ok(if record.is_some() { rows } else { Vec::new() })
 }
 
-/// What [`SWEEP_PARTIAL_DEPENDS`] records: the rows' machine and build.
+/// What [`SWEEP_PARTIAL_DEPENDS`] records: the rows' build and machine, and the SHA-256 of
+/// every row written to [`SWEEP_PARTIAL`] ([`row_digest`]), in the order they finished.
 #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct PartialDepends {
+struct PartialRecord {
     pegrl: String,
+    #[serde(default)]
+    rows: Vec<String>,
     depends: Depends,
 }
 
-impl PartialDepends {
-    fn current() -> Self {
-        PartialDepends { pegrl: env!("CARGO_PKG_VERSION").to_string(), depends: Depends::current() }
+impl PartialRecord {
+    /// The record of `rows`, computed now by this build on this machine.
+    fn of(rows: Vec<String>) -> Self {
+        PartialRecord {
+            pegrl: env!("CARGO_PKG_VERSION").to_string(),
+            rows,
+            depends: Depends::current(),
+        }
+    }
+
+    fn text(&self) -> Result<String> {
+        toml::to_string(self).map_err(|e| Error::format(SWEEP_PARTIAL_DEPENDS, e.to_string()))
     }
 }
 
-/// The text of [`SWEEP_PARTIAL_DEPENDS`] this build writes on this machine: what a partial
-/// sweep's rows must have been computed under to be resumed.
-pub fn partial_depends_text() -> Result<String> {
-    toml::to_string(&PartialDepends::current())
-        .map_err(|e| Error::format(SWEEP_PARTIAL_DEPENDS, e.to_string()))
+/// SHA-256 of `row` as a sweep CSV holds it (header and line): what
+/// [`SWEEP_PARTIAL_DEPENDS`] records of each row it vouches for.
+fn row_digest(row: &SweepRow) -> Result<String> {
+    to_csv(std::slice::from_ref(row), Path::new(SWEEP_PARTIAL)).map(|b| manifest::sha256_hex(&b))
 }
 
-/// `Ok` when the partial rows of `dir` were computed by this build on a machine of this
-/// dependency set; else why they cannot be resumed.
-fn same_partial_depends(dir: &Path) -> std::result::Result<(), String> {
+/// The text of [`SWEEP_PARTIAL_DEPENDS`] this build writes on this machine for the finished
+/// rows `rows`: what a partial sweep's rows must have been computed under, and each row as
+/// it was written, to be resumed.
+pub fn partial_record_text(rows: &[SweepRow]) -> Result<String> {
+    PartialRecord::of(rows.iter().map(row_digest).collect::<Result<_>>()?).text()
+}
+
+/// The record of the partial rows of `dir` when they were computed by this build on a
+/// machine of this dependency set; else why they cannot be resumed.
+fn read_partial_record(dir: &Path) -> std::result::Result<PartialRecord, String> {
     let path = dir.join(SWEEP_PARTIAL_DEPENDS);
-    let there: PartialDepends = std::fs::read_to_string(&path)
+    let there: PartialRecord = std::fs::read_to_string(&path)
         .map_err(|e| format!("{SWEEP_PARTIAL_DEPENDS}, which says what its rows ran on: {e}"))
         .and_then(|t| {
             toml::from_str(&t).map_err(|e| format!("{SWEEP_PARTIAL_DEPENDS}: {}", e.message()))
         })?;
-    let now = PartialDepends::current();
-    if there == now {
-        return Ok(());
+    let now = PartialRecord::of(Vec::new());
+    if (&there.pegrl, &there.depends) == (&now.pegrl, &now.depends) {
+        return Ok(there);
     }
     Err(format!(
         "its rows ran under pegrl {} on {}; this is pegrl {} on {}",
@@ -878,46 +918,54 @@ fn resume_cells(
     // The configuration first: a partial file is resumed only under the configuration
     // written beside it.
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
-    write_atomic(&dir.join(SWEEP_PARTIAL_DEPENDS), partial_depends_text()?.as_bytes())?;
+    let record = dir.join(SWEEP_PARTIAL_DEPENDS);
+    let digests = done.iter().map(row_digest).collect::<Result<Vec<_>>>()?;
+    write_atomic(&record, PartialRecord::of(digests.clone()).text()?.as_bytes())?;
     let partial = dir.join(SWEEP_PARTIAL);
     write_atomic(&partial, &to_csv(&done, &partial)?)?;
     let todo: Vec<[f64; 3]> =
         cells.iter().filter(|k| !done.iter().any(|r| r.stiffness() == **k)).copied().collect();
-    let finished = std::sync::Mutex::new(done);
+    let finished = std::sync::Mutex::new((done, digests));
     sweep_cells(cfg, &todo, &|row| {
-        let mut rows = finished.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut guard = finished.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let (rows, digests) = &mut *guard;
         rows.push(row.clone());
-        write_atomic(&partial, &to_csv(&rows, &partial)?)?;
+        digests.push(row_digest(row)?);
+        // The record first: killed between the two, it vouches for a row the file lacks,
+        // which then simply runs again.
+        write_atomic(&record, PartialRecord::of(digests.clone()).text()?.as_bytes())?;
+        write_atomic(&partial, &to_csv(rows, &partial)?)?;
         // Held with the rows locked: no other worker writes a row while a test kills it.
         crate::io::hold_point("sweep-row");
-        drop(rows);
+        drop(guard);
         progress();
         Ok(())
     })?;
-    let mut rows = finished.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let (mut rows, _) = finished.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
     rows.sort_by_key(|r| cells.iter().position(|k| *k == r.stiffness()));
     Ok(rows)
 }
 
 /// Write a sweep folder whose constants are all finished: `config.toml`, `sweep.csv` (with
 /// the heat map and the held-out scores of its best constants when `whole`: a shard's part
-/// has neither), then `DONE`. `sweep.partial.csv` is removed once `sweep.csv` holds every
-/// row, before `DONE` lists the folder's files.
+/// has neither), then `DONE`. `sweep.partial.csv` and its record are removed last, just
+/// before `DONE` lists the folder's files: until then an interruption resumes from rows
+/// the record vouches for.
 fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], whole: bool) -> Result<()> {
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
     let csv_path = dir.join(SWEEP_CSV);
     write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
-    for name in [SWEEP_PARTIAL, SWEEP_PARTIAL_DEPENDS] {
-        let partial = dir.join(name);
-        if partial.exists() {
-            std::fs::remove_file(&partial).map_err(|e| Error::io(&partial, e))?;
-        }
-    }
     if whole {
         heat_map_figure(&heat_map(rows), &dir.join(SWEEP_FIGURE))?;
         let held = held_out(cfg, rows)?;
         let path = dir.join(HELD_OUT_CSV);
         write_atomic(&path, &to_csv(&held, &path)?)?;
+    }
+    for name in [SWEEP_PARTIAL, SWEEP_PARTIAL_DEPENDS] {
+        let partial = dir.join(name);
+        if partial.exists() {
+            std::fs::remove_file(&partial).map_err(|e| Error::io(&partial, e))?;
+        }
     }
     manifest::write(dir, FolderKind::Sweep, None)?;
     Ok(())
@@ -1101,12 +1149,16 @@ mod tests {
         let e = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran")).unwrap_err().to_string();
         assert!(e.contains("cannot be resumed") && e.contains(SWEEP_PARTIAL_DEPENDS), "{e}");
         let depends = cut.join(SWEEP_PARTIAL_DEPENDS);
-        let mut other = PartialDepends::current();
+        let mut other = PartialRecord::of(Vec::new());
         other.pegrl = "0.0.1".into();
         std::fs::write(&depends, toml::to_string(&other).unwrap()).unwrap();
         let e = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran")).unwrap_err().to_string();
         assert!(e.contains("its rows ran under pegrl 0.0.1"), "{e}");
-        std::fs::write(&depends, toml::to_string(&PartialDepends::current()).unwrap()).unwrap();
+        // A record of this build that does not vouch for the rows: refused too.
+        std::fs::write(&depends, partial_record_text(&finished[..2]).unwrap()).unwrap();
+        let e = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran")).unwrap_err().to_string();
+        assert!(e.contains("is not one this sweep wrote"), "{e}");
+        std::fs::write(&depends, partial_record_text(&finished).unwrap()).unwrap();
         assert_eq!(finished_cells(&cut, &cfg, &grid, false), 3);
         let ran = std::sync::atomic::AtomicUsize::new(0);
         let tick = || {
