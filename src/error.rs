@@ -74,13 +74,15 @@ impl Remedy {
 }
 
 impl Error {
-    /// A configuration error for `field` of `file`.
+    /// A configuration error for `field` of `file`; its numbers are written as a file
+    /// holds them ([`readable_numbers`]).
     pub fn config(
         file: impl Into<String>,
         field: impl Into<String>,
         message: impl Into<String>,
     ) -> Self {
-        Error::Config { file: file.into(), field: field.into(), message: message.into() }
+        let message = readable_numbers(&message.into());
+        Error::Config { file: file.into(), field: field.into(), message }
     }
 
     /// An I/O error on `path`.
@@ -88,14 +90,14 @@ impl Error {
         Error::Io { path: path.into(), source }
     }
 
-    /// A parse error in the data file `path`.
+    /// A parse error in the data file `path` ([`readable_numbers`]).
     pub fn format(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        Error::Format { path: path.into(), message: message.into() }
+        Error::Format { path: path.into(), message: readable_numbers(&message.into()) }
     }
 
-    /// An argument `argument` outside what the call accepts.
+    /// An argument `argument` outside what the call accepts ([`readable_numbers`]).
     pub fn argument(argument: &'static str, message: impl Into<String>) -> Self {
-        Error::Argument { argument, message: message.into() }
+        Error::Argument { argument, message: readable_numbers(&message.into()) }
     }
 
     /// A refusal by what a folder holds, with what would let the command go on.
@@ -127,6 +129,56 @@ impl std::error::Error for Error {
             _ => None,
         }
     }
+}
+
+/// `text` with every number that `f64`'s `Display` spelt out in more than twenty digits (a
+/// magnitude from 1e21 up, or below 1e-20) written in its shortest exponent form, as a file
+/// writes it: `got 1e308`, not the 309 digits `format!("{}", 1e308)` gives. Every range
+/// error of a configuration, an argument or a data file goes through it, whoever formats
+/// it. A number of twenty digits or fewer (every `u64`, so every seed and count) is left as
+/// it is, and so is a run of digits that is no `f64`'s `Display` (an integer beyond `f64`'s
+/// exact ones, a hash).
+pub fn readable_numbers(text: &str) -> String {
+    const DIGITS: usize = 20;
+    let bytes = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let start = i;
+        let after_digit = start > 0 && (bytes[start - 1].is_ascii_alphanumeric());
+        let mut end = i + usize::from(bytes[i] == b'-');
+        let digits_from = end;
+        while end < bytes.len() && bytes[end].is_ascii_digit() {
+            end += 1;
+        }
+        if end > digits_from && end + 1 < bytes.len() && bytes[end] == b'.' {
+            let fraction = end + 1;
+            let mut e = fraction;
+            while e < bytes.len() && bytes[e].is_ascii_digit() {
+                e += 1;
+            }
+            if e > fraction {
+                end = e;
+            }
+        }
+        let token = &text[start..end];
+        let digits = token.bytes().filter(u8::is_ascii_digit).count();
+        if end == digits_from || after_digit {
+            // Not the start of a number: copy one character.
+            let c = text[start..].chars().next().unwrap_or_default();
+            out.push(c);
+            i = start + c.len_utf8().max(1);
+            continue;
+        }
+        match token.parse::<f64>() {
+            Ok(v) if digits > DIGITS && v.is_finite() && format!("{v}") == token => {
+                out.push_str(&format!("{v:e}"));
+            }
+            _ => out.push_str(token),
+        }
+        i = end;
+    }
+    out
 }
 
 /// `Ok` when `ok` holds, else the configuration error for `field` of `file`: the one check
@@ -248,5 +300,22 @@ mod tests {
         assert!(require_positive(f, x, f64::INFINITY).is_err());
         assert!(require_count(f, x, 1, 1, 3).is_ok() && require_count(f, x, 3, 1, 3).is_ok());
         assert_eq!(message(require_count(f, x, 0, 1, 3)), "must be in [1, 3], got 0");
+        let huge = message(require_within(f, x, -1e308, 0.0, 1e300));
+        assert_eq!(huge, "must be in [0, 1e300], got -1e308");
+        assert_eq!(message(require_positive(f, x, -5e-300)), "must be in (0, ∞), got -5e-300");
+    }
+
+    #[test]
+    fn only_numbers_of_more_than_twenty_digits_are_written_with_an_exponent() {
+        let long = format!("got {}, {}, {} and {}", 1e308, -2.5e21, 1.5e-21, 1e19);
+        assert_eq!(readable_numbers(&long), "got 1e308, -2.5e21, 1.5e-21 and 10000000000000000000");
+        for kept in [
+            "seed 9223372036854775807 of [0, 18446744073709551615]",
+            "99999999999999999999999 (no f64 prints so)",
+            "sha256 abc123456789012345678901234 and x-1.5",
+            "µ 0.5 → 1e308 ü",
+        ] {
+            assert_eq!(readable_numbers(kept), kept);
+        }
     }
 }
