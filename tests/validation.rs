@@ -281,6 +281,42 @@ fn seeds_are_limited_to_what_config_toml_holds_and_round_trip_at_the_limit() {
     contains_all(&e, &["<code>: field `run.seed`", &format!("[0, {max}]")]);
 }
 
+/// A penalty is bounded so that a return stays finite: −1e308 passed, and a SARSA job
+/// failed part-way (a Q-value of −inf) after Table 3 printed a 310-digit reward. The
+/// refusal names the field and the range, and writes 1e308 as the file does.
+#[test]
+fn reward_penalties_are_bounded_and_range_errors_write_big_numbers_as_files_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let cases = [
+        ("[reward]\nforce_limit_penalty = -1e308\n", "sarsa", "force_limit_penalty", "got -1e308"),
+        ("[reward]\nbottomed_penalty = -1e7\n", "constant", "bottomed_penalty", "got -10000000"),
+        (
+            "[reward.process.output]\nrange = [-1e308, 0.0]\n",
+            "ddpg",
+            "process.output.range",
+            "got [-1e308, 0]",
+        ),
+    ];
+    for (text, kind, field, got) in cases {
+        let overlay = tmp.path().join("reward.toml");
+        std::fs::write(&overlay, text).unwrap();
+        let args = ["run", kind, "--episodes", "1", "--config", s(&overlay), "--out", s(&out)];
+        let m = refused(pegrl(tmp.path(), &args), text);
+        let field = format!("reward.toml: field `reward.{field}`");
+        contains_all(&m, &[&field, "[-1e6, 0]", "stays finite", got]);
+        assert!(!out.exists(), "nothing written");
+    }
+    // Range errors anywhere: a configuration's field, a flag.
+    let overlay = tmp.path().join("epsilon.toml");
+    std::fs::write(&overlay, "[sarsa]\nepsilon = 1e308\n[task]\nmax_steps = 10\n").unwrap();
+    let m = refused(pegrl(tmp.path(), &["config", "sarsa", "--config", s(&overlay)]), "epsilon");
+    contains_all(&m, &["field `sarsa.epsilon`: must be in [0, 1], got 1e308"]);
+    let args = ["run", "constant", "--stiffness", "1e308,1,1", "--out", s(&out)];
+    let m = refused(pegrl(tmp.path(), &args), "--stiffness 1e308");
+    contains_all(&m, &["--stiffness: K1 must be in", "got 1e308"]);
+}
+
 #[test]
 fn an_overlay_naming_another_experiment_names_the_file_and_the_field() {
     let tmp = tempfile::tempdir().unwrap();

@@ -173,19 +173,30 @@ impl Default for RewardConfig {
     }
 }
 
+/// The most negative reward of one step that a configuration may give, as a penalty or as
+/// the process reward's lower bound: 10⁵ times the paper's penalty (−10). A return sums
+/// up to `task.max_steps` (at most 10⁴) rewards, and SARSA's Q-values and DDPG's critic
+/// (which learns in single precision) hold such sums: bounded so, a return stays within
+/// ±2·10¹⁰, where every sum is finite and Table 3 prints it in a few digits; −1e308 gave a
+/// Q-value of −inf part-way through training.
+pub const REWARD_MIN: f64 = -1e6;
+
 impl RewardConfig {
-    /// Checks the penalties and the process system; fields are named under `reward.`.
+    /// Checks the penalties and the process system; fields are named under `reward.`. Each
+    /// penalty and the process reward's lower bound must lie in [[`REWARD_MIN`], 0].
     pub fn validate(&self, file: &str) -> Result<()> {
+        let why = "so that a return of up to task.max_steps steps stays finite; the paper's \
+                   penalties are -10";
         for (field, value) in [
             ("reward.force_limit_penalty", self.force_limit_penalty),
             ("reward.step_limit_penalty", self.step_limit_penalty),
             ("reward.bottomed_penalty", self.bottomed_penalty),
         ] {
-            if !(value.is_finite() && value <= 0.0) {
+            if !(value.is_finite() && (REWARD_MIN..=0.0).contains(&value)) {
                 return Err(Error::config(
                     file,
                     field,
-                    format!("must be finite and in (-inf, 0], got {value}"),
+                    format!("must be in [{REWARD_MIN:e}, 0] ({why}), got {value}"),
                 ));
             }
         }
@@ -202,12 +213,13 @@ impl RewardConfig {
             ));
         }
         let [lo, hi] = self.process.output.range;
-        if hi > 0.0 {
+        if hi > 0.0 || lo < REWARD_MIN {
             return Err(Error::config(
                 file,
                 "reward.process.output.range",
                 format!(
-                    "must lie in (-inf, 0] so that the process reward is <= 0, got [{lo}, {hi}]"
+                    "must lie in [{REWARD_MIN:e}, 0], so that the process reward is <= 0 and a \
+                     return of up to task.max_steps steps stays finite, got [{lo}, {hi}]"
                 ),
             ));
         }
@@ -380,8 +392,16 @@ mod tests {
         assert_eq!(field_of(&config), "reward.step_limit_penalty");
         let config = RewardConfig { bottomed_penalty: 0.5, ..RewardConfig::default() };
         assert_eq!(field_of(&config), "reward.bottomed_penalty");
+        for penalty in [REWARD_MIN, 0.0] {
+            let config = RewardConfig { bottomed_penalty: penalty, ..RewardConfig::default() };
+            config.validate("exp.toml").unwrap();
+        }
+        let config = RewardConfig { step_limit_penalty: -1.5e6, ..RewardConfig::default() };
+        assert_eq!(field_of(&config), "reward.step_limit_penalty");
         let mut config = RewardConfig::default();
         config.process.output.range = [-1.0, 0.5];
+        assert_eq!(field_of(&config), "reward.process.output.range");
+        config.process.output.range = [-2e6, 0.0];
         assert_eq!(field_of(&config), "reward.process.output.range");
         let mut config = RewardConfig::default();
         config.process.rules[3].then = "great".into();

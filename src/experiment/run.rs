@@ -403,6 +403,28 @@ pub fn write_run(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> R
     Ok(())
 }
 
+/// [`write_run`] with the default evaluation of the run's saved policy, if it has one,
+/// in `dir/eval/` before `DONE`: what a reproduction writes for every job, so that a
+/// finished run has it. The run's own files come first, so that a policy that cannot be
+/// saved (a diverged learner's) stops the job before any evaluation is written.
+pub fn write_run_and_evaluation(
+    dir: &Path,
+    config: &ExperimentConfig,
+    result: &RunResult,
+) -> Result<()> {
+    create_dir_all(dir)?;
+    write_files(dir, config, result)?;
+    let hash = match &result.policy {
+        Some(policy) => {
+            write_default_evaluation(dir, config, policy)?;
+            Some(policy_sha256(policy)?)
+        }
+        None => None,
+    };
+    manifest::write(dir, FolderKind::Run, hash)?;
+    Ok(())
+}
+
 /// The files of [`write_run`], without `DONE`.
 fn write_files(dir: &Path, config: &ExperimentConfig, result: &RunResult) -> Result<()> {
     if dir.join(DONE).exists() {

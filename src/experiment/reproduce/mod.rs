@@ -37,7 +37,7 @@ use crate::experiment::layout::{CONFIG, DONE, EVAL_DIR, FolderKind, SWEEP_DIR, r
 use crate::experiment::policy::{load_policy, policy_path};
 use crate::experiment::reproduce::plan::refuse_other_depends;
 use crate::experiment::reproduce::state::{EvalState, JobReport, JobState, inspect};
-use crate::experiment::run::{run, write_default_evaluation, write_run};
+use crate::experiment::run::{run, write_default_evaluation, write_run_and_evaluation};
 use crate::experiment::{claim, sweep};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -138,12 +138,7 @@ fn run_job(out: &Path, job: &Job, cfg: &ExperimentConfig) -> Result<()> {
     // A damaged or unfinished job's old files stay until its new folder is whole.
     let claimed = claim::claim_beside(&dir, FolderKind::Run, true, None)?;
     let result = run(cfg, &mut |_, _| {})?;
-    // The saved policy's evaluation is written before the run's `DONE`, so a finished run
-    // has it: it is what an evaluation of the run gives by default.
-    if let Some(policy) = &result.policy {
-        write_default_evaluation(claimed.dir(), cfg, policy)?;
-    }
-    write_run(claimed.dir(), cfg, &result)?;
+    write_run_and_evaluation(claimed.dir(), cfg, &result)?;
     claimed.commit()
 }
 
