@@ -317,6 +317,54 @@ fn reward_penalties_are_bounded_and_range_errors_write_big_numbers_as_files_do()
     contains_all(&m, &["--stiffness: K1 must be in", "got 1e308"]);
 }
 
+/// The messages the audit found unclear name the field and what it takes: an enum given a
+/// number, an integer beyond TOML's, a DDPG noise floor above the noise it decays from, an
+/// actor weight that is a valid double but beyond the network's single precision.
+#[test]
+fn refusals_name_the_field_and_what_it_takes() {
+    let (tmp, run) = trained("ddpg");
+    for (text, kind, wants) in [
+        (
+            "[control]\nstep_end = 5\n",
+            "constant",
+            &["field `control.step_end`: must be `settled` or `fixed` (a string), got 5"][..],
+        ),
+        (
+            "[task]\nmax_steps = 99999999999999999999\n",
+            "constant",
+            &[
+                "field `task.max_steps`: 99999999999999999999 is beyond the whole numbers a TOML \
+                 file holds",
+                "must be in [1, 10000]",
+            ],
+        ),
+        (
+            "[ddpg]\nnoise_sigma0 = -0.0\n",
+            "ddpg",
+            &["field `ddpg.noise_sigma0`: must be at least ddpg.noise_sigma_min = 0.05", "got 0 "],
+        ),
+    ] {
+        let overlay = tmp.path().join("o.toml");
+        std::fs::write(&overlay, text).unwrap();
+        let m = refused(pegrl(tmp.path(), &["config", kind, "--config", s(&overlay)]), text);
+        contains_all(&m, wants);
+        assert!(!m.contains("i128") && !m.contains("unit variant") && !m.contains("-0]"), "{m}");
+    }
+    let mut actor = json(&run.join("actor.txt"));
+    actor["network"]["layers"][1]["weights"][0][2] = serde_json::json!(5e299);
+    let bad = tmp.path().join("actor.txt");
+    std::fs::write(&bad, actor.to_string()).unwrap();
+    let m = eval_refused(tmp.path(), &bad, "a weight of 5e299");
+    contains_all(
+        &m,
+        &[
+            "actor.txt: field `network.layers[1].weights[0][2]`: 5e299 is beyond the single \
+             precision",
+            "within ±3.4028235e38",
+        ],
+    );
+}
+
 #[test]
 fn an_overlay_naming_another_experiment_names_the_file_and_the_field() {
     let tmp = tempfile::tempdir().unwrap();

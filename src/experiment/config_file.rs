@@ -98,9 +98,59 @@ pub(crate) fn resolve_text(
     text: &str,
     path: &Path,
 ) -> Result<ExperimentConfig> {
-    let user: toml::Value = toml::from_str(text)
-        .map_err(|e| Error::format(path, format!("not valid TOML: {}", e.to_string().trim())))?;
-    resolve_value(kind, user, &path.display().to_string())
+    let file = path.display().to_string();
+    let user: toml::Value = match toml::from_str(text) {
+        Ok(user) => user,
+        Err(e) => {
+            return Err(beyond_i64(kind, text, &e, &file).unwrap_or_else(|| {
+                Error::format(path, format!("not valid TOML: {}", e.to_string().trim()))
+            }));
+        }
+    };
+    resolve_value(kind, user, &file)
+}
+
+/// The error of an integer beyond TOML's (64-bit) in `text`, which toml refuses as
+/// "invalid type: integer `99999999999999999999` as i128, expected any valid TOML value":
+/// named by its field, with the field's range when the field has one (the value at the
+/// nearest end of i64 is refused by that range), as every other value out of range is.
+/// `None` for any other parse error.
+fn beyond_i64(
+    kind: Option<ExperimentKind>,
+    text: &str,
+    e: &toml::de::Error,
+    file: &str,
+) -> Option<Error> {
+    if !e.message().contains("as i128") {
+        return None;
+    }
+    let span = e.span()?;
+    let literal = text.get(span.clone())?.trim();
+    let line_start = text[..span.start].rfind('\n').map_or(0, |i| i + 1);
+    let key = text[line_start..span.start].split('=').next()?.trim();
+    let table = text[..line_start]
+        .lines()
+        .rev()
+        .find_map(|l| l.trim().strip_prefix('[')?.strip_suffix(']').map(str::to_string))
+        .map(|t| t.trim_matches(['[', ']']).trim().to_string());
+    let field = table.map_or(key.to_string(), |t| format!("{t}.{key}"));
+    let nearest = if literal.starts_with('-') { i64::MIN } else { i64::MAX };
+    let fits = format!("{}{nearest}{}", &text[..span.start], &text[span.end..]);
+    let range = match resolve_text(kind, &fits, Path::new(file)) {
+        Err(Error::Config { field: f, message, .. }) if f == field => {
+            message.rsplit_once(", got ").map(|(range, _)| format!("; {range}")).unwrap_or_default()
+        }
+        _ => String::new(),
+    };
+    Some(Error::config(
+        file,
+        field,
+        format!(
+            "{literal} is beyond the whole numbers a TOML file holds (64-bit: {} to {}){range}",
+            i64::MIN,
+            i64::MAX
+        ),
+    ))
 }
 
 /// [`resolve`] with the overlay already parsed (e.g. built from a Python dict by the
@@ -142,10 +192,37 @@ pub fn resolve_value(
     let mut merged =
         toml::Value::try_from(ExperimentConfig::defaults(kind)).expect("the defaults serialise");
     merge(&mut merged, user);
-    let config: ExperimentConfig =
-        merged.try_into().map_err(|e: toml::de::Error| Error::format(file, field_first(&e)))?;
+    let config: ExperimentConfig = merged.clone().try_into().map_err(|e: toml::de::Error| {
+        Error::format(file, choices(&e, &merged).unwrap_or_else(|| field_first(&e)))
+    })?;
     config.validate(file)?;
     Ok(config)
+}
+
+/// The field of a deserialization error, as toml names it on its last line (`in `a.b``).
+fn error_field(e: &toml::de::Error) -> Option<String> {
+    let text = e.to_string();
+    let (_, field) = text.trim().rsplit_once("\nin `")?;
+    field.strip_suffix('`').map(str::to_string)
+}
+
+/// The error of a field that takes one of a few words (`control.step_end`: `settled` or
+/// `fixed`) but was given something else than a string (`step_end = 5`), for which toml
+/// says only "invalid type: unit variant, expected string only": the words, found by
+/// giving the field its value as a string, and the value given.
+fn choices(e: &toml::de::Error, merged: &toml::Value) -> Option<String> {
+    let field = error_field(e)?;
+    let mut probe = merged.clone();
+    let slot = field.split('.').try_fold(&mut probe, |v, key| v.get_mut(key))?;
+    if slot.is_str() {
+        return None;
+    }
+    let given = std::mem::replace(slot, toml::Value::String(String::new())).to_string();
+    *slot = toml::Value::String(given.clone());
+    let Err(e) = probe.try_into::<ExperimentConfig>() else { return None };
+    let (_, expected) = e.message().split_once("unknown variant")?.1.split_once("expected ")?;
+    (error_field(&e).as_deref() == Some(&field))
+        .then(|| format!("field `{field}`: must be {} (a string), got {given}", expected.trim()))
 }
 
 /// toml's message of a field that does not deserialize, as every other refusal of a

@@ -306,7 +306,17 @@ fn other_body(text: &str, declared: &PolicyKind) -> Option<String> {
 }
 
 fn parse_actor(text: &str, path: &Path) -> Result<Policy> {
-    let actor = Actor::from_text(text, path)?;
+    let actor = Actor::from_text(text, path).map_err(|e| match beyond_single_precision(text) {
+        Some((field, v)) if e.to_string().contains("number out of range") => Error::format(
+            path,
+            format!(
+                "field `{field}`: {v:e} is beyond the single precision the network runs in: \
+                 every weight and bias must lie within ±{:e}",
+                f32::MAX
+            ),
+        ),
+        _ => e,
+    })?;
     for (name, bounds) in [("action_low", actor.action_low()), ("action_high", actor.action_high())]
     {
         if let Some(i) = bounds.iter().position(|b| !b.is_finite()) {
@@ -317,6 +327,32 @@ fn parse_actor(text: &str, path: &Path) -> Result<Policy> {
         }
     }
     Ok(Policy::Actor(Box::new(actor)))
+}
+
+/// The first weight or bias of an actor file's network beyond `f32` (a valid `f64`, such as
+/// 5e299), with its field: what serde's reading of the network's `f32` numbers refuses only
+/// as "number out of range at line 1 column 216".
+fn beyond_single_precision(text: &str) -> Option<(String, f64)> {
+    let value: serde_json::Value = serde_json::from_str(text).ok()?;
+    let beyond = |x: &serde_json::Value| x.as_f64().filter(|v| v.abs() > f64::from(f32::MAX));
+    let layers = value.get("network")?.get("layers")?.as_array()?;
+    for (i, layer) in layers.iter().enumerate() {
+        let rows = layer.get("weights").and_then(|w| w.as_array()).into_iter().flatten();
+        for (r, row) in rows.enumerate() {
+            for (c, x) in row.as_array().into_iter().flatten().enumerate() {
+                if let Some(v) = beyond(x) {
+                    return Some((format!("network.layers[{i}].weights[{r}][{c}]"), v));
+                }
+            }
+        }
+        let bias = layer.get("bias").and_then(|b| b.as_array()).into_iter().flatten();
+        for (o, x) in bias.enumerate() {
+            if let Some(v) = beyond(x) {
+                return Some((format!("network.layers[{i}].bias[{o}]"), v));
+            }
+        }
+    }
+    None
 }
 
 fn parse_qtable(text: &str, path: &Path) -> Result<Policy> {

@@ -197,8 +197,33 @@ impl DdpgConfig {
         }
         require_within(file, "ddpg.noise_sigma0", self.noise_sigma0, 0.0, 10.0)?;
         require_within(file, "ddpg.noise_decay", self.noise_decay, 0.0, 1.0)?;
-        let sigma0 = self.noise_sigma0;
-        require_within(file, "ddpg.noise_sigma_min", self.noise_sigma_min, 0.0, sigma0)?;
+        require_within(file, "ddpg.noise_sigma_min", self.noise_sigma_min, 0.0, 10.0)?;
+        // The noise decays from sigma0 to sigma_min: the refusal names both, and blames the
+        // one the file changed (sigma0 = -0.0 made it "sigma_min must be in [0, -0]").
+        // Adding 0.0 prints -0 as 0.
+        let (sigma0, sigma_min) = (self.noise_sigma0 + 0.0, self.noise_sigma_min + 0.0);
+        if sigma_min > sigma0 {
+            let defaults = DdpgConfig::default();
+            return Err(if sigma_min == defaults.noise_sigma_min {
+                Error::config(
+                    file,
+                    "ddpg.noise_sigma0",
+                    format!(
+                        "must be at least ddpg.noise_sigma_min = {sigma_min}, the floor the \
+                         noise decays to from it, got {sigma0} (lower noise_sigma_min with it)"
+                    ),
+                )
+            } else {
+                Error::config(
+                    file,
+                    "ddpg.noise_sigma_min",
+                    format!(
+                        "must be at most ddpg.noise_sigma0 = {sigma0}, the noise it decays \
+                         from, got {sigma_min}"
+                    ),
+                )
+            });
+        }
         require_count(file, "ddpg.learning_starts", self.learning_starts, 1, self.memory_size)?;
         require_count(file, "ddpg.updates_per_step", self.updates_per_step, 1, 1000)?;
         require_within(file, "ddpg.max_grad_norm", self.max_grad_norm, 0.0, 1e12)?;
@@ -1111,6 +1136,7 @@ mod tests {
             ),
             (DdpgConfig { noise_decay: 1.1, ..DdpgConfig::default() }, "ddpg.noise_decay"),
             (DdpgConfig { noise_sigma_min: 0.5, ..DdpgConfig::default() }, "ddpg.noise_sigma_min"),
+            (DdpgConfig { noise_sigma0: -0.0, ..DdpgConfig::default() }, "ddpg.noise_sigma0"),
             (DdpgConfig { learning_starts: 0, ..DdpgConfig::default() }, "ddpg.learning_starts"),
             (DdpgConfig { updates_per_step: 0, ..DdpgConfig::default() }, "ddpg.updates_per_step"),
             (DdpgConfig { max_grad_norm: -1.0, ..DdpgConfig::default() }, "ddpg.max_grad_norm"),
@@ -1127,10 +1153,8 @@ mod tests {
             match config.validate("c.toml") {
                 Err(Error::Config { file, field: f, message }) => {
                     assert_eq!((file.as_str(), f.as_str()), ("c.toml", field));
-                    assert!(
-                        message.contains("must be in") || message.contains("must list"),
-                        "{message}"
-                    );
+                    let says = ["must be in", "must list", "must be at most", "must be at least"];
+                    assert!(says.iter().any(|s| message.contains(s)), "{message}");
                 }
                 other => panic!("{field}: expected a config error, got {other:?}"),
             }
