@@ -137,15 +137,8 @@ fn lock_and_check(
     }
     remove_stale_beside(&dir);
     create_dir_all(&dir)?;
-    let lock = match FolderLock::acquire(&dir) {
-        Ok(lock) => lock,
-        // A folder that takes no file (read-only) is refused for what it holds first,
-        // when that refuses it; else it cannot be written.
-        Err(e) => {
-            check_claim(&dir, kind, replace, evaluation)?;
-            return Err(e);
-        }
-    };
+    // Another writer is named first: what the folder holds is that writer's, half done.
+    let lock = FolderLock::acquire(&dir)?;
     let owned = check_claim(&dir, kind, replace, evaluation)?;
     Ok((dir, lock, owned))
 }
@@ -565,13 +558,14 @@ mod tests {
         let root = tempfile::tempdir().unwrap();
         let run = root.path().join("r");
         let first = claim_beside(&run, FolderKind::Run, false, None).unwrap();
-        // The lock is held per open folder: a second claim, even of this process, is
-        // another writer.
+        // Its first file written: a second claim is told of the writer, not of a half
+        // folder. The lock is held per open folder: a second claim, even of this process,
+        // is another writer.
+        std::fs::write(first.dir().join(EPISODES), b"e").unwrap();
         let e = claim_beside(&run, FolderKind::Run, false, None).unwrap_err().to_string();
         assert!(e.contains("is being written by another pegrl (process "), "{e}");
         let e = claim(&run, FolderKind::Run, true, None).unwrap_err().to_string();
         assert!(e.contains("is being written"), "{e}");
-        std::fs::write(first.dir().join(EPISODES), b"e").unwrap();
         first.commit().unwrap();
         assert_eq!(names(&run), ["episodes.csv"], "the lock leaves nothing in the folder");
         let second = claim_beside(&run, FolderKind::Run, true, None).unwrap();
