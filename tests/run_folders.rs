@@ -416,15 +416,31 @@ fn result_files_get_the_umask_mode_not_owner_only() {
     }
 }
 
-/// Every finished folder pegrl writes has a manifest, so an empty `DONE` is damage
+/// A finished folder is what pegrl wrote and nothing else: a file added to it is damage.
+/// And every finished folder pegrl writes has a manifest, so an empty `DONE` is damage
 /// wherever it is: the audit's forgery (an episode turned into a success, every `DONE`
 /// emptied, `reproduction.toml` deleted) is refused by every reader.
 #[test]
-fn an_emptied_done_is_damage_everywhere_even_with_every_manifest_emptied() {
+fn a_file_added_or_a_done_emptied_is_damage_everywhere_even_with_every_manifest_emptied() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");
     tiny_reproduction(root.path(), &d, &[]);
+    let table = std::fs::read(d.join("table3.md")).unwrap();
     let job = d.join("sarsa").join("seed-1");
+    std::fs::write(job.join("notes.txt"), b"hi\n").unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with notes.txt");
+    assert!(err.contains(s(&job)) && err.contains("notes.txt: not in the manifest"), "{err}");
+    assert_eq!(std::fs::read(d.join("table3.md")).unwrap(), table, "Table 3 not written");
+    // A folder added to its eval/ too; pegrl's own temporary files are no damage.
+    std::fs::remove_file(job.join("notes.txt")).unwrap();
+    std::fs::create_dir(job.join("eval").join("plots")).unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with eval/plots/");
+    assert!(err.contains("plots/: a folder pegrl does not write there"), "{err}");
+    std::fs::remove_dir(job.join("eval").join("plots")).unwrap();
+    std::fs::write(job.join(".pegrl-tmp-4194305-x-steps.csv"), b"half").unwrap();
+    ok(pegrl(root.path(), &["compare", s(&d)]), "compare beside a killed writer's temporary");
+    std::fs::remove_file(job.join(".pegrl-tmp-4194305-x-steps.csv")).unwrap();
+
     let episodes = std::fs::read_to_string(job.join("episodes.csv")).unwrap();
     let forged = episodes.replacen(",false,", ",true,", 1);
     assert_ne!(forged, episodes, "a failed episode to forge:\n{episodes}");
@@ -456,29 +472,6 @@ fn an_emptied_done_is_damage_everywhere_even_with_every_manifest_emptied() {
     std::fs::remove_file(d.join("reproduction.toml")).unwrap();
     readers("every DONE emptied, reproduction.toml deleted");
     assert!(!d.join("robustness").exists());
-}
-
-/// A file added to a finished run is damage: the folder is what pegrl wrote, and nothing
-/// else is read as part of it.
-#[test]
-fn a_file_added_to_a_finished_run_is_damage() {
-    let root = TempDir::new().unwrap();
-    let d = root.path().join("rep");
-    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
-    let table = std::fs::read(d.join("table3.md")).unwrap();
-    let job = d.join("sarsa").join("seed-1");
-    std::fs::write(job.join("notes.txt"), b"hi\n").unwrap();
-    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with notes.txt");
-    assert!(err.contains(s(&job)) && err.contains("notes.txt: not in the manifest"), "{err}");
-    assert_eq!(std::fs::read(d.join("table3.md")).unwrap(), table, "Table 3 not written");
-    // A folder added to its eval/ too; pegrl's own temporary files are no damage.
-    std::fs::remove_file(job.join("notes.txt")).unwrap();
-    std::fs::create_dir(job.join("eval").join("plots")).unwrap();
-    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with eval/plots/");
-    assert!(err.contains("plots/: a folder pegrl does not write there"), "{err}");
-    std::fs::remove_dir(job.join("eval").join("plots")).unwrap();
-    std::fs::write(job.join(".pegrl-tmp-4194305-x-steps.csv"), b"half").unwrap();
-    ok(pegrl(root.path(), &["compare", s(&d)]), "compare beside a killed writer's temporary");
 }
 
 #[test]
