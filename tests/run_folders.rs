@@ -63,6 +63,74 @@ fn eval_refuses_a_training_run_and_another_policys_evaluation_and_loses_nothing(
     assert!(done.contains("kind = \"evaluation\"") && done.contains("policy_sha256"), "{done}");
 }
 
+/// `pegrl eval` checks the run it evaluates: a run whose files are not those it wrote, or
+/// an unfinished one, is refused before any episode, and nothing is written.
+#[test]
+fn eval_refuses_a_run_whose_files_are_not_the_ones_it_wrote() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let other = root.path().join("other");
+    ok(run(root.path(), "sarsa", 4, &other, &[]), "run sarsa seed 4");
+    let whole = tree(&r);
+    // What is done to the run, how, and what the refusal names.
+    type Edit<'a> = (&'a str, &'a dyn Fn(&Path), &'a str);
+    let edits: [Edit; 5] = [
+        (
+            "config.toml edited",
+            &|r| {
+                let config = std::fs::read_to_string(r.join("config.toml")).unwrap();
+                let edited = config.replacen("friction = 0.5\n", "friction = 0.4\n", 1);
+                assert_ne!(edited, config);
+                std::fs::write(r.join("config.toml"), edited).unwrap();
+            },
+            "config.toml: its SHA-256 differs",
+        ),
+        ("a garbage DONE", &|r| std::fs::write(r.join("DONE"), b"garbage").unwrap(), "DONE"),
+        (
+            "episodes.csv truncated",
+            &|r| {
+                let episodes = std::fs::read_to_string(r.join("episodes.csv")).unwrap();
+                let first: Vec<&str> = episodes.lines().take(2).collect();
+                std::fs::write(r.join("episodes.csv"), first.join("\n") + "\n").unwrap();
+            },
+            "episodes.csv: ",
+        ),
+        (
+            "the policy swapped",
+            &|r| {
+                let theirs = root.path().join("other").join("policy.qtable");
+                std::fs::copy(theirs, r.join("policy.qtable")).unwrap();
+            },
+            "policy.qtable: ",
+        ),
+        (
+            "DONE removed",
+            &|r| std::fs::remove_file(r.join("DONE")).unwrap(),
+            "is an unfinished training run",
+        ),
+    ];
+    let e = root.path().join("e");
+    for (what, edit, names) in edits {
+        edit(&r);
+        let policy = r.join("policy.qtable");
+        for args in [
+            vec!["eval", "--policy", s(&r), "--episodes", "2"],
+            vec!["eval", "--policy", s(&r), "--episodes", "2", "--out", s(&e)],
+            vec!["eval", "--policy", s(&policy), "--episodes", "2"],
+        ] {
+            let err = fails(pegrl(root.path(), &args), &format!("{args:?} of a run with {what}"));
+            assert!(err.contains(s(&r)) && err.contains(names), "{what}: {err}");
+        }
+        assert!(!r.join("eval").exists() && !e.exists(), "{what}: nothing written");
+        for (path, bytes) in &whole {
+            std::fs::write(r.join(path), bytes).unwrap();
+        }
+    }
+    assert_same_tree(&whole, &tree(&r), "the run put back");
+    ok(pegrl(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]), "eval of the run");
+}
+
 #[test]
 fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothing_else() {
     let root = TempDir::new().unwrap();
@@ -98,16 +166,17 @@ fn run_into_a_finished_folder_needs_force_which_clears_it_and_its_eval_but_nothi
     assert_same_tree(&tree(&fresh), &tree(&r), "forced and fresh run");
 }
 
-/// The hidden entries of `dir` (pegrl's staging folders and temporary files among them).
-/// `pegrl args…` started with stdout and stderr discarded and held at `hold` (`<point>:<n>`,
-/// `PEGRL_TEST_HOLD`), returned once it is held there: the marker file exists. The wait has
-/// no deadline of its own: a command that never reaches the point ends (its exit is a
-/// failure), or hangs the test, and neither depends on how fast the machine is.
+/// `pegrl args…` started with stdout discarded and stderr into `<marker>.err`, and held at
+/// `hold` (`<point>:<n>`, `PEGRL_TEST_HOLD`), returned once it is held there: the marker
+/// file exists. Removing the marker lets it go on. The wait has no deadline of its own: a
+/// command that never reaches the point ends (its exit is a failure), or hangs the test,
+/// and neither depends on how fast the machine is.
 fn held_at(cwd: &Path, args: &[&str], hold: &str, marker: &Path) -> std::process::Child {
+    let log = std::fs::File::create(marker.with_extension("err")).unwrap();
     let mut child = cli_support::pegrl_cmd(cwd, args)
         .env("PEGRL_TEST_HOLD", format!("{hold}:{}", marker.display()))
         .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
+        .stderr(log)
         .spawn()
         .unwrap();
     while !marker.exists() {
@@ -119,6 +188,7 @@ fn held_at(cwd: &Path, args: &[&str], hold: &str, marker: &Path) -> std::process
     child
 }
 
+/// The hidden entries of `dir` (pegrl's staging folders and temporary files among them).
 fn hidden(dir: &Path) -> Vec<String> {
     std::fs::read_dir(dir)
         .unwrap()
@@ -156,6 +226,166 @@ fn an_interrupted_force_loses_nothing_of_the_run_it_was_replacing() {
     assert!(!r.join("policy.qtable").exists() && r.join("DONE").is_file());
 }
 
+/// A second command into a folder another is writing is refused at once, before any work,
+/// and the first goes on to the same bytes as a run alone.
+#[test]
+fn a_second_run_into_a_folder_being_written_is_refused_at_once() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    let args = ["run", "sarsa", "--episodes", "2", "--seed", "3", "--out", s(&r)];
+    // The first holds the folder, claimed, before its first episode.
+    let marker = root.path().join("held");
+    let mut first = held_at(root.path(), &args, "claimed:1", &marker);
+    let err = fails(pegrl(root.path(), &args), "the same run while the first writes it");
+    let busy = format!("{} is being written by another pegrl (process {}", s(&r), first.id());
+    assert!(err.contains(&busy), "{err}");
+    assert!(tree(&r).is_empty(), "the second wrote nothing: {:?}", tree(&r).keys());
+    std::fs::remove_file(&marker).unwrap();
+    assert!(first.wait().unwrap().success(), "the first run goes on and finishes");
+    let fresh = root.path().join("fresh");
+    ok(run(root.path(), "sarsa", 3, &fresh, &[]), "the same run alone");
+    assert_same_tree(&tree(&fresh), &tree(&r), "the first run and a run alone");
+}
+
+/// The staging folder of a killed `--force` goes with the next command into the folder,
+/// whatever that command does: a refused run, a sweep that finds its folder finished.
+#[test]
+fn a_killed_replacements_staging_folder_goes_with_the_next_command_into_the_folder() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let before = tree(&r);
+    let marker = root.path().join("held");
+    let forced = ["run", "sarsa", "--episodes", "2", "--seed", "4", "--force", "--out", s(&r)];
+    let mut child = held_at(root.path(), &forced, "commit:1", &marker);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(hidden(root.path()).len(), 1, "the killed replacement's staging folder");
+    let err = fails(run(root.path(), "sarsa", 3, &r, &[]), "run into the finished run");
+    assert!(err.contains("finished") && err.contains("--force"), "{err}");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    assert_same_tree(&before, &tree(&r), "the run after both");
+
+    let sweep = root.path().join("sweep");
+    let args = ["sweep", "--grid", "1", "--episodes", "2", "--threads", "1", "--out", s(&sweep)];
+    ok(pegrl(root.path(), &args), "sweep");
+    let before = tree(&sweep);
+    std::fs::remove_file(&marker).unwrap();
+    let mut child = held_at(root.path(), &[&args[..], &["--force"]].concat(), "commit:1", &marker);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(hidden(root.path()).len(), 1, "the killed sweep's staging folder");
+    let said = ok(pegrl(root.path(), &args), "the same sweep into its finished folder");
+    assert!(said.contains("best constant"), "{said}");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    assert_same_tree(&before, &tree(&sweep), "the sweep after both");
+}
+
+/// A file that appears in the old run while its replacement runs keeps the old run in
+/// place: the new one is not swapped in, and nothing is moved aside.
+#[test]
+fn a_file_added_to_a_run_while_it_is_replaced_keeps_the_old_run() {
+    let root = TempDir::new().unwrap();
+    let r = root.path().join("r");
+    ok(run(root.path(), "sarsa", 3, &r, &[]), "run sarsa");
+    let marker = root.path().join("held");
+    let forced = ["run", "constant", "--episodes", "2", "--force", "--out", s(&r)];
+    let mut child = held_at(root.path(), &forced, "commit:1", &marker);
+    std::fs::write(r.join("notes.txt"), b"mine").unwrap();
+    let before = tree(&r);
+    std::fs::remove_file(&marker).unwrap();
+    let status = child.wait().unwrap();
+    let err = std::fs::read_to_string(marker.with_extension("err")).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("notes.txt") && err.contains("was not put in place"), "{err}");
+    assert_same_tree(&before, &tree(&r), "the old run and the added file");
+    assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+}
+
+/// `--out` a symbolic link: pegrl writes, and replaces, the folder it names; the link
+/// stays a link, and a link to nothing is refused.
+#[cfg(unix)]
+#[test]
+fn a_symlinked_out_is_followed_and_the_link_kept() {
+    let root = TempDir::new().unwrap();
+    let real = root.path().join("real");
+    std::fs::create_dir(&real).unwrap();
+    let link = root.path().join("link");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    ok(run(root.path(), "sarsa", 3, &link, &[]), "run --out a link");
+    ok(run(root.path(), "constant", 3, &link, &["--force"]), "run --force --out the link");
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    let fresh = root.path().join("fresh");
+    ok(run(root.path(), "constant", 3, &fresh, &[]), "the same run into a folder");
+    assert_same_tree(&tree(&fresh), &tree(&real), "the run through the link");
+    let mut names: Vec<String> = std::fs::read_dir(root.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["fresh", "link", "real"], "nothing beside them");
+    let dangling = root.path().join("dangling");
+    std::os::unix::fs::symlink(root.path().join("nowhere"), &dangling).unwrap();
+    let err = fails(run(root.path(), "constant", 3, &dangling, &[]), "--out a link to nothing");
+    assert!(err.contains("a symbolic link to") && err.contains("nowhere"), "{err}");
+    assert!(!root.path().join("nowhere").exists());
+}
+
+/// `pegrl args…` in `cwd` as a user the permission bits hold: this user unless it is root
+/// (which may write any folder), else `nobody` through `setpriv`.
+#[cfg(unix)]
+fn pegrl_unprivileged(cwd: &Path, args: &[&str]) -> Output {
+    use std::os::unix::fs::MetadataExt as _;
+    let probe = cwd.join(".uid-probe");
+    std::fs::write(&probe, b"").unwrap();
+    let root = std::fs::metadata(&probe).unwrap().uid() == 0;
+    std::fs::remove_file(&probe).unwrap();
+    if !root {
+        return pegrl(cwd, args);
+    }
+    Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+        .arg(env!("CARGO_BIN_EXE_pegrl"))
+        .args(args)
+        .current_dir(cwd)
+        .env_remove("SLURM_CPUS_PER_TASK")
+        .output()
+        .expect("setpriv runs the binary as nobody (util-linux)")
+}
+
+/// A `--force` that could not remove the old run's files is refused before any work,
+/// naming the folder: nothing is swapped in and nothing is moved aside.
+#[cfg(unix)]
+#[test]
+fn a_force_into_a_read_only_run_is_refused_before_any_work() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let root = TempDir::new().unwrap();
+    let mode = |p: &Path, m: u32| std::fs::set_permissions(p, std::fs::Permissions::from_mode(m));
+    mode(root.path(), 0o777).unwrap();
+    let r = root.path().join("r");
+    let args = |force: bool| {
+        let mut a = vec!["run", "sarsa", "--episodes", "2", "--out", s(&r)];
+        a.extend(force.then_some("--force"));
+        a
+    };
+    ok(pegrl_unprivileged(root.path(), &args(false)), "run sarsa");
+    ok(
+        pegrl_unprivileged(root.path(), &["eval", "--policy", s(&r), "--episodes", "2"]),
+        "eval into r/eval",
+    );
+    let before = tree(&r);
+    for read_only in [r.clone(), r.join("eval")] {
+        mode(&read_only, 0o555).unwrap();
+        let err = fails(pegrl_unprivileged(root.path(), &args(true)), "--force of a read-only run");
+        assert!(err.contains(&format!("{} cannot be replaced", s(&r))), "{err}");
+        assert!(err.contains(s(&read_only)) && err.contains("Permission denied"), "{err}");
+        assert!(!err.contains("sarsa: 1/2"), "refused before its first episode: {err}");
+        mode(&read_only, 0o755).unwrap();
+        assert_same_tree(&before, &tree(&r), "the read-only run");
+        assert!(hidden(root.path()).is_empty(), "{:?}", hidden(root.path()));
+    }
+}
+
 #[cfg(unix)]
 #[test]
 fn result_files_get_the_umask_mode_not_owner_only() {
@@ -186,16 +416,34 @@ fn result_files_get_the_umask_mode_not_owner_only() {
     }
 }
 
+/// A finished folder is what pegrl wrote and nothing else: a file added to it is damage.
+/// And every finished folder pegrl writes has a manifest, so an empty `DONE` is damage
+/// wherever it is: the audit's forgery (an episode turned into a success, every `DONE`
+/// emptied, `reproduction.toml` deleted) is refused by every reader.
 #[test]
-fn an_emptied_done_is_damage_inside_a_reproduction_and_beside_manifests() {
+fn a_file_added_or_a_done_emptied_is_damage_everywhere_even_with_every_manifest_emptied() {
     let root = TempDir::new().unwrap();
     let d = root.path().join("rep");
-    tiny_reproduction(root.path(), &d, &["--no-sweep"]);
+    tiny_reproduction(root.path(), &d, &[]);
+    let table = std::fs::read(d.join("table3.md")).unwrap();
     let job = d.join("sarsa").join("seed-1");
-    // The audit's forgery: DONE emptied, then an episode turned into a success.
-    std::fs::write(job.join("DONE"), b"").unwrap();
+    std::fs::write(job.join("notes.txt"), b"hi\n").unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with notes.txt");
+    assert!(err.contains(s(&job)) && err.contains("notes.txt: not in the manifest"), "{err}");
+    assert_eq!(std::fs::read(d.join("table3.md")).unwrap(), table, "Table 3 not written");
+    // A folder added to its eval/ too; pegrl's own temporary files are no damage.
+    std::fs::remove_file(job.join("notes.txt")).unwrap();
+    std::fs::create_dir(job.join("eval").join("plots")).unwrap();
+    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare with eval/plots/");
+    assert!(err.contains("plots/: a folder pegrl does not write there"), "{err}");
+    std::fs::remove_dir(job.join("eval").join("plots")).unwrap();
+    std::fs::write(job.join(".pegrl-tmp-4194305-x-steps.csv"), b"half").unwrap();
+    ok(pegrl(root.path(), &["compare", s(&d)]), "compare beside a killed writer's temporary");
+    std::fs::remove_file(job.join(".pegrl-tmp-4194305-x-steps.csv")).unwrap();
+
     let episodes = std::fs::read_to_string(job.join("episodes.csv")).unwrap();
     let forged = episodes.replacen(",false,", ",true,", 1);
+    assert_ne!(forged, episodes, "a failed episode to forge:\n{episodes}");
     std::fs::write(job.join("episodes.csv"), forged).unwrap();
     let expect = root.path().join("easy.toml");
     std::fs::write(
@@ -203,27 +451,27 @@ fn an_emptied_done_is_damage_inside_a_reproduction_and_beside_manifests() {
         "seeds = 1\n[[bound]]\nmetric = \"sarsa.success_rate\"\nmin = 0.0\nwhy = \"holds\"\n",
     )
     .unwrap();
-    for (args, what) in [
-        (vec!["compare", s(&d)], "compare"),
-        (vec!["robustness", s(&d), "--episodes", "1"], "robustness"),
-        (vec!["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)], "check --reuse"),
-    ] {
-        let err = fails(pegrl(root.path(), &args), what);
-        assert!(
-            err.contains(s(&job)) && err.contains("DONE is empty") && err.contains("reproduction"),
-            "{what}: {err}"
-        );
+    let readers = |what: &str| {
+        for (args, command) in [
+            (vec!["compare", s(&d)], "compare"),
+            (vec!["robustness", s(&d), "--episodes", "1"], "robustness"),
+            (vec!["check", "--reuse", "--dir", s(&d), "--expect", s(&expect)], "check --reuse"),
+        ] {
+            let err = fails(pegrl(root.path(), &args), &format!("{command}, {what}"));
+            assert!(err.contains(s(&job)) && err.contains("DONE is empty"), "{what}: {err}");
+            let spaced = err.lines().any(|line| line.trim_start().contains("  "));
+            assert!(!spaced, "one space between words: {err}");
+        }
+    };
+    std::fs::write(job.join("DONE"), b"").unwrap();
+    readers("the job's DONE emptied");
+    // Every DONE emptied, and the record gone: nothing is left to compare with.
+    for done in tree(&d).into_keys().filter(|p| p.ends_with("DONE")) {
+        std::fs::write(d.join(done), b"").unwrap();
     }
-    // Outside a reproduction, beside runs with manifests, the same.
     std::fs::remove_file(d.join("reproduction.toml")).unwrap();
-    let err = fails(pegrl(root.path(), &["compare", s(&d)]), "compare without the record");
-    assert!(err.contains("DONE is empty") && err.contains("has a manifest"), "{err}");
-    // Its own eval/ has a manifest too: alone in a folder, the run is still refused.
-    let alone = root.path().join("alone");
-    std::fs::create_dir_all(alone.join("sarsa")).unwrap();
-    std::fs::rename(&job, alone.join("sarsa").join("seed-1")).unwrap();
-    let err = fails(pegrl(root.path(), &["compare", s(&alone)]), "compare of the lone run");
-    assert!(err.contains("DONE is empty") && err.contains("eval/ has a manifest"), "{err}");
+    readers("every DONE emptied, reproduction.toml deleted");
+    assert!(!d.join("robustness").exists());
 }
 
 #[test]
@@ -611,6 +859,33 @@ fn a_killed_sweep_resumes_constant_by_constant_to_the_same_bytes() {
     let finished = rows(&partial);
     assert_eq!(finished, 3, "constants finished when killed");
     assert!(!cut.join("DONE").exists());
+
+    // A copy whose first row is made a perfect one (success 1, reward −1, no failure): its
+    // rows are refused as a finished folder's edited files are, and nothing is run.
+    let tampered = root.path().join("tampered");
+    for (path, bytes) in tree(&cut) {
+        std::fs::create_dir_all(tampered.join(&path).parent().unwrap()).unwrap();
+        std::fs::write(tampered.join(&path), bytes).unwrap();
+    }
+    let rows_text = std::fs::read_to_string(tampered.join("sweep.partial.csv")).unwrap();
+    let mut lines: Vec<String> = rows_text.lines().map(String::from).collect();
+    let mut fields: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let k: Vec<f64> = fields[..3].iter().map(|f| f.parse().unwrap()).collect();
+    for (i, value) in [(4, "1.0"), (6, "-1.0"), (7, "0"), (8, "0"), (9, "0")] {
+        fields[i] = value.to_string();
+    }
+    lines[1] = fields.join(",");
+    std::fs::write(tampered.join("sweep.partial.csv"), lines.join("\n") + "\n").unwrap();
+    let before = tree(&tampered);
+    let a_tampered = args(&tampered);
+    let out = pegrl(root.path(), &a_tampered.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = fails(out, "the resume of a tampered sweep");
+    assert!(
+        err.contains("cannot be resumed") && err.contains("is not one this sweep wrote"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("constant {k:?}")), "{err}");
+    assert_same_tree(&before, &tree(&tampered), "the tampered sweep after the refusal");
 
     let out = pegrl(root.path(), &a.iter().map(String::as_str).collect::<Vec<_>>());
     let err = text(&out.stderr);

@@ -281,6 +281,90 @@ fn seeds_are_limited_to_what_config_toml_holds_and_round_trip_at_the_limit() {
     contains_all(&e, &["<code>: field `run.seed`", &format!("[0, {max}]")]);
 }
 
+/// A penalty is bounded so that a return stays finite: −1e308 passed, and a SARSA job
+/// failed part-way (a Q-value of −inf) after Table 3 printed a 310-digit reward. The
+/// refusal names the field and the range, and writes 1e308 as the file does.
+#[test]
+fn reward_penalties_are_bounded_and_range_errors_write_big_numbers_as_files_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let cases = [
+        ("[reward]\nforce_limit_penalty = -1e308\n", "sarsa", "force_limit_penalty", "got -1e308"),
+        ("[reward]\nbottomed_penalty = -1e7\n", "constant", "bottomed_penalty", "got -10000000"),
+        (
+            "[reward.process.output]\nrange = [-1e308, 0.0]\n",
+            "ddpg",
+            "process.output.range",
+            "got [-1e308, 0]",
+        ),
+    ];
+    for (text, kind, field, got) in cases {
+        let overlay = tmp.path().join("reward.toml");
+        std::fs::write(&overlay, text).unwrap();
+        let args = ["run", kind, "--episodes", "1", "--config", s(&overlay), "--out", s(&out)];
+        let m = refused(pegrl(tmp.path(), &args), text);
+        let field = format!("reward.toml: field `reward.{field}`");
+        contains_all(&m, &[&field, "[-1e6, 0]", "stays finite", got]);
+        assert!(!out.exists(), "nothing written");
+    }
+    // Range errors anywhere: a configuration's field, a flag.
+    let overlay = tmp.path().join("epsilon.toml");
+    std::fs::write(&overlay, "[sarsa]\nepsilon = 1e308\n[task]\nmax_steps = 10\n").unwrap();
+    let m = refused(pegrl(tmp.path(), &["config", "sarsa", "--config", s(&overlay)]), "epsilon");
+    contains_all(&m, &["field `sarsa.epsilon`: must be in [0, 1], got 1e308"]);
+    let args = ["run", "constant", "--stiffness", "1e308,1,1", "--out", s(&out)];
+    let m = refused(pegrl(tmp.path(), &args), "--stiffness 1e308");
+    contains_all(&m, &["--stiffness: K1 must be in", "got 1e308"]);
+}
+
+/// The messages the audit found unclear name the field and what it takes: an enum given a
+/// number, an integer beyond TOML's, a DDPG noise floor above the noise it decays from, an
+/// actor weight that is a valid double but beyond the network's single precision.
+#[test]
+fn refusals_name_the_field_and_what_it_takes() {
+    let (tmp, run) = trained("ddpg");
+    for (text, kind, wants) in [
+        (
+            "[control]\nstep_end = 5\n",
+            "constant",
+            &["field `control.step_end`: must be `settled` or `fixed` (a string), got 5"][..],
+        ),
+        (
+            "[task]\nmax_steps = 99999999999999999999\n",
+            "constant",
+            &[
+                "field `task.max_steps`: 99999999999999999999 is beyond the whole numbers a TOML \
+                 file holds",
+                "must be in [1, 10000]",
+            ],
+        ),
+        (
+            "[ddpg]\nnoise_sigma0 = -0.0\n",
+            "ddpg",
+            &["field `ddpg.noise_sigma0`: must be at least ddpg.noise_sigma_min = 0.05", "got 0 "],
+        ),
+    ] {
+        let overlay = tmp.path().join("o.toml");
+        std::fs::write(&overlay, text).unwrap();
+        let m = refused(pegrl(tmp.path(), &["config", kind, "--config", s(&overlay)]), text);
+        contains_all(&m, wants);
+        assert!(!m.contains("i128") && !m.contains("unit variant") && !m.contains("-0]"), "{m}");
+    }
+    let mut actor = json(&run.join("actor.txt"));
+    actor["network"]["layers"][1]["weights"][0][2] = serde_json::json!(5e299);
+    let bad = tmp.path().join("actor.txt");
+    std::fs::write(&bad, actor.to_string()).unwrap();
+    let m = eval_refused(tmp.path(), &bad, "a weight of 5e299");
+    contains_all(
+        &m,
+        &[
+            "actor.txt: field `network.layers[1].weights[0][2]`: 5e299 is beyond the single \
+             precision",
+            "within ±3.4028235e38",
+        ],
+    );
+}
+
 #[test]
 fn an_overlay_naming_another_experiment_names_the_file_and_the_field() {
     let tmp = tempfile::tempdir().unwrap();
@@ -301,10 +385,16 @@ fn reproduction() -> (TempDir, PathBuf, PathBuf) {
     for f in ["config.toml", "episodes.csv", "steps.csv", "policy.qtable"] {
         std::fs::copy(run.join(f), dir.join(f)).unwrap();
     }
-    // An empty DONE, as pegrl.RunRecorder or a pegrl before manifests writes it: no manifest
-    // to check the files against, so their contents are all that the readers can check.
-    std::fs::write(dir.join("DONE"), "").unwrap();
+    forge_manifest(&dir);
     (tmp, repro, dir)
+}
+
+/// A manifest of the files of the run folder `dir` as they are now, as a forger who edits a
+/// file and writes its manifest again would leave it: then the files' contents are all
+/// that the readers can check.
+fn forge_manifest(dir: &Path) {
+    use pegrl::experiment::{layout::FolderKind, manifest};
+    manifest::write(dir, FolderKind::Run, None).unwrap();
 }
 
 #[test]
@@ -327,6 +417,7 @@ fn compare_refuses_a_damaged_episodes_csv_naming_the_count() {
         (nan_reward, &["row 2: field `reward` is NaN"]),
     ] {
         std::fs::write(&episodes, &damaged).unwrap();
+        forge_manifest(&dir);
         let m = refused(pegrl(tmp.path(), &["compare", s(&repro)]), &damaged);
         contains_all(&m, &[&format!("{}: ", episodes.display())]);
         contains_all(&m, wants);
@@ -342,6 +433,7 @@ fn a_truncated_steps_csv_is_refused_not_drawn() {
     let cut: String =
         whole.lines().take(whole.lines().count() - 2).map(|l| format!("{l}\n")).collect();
     std::fs::write(&steps, cut).unwrap();
+    forge_manifest(&dir);
     let e = pegrl::experiment::read_steps(&steps).unwrap_err().to_string();
     contains_all(&e, &[&format!("{}: ", steps.display()), "should have", "incomplete"]);
     // The figures of a reproduction read it: they are refused too.
