@@ -13,6 +13,7 @@ it may not write). Each id's behaviour changes are listed in ``python/CHANGELOG.
 from typing import Any, Dict, List
 
 import gymnasium
+from gymnasium.envs.registration import WrapperSpec
 
 from . import _core
 from ._env import PegInHoleEnv, ResetNeeded, native_rollout
@@ -20,8 +21,9 @@ from ._recorder import RunFolderRefused, RunRecorder
 
 __all__ = ["PegInHoleEnv", "ResetNeeded", "RunFolderRefused", "RunRecorder", "native_rollout", "experiments", "ENV_IDS"]
 
-# The one version: python/Cargo.toml's, which maturin also writes into the wheel's metadata
-# (pyproject.toml declares `dynamic = ["version"]`).
+# The one version: the root Cargo.toml's `[workspace.package]`, which python/Cargo.toml
+# inherits and maturin writes into the wheel's metadata (pyproject.toml declares
+# `dynamic = ["version"]`); `pegrl --version` and the run manifests say the same.
 __version__: str = _core.__version__
 
 
@@ -30,10 +32,11 @@ def experiments() -> List[str]:
     return list(_core.experiments())
 
 
-#: Every registered id and the keyword arguments it passes to ``PegInHoleEnv``.
-#: ``max_episode_steps`` is not registered: the simulator truncates at ``task.max_steps`` by
-#: itself, an overlay can change that, and ``env.spec.max_episode_steps`` after ``make``
-#: reports the resolved value (see ``PegInHoleEnv``).
+#: Every registered id and the keyword arguments it passes to ``PegInHoleEnv``. Each is
+#: registered with ``max_episode_steps`` the defaults' ``task.max_steps`` of its experiment,
+#: and with ``task_time_limit`` as its last wrapper: ``make`` wraps the env in a ``TimeLimit``
+#: of the registered value, which that wrapper rebuilds at the ``task.max_steps`` an overlay
+#: given to ``make`` resolves to (see ``PegInHoleEnv``).
 ENV_IDS: Dict[str, Dict[str, Any]] = {
     "pegrl/PegInHole-v0": {"experiment": "ddpg"},
     "pegrl/PegInHole-v1": {"experiment": "ddpg", "normalized_actions": True},
@@ -42,4 +45,11 @@ ENV_IDS: Dict[str, Dict[str, Any]] = {
 
 for _id, _kwargs in ENV_IDS.items():
     if _id not in gymnasium.registry:
-        gymnasium.register(id=_id, entry_point="pegrl._env:PegInHoleEnv", kwargs=_kwargs)
+        _steps = _core.task_max_steps(_kwargs["experiment"])
+        gymnasium.register(
+            id=_id,
+            entry_point="pegrl._env:PegInHoleEnv",
+            kwargs=_kwargs,
+            max_episode_steps=_steps,
+            additional_wrappers=(WrapperSpec("TaskTimeLimit", "pegrl._env:task_time_limit", {"registered": _steps}),),
+        )

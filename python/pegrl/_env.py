@@ -10,6 +10,7 @@ import gymnasium
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
 from . import _core
 
@@ -150,7 +151,10 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
 
       - ``normalized_actions=False`` (``pegrl/PegInHole-v0``): the stiffnesses themselves,
         each in ``continuous.stiffness_range`` ([0.1, 4] by default; the float32 bounds are
-        rounded inward, and an action outside them is refused, never clipped).
+        rounded inward). A value past a bound by at most four float32 ulps of the range's
+        larger bound (4 × 2⁻²¹ ≈ 1.9e-6 for [0.1, 4]) is clamped onto the bound: float32
+        arithmetic on the box, as ``RescaleAction(env, -1, 1)`` does, rounds at that scale
+        and maps ±1 up to two such ulps past it. Anything farther is refused, never clipped.
       - ``normalized_actions=True`` (``pegrl/PegInHole-v1``): each in [−1, 1], mapped
         affinely onto ``continuous.stiffness_range`` (−1 → the low end, +1 → the high end,
         0 → the middle). A value beyond ±1 by at most one float32 ulp (2⁻²³, what a
@@ -178,9 +182,15 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
     during the step) or ``bottomed`` (the peg rests on the floor of the blind hole and can
     no longer succeed, with ``task.stop_when_bottomed``). ``truncated`` is True when the
     step count reaches ``task.max_steps`` without either (outcome ``step_limit``). The
-    simulator truncates by itself, so no ``TimeLimit`` wrapper is registered; after
-    ``gymnasium.make``, ``env.spec.max_episode_steps`` is the resolved ``task.max_steps``
-    (the registry entry leaves it ``None`` because an ``overlay`` can change it).
+    simulator truncates by itself. Each id is registered with ``max_episode_steps`` the
+    defaults' ``task.max_steps`` (``gymnasium.spec(id)``), so ``gymnasium.make`` wraps the
+    env in a ``TimeLimit``; when an ``overlay`` given to ``make`` changes ``task.max_steps``,
+    the id's last registered wrapper (``task_time_limit``) rebuilds that ``TimeLimit`` at
+    the overlay's value. So ``env.spec.max_episode_steps`` of a made env is always the
+    resolved ``task.max_steps``, and the ``TimeLimit`` ends an episode at the step the
+    simulator does (on that step both flags are set when the task also ended by itself, as
+    with any ``TimeLimit``). A ``max_episode_steps`` passed to ``make`` other than the
+    registered one is kept as given.
 
     **Configuration**: ``overlay`` is what ``pegrl run --config`` takes: a path to a TOML
     overlay, or a dict with the same fields (nested, ``{"task": {"max_steps": 50}}``, or
@@ -200,10 +210,14 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
     the last step. ``metadata["render_fps"]`` is the simulated rate of adjustment steps, so a
     video plays in real time.
 
-    **Pickling** keeps the run seed, the episode index and ``np_random``: an unpickled env's
-    next ``reset()`` starts the episode the original's would (the same start pose; the
-    sensor-noise stream restarts at the run's beginning, so readings differ). An episode in
-    progress is not carried over: call ``reset()`` first.
+    **Pickling** (and ``copy.deepcopy``) carries the run: an unpickled env stands where the
+    original stood, mid-episode included, so its next ``step`` or ``reset()`` gives the same
+    observations and rewards bit for bit. The sensor-noise stream goes on across a run's
+    episodes and a step draws from it as its physics goes, so the env keeps every action of
+    the current run (24 bytes a step, 8 for the discrete task, until the next
+    ``reset(seed=...)``) and the unpickled one steps them again: unpickling costs as many
+    steps as the run has taken. Refused (``ValueError``) when pickled by another pegrl
+    version or with another configuration (an overlay file that changed since).
     """
 
     metadata: Dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -274,24 +288,27 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
             spec = dataclasses.replace(spec, max_episode_steps=self._core.max_steps)
         self._spec = spec
 
-    # ---- pickling: the run and the episode index go along ----------------------------------
+    # ---- pickling: the run goes along, replayed by the Rust side ------------------------------
 
     def __getstate__(self) -> Dict[str, Any]:
-        run_seed, episode, ready = self._core.run_state()
         return {
             "args": (self._experiment, self._overlay, self.render_mode),
             "kwargs": {"normalized_actions": self._normalized, "render_size": self._render_size},
-            "run": (run_seed, episode, ready),
+            "run": self._core.run_state(),
             "seeded": self._seeded,
+            "needs_reset": self._needs_reset,
             "np_random": (self._np_random, self._np_random_seed),
             "spec": self._spec,
         }
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
+        run = state.get("run")
+        if not isinstance(run, tuple) or len(run) != 7:
+            raise ValueError("pickled state: written by an older pegrl, whose pickles do not carry the run's steps")
         self.__init__(*state["args"], **state["kwargs"])  # type: ignore[misc]
-        run_seed, episode, ready = state["run"]
-        self._core.resume(run_seed, episode, ready)
+        self._core.resume(run)
         self._seeded = state["seeded"]
+        self._needs_reset = state["needs_reset"]
         self._np_random, self._np_random_seed = state["np_random"]
         self._spec = state["spec"]
 
@@ -415,7 +432,8 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
             action: continuous task: an array of shape (3,), [K1, K2, K3] (v0) or values
                 in [−1, 1] mapped onto ``continuous.stiffness_range`` (v1); discrete task:
                 an integer index. An action outside the space raises ``ValueError`` (never
-                clipped; v1 clamps only one float32 ulp beyond ±1).
+                clipped; only a float32 rounding of a bound is clamped onto it: one ulp
+                beyond ±1 on v1, four ulps of the range's larger bound on v0).
 
         Returns:
             ``(observation, reward, terminated, truncated, info)``. ``terminated``: the task
@@ -487,6 +505,20 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
         w, h = self._render_size
         rgb = self._core.render(w, h)
         return np.frombuffer(rgb, dtype=np.uint8).reshape(h, w, 3)
+
+
+def task_time_limit(env: gymnasium.Env[Any, Any], registered: int) -> gymnasium.Env[Any, Any]:
+    """The last wrapper of each registered id: ``gymnasium.make`` has just wrapped ``env``
+    in ``TimeLimit(registered)``, the registry's ``max_episode_steps`` (the defaults'
+    ``task.max_steps``), which cannot know an overlay given to ``make``. A ``TimeLimit`` of
+    the registered value over an env whose resolved ``task.max_steps`` differs is rebuilt at
+    the env's; any other ``env`` (no ``TimeLimit``, or one at a ``max_episode_steps`` the
+    user gave ``make``) comes back as it is."""
+    if isinstance(env, TimeLimit) and env.spec is not None and env.spec.max_episode_steps == registered:
+        steps = getattr(env.unwrapped, "max_steps", registered)
+        if steps != registered:
+            return TimeLimit(env.env, steps)
+    return env
 
 
 def native_rollout(

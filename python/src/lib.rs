@@ -6,6 +6,10 @@
 //! `pegrl/_env.py` wraps it; [`native_rollout`] runs the same task in a pure Rust loop, the
 //! reference the tests compare the Python stepping path with and the benchmark's baseline.
 //!
+//! Pickling a `Core` ([`Core::run_state`], [`Core::resume`]) carries its run's [`History`]:
+//! the unpickled one rebuilds the task and steps the run again, since the sensor-noise
+//! stream goes on across episodes and only the same steps draw it the same way.
+//!
 //! A continuous task can take *normalised* actions ([`Scale::Normalised`], the
 //! `pegrl/PegInHole-v1` id): each of [K1, K2, K3] as a value in [−1, 1], mapped affinely onto
 //! `continuous.stiffness_range`. [`Core::render`] draws the side view of
@@ -28,7 +32,9 @@ use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileExistsError, PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyByteArray, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::{
+    PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple,
+};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -98,10 +104,26 @@ impl Scale {
     }
 }
 
-/// One float32 ulp at 1.0 (2⁻²³; the spacing below 1 is half of it). A
-/// normalised action this far outside ±1 is the bound rounded outward (float32 arithmetic of
-/// a wrapper such as `RescaleAction`) and is clamped onto it; anything farther is refused.
-const NORMALISED_SLACK: f64 = f32::EPSILON as f64;
+/// How far outside its box, in float32 ulps of the box's scale (its larger bound in
+/// magnitude), an action is clamped onto the bound instead of refused. Float32 arithmetic on
+/// a box's bounds (a wrapper such as `RescaleAction`) rounds at that scale. v1's box is
+/// [−1, 1]: one ulp (2⁻²³). v0's is `continuous.stiffness_range`, over which
+/// `RescaleAction(env, -1, 1)` lands up to 1.99 ulps past a bound (float32 or float64 ±1,
+/// 3000 random ranges; python/benchmarks/rescale_rounding.py, docs/measurements.md
+/// 2026-12-22): four.
+fn slack_ulps(scale: Scale) -> f64 {
+    match scale {
+        Scale::Normalised => 1.0,
+        Scale::Stiffness => 4.0,
+    }
+}
+
+/// The float32 spacing just above |x|: one float32 ulp at x's magnitude (0 past f32's range).
+fn f32_ulp(x: f64) -> f64 {
+    let f = x.abs() as f32;
+    let ulp = f64::from(f32::from_bits(f.to_bits() + 1)) - f64::from(f);
+    if ulp.is_finite() { ulp } else { 0.0 }
+}
 
 /// The stiffness of the normalised action `a` ∈ [−1, 1] in `[lo, hi]`: `lo` at −1 and `hi`
 /// at +1 exactly (the weights are 0 and 1 there), clamped against an f64 rounding past them.
@@ -214,6 +236,25 @@ impl Task {
                 Some(PegAction::Stiffness { k_xy: v[0], k_z: v[1], k_rot: v[2] })
             }
             _ => None,
+        }
+    }
+
+    /// The bytes of one action in a [`History`].
+    fn action_width(&self) -> usize {
+        match self.action_space() {
+            Space::Box { low, .. } => 8 * low.len(),
+            _ => 8,
+        }
+    }
+
+    /// The action of [`History`] bytes `b` (of [`Task::action_width`]).
+    fn decode(&self, b: &[u8]) -> Action {
+        let word = |c: &[u8]| <[u8; 8]>::try_from(c).map_or(0, u64::from_le_bytes);
+        match self {
+            Task::Discrete(_) => Action::Index(word(b) as usize),
+            Task::Continuous(_) => {
+                Action::Vector(b.chunks_exact(8).map(|c| f64::from_bits(word(c))).collect())
+            }
         }
     }
 
@@ -372,18 +413,20 @@ fn parse_action(
             if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
                 return Err(PyValueError::new_err(format!("action[{i}]: {x} is not finite")));
             }
-            // v0 takes the box as it is (its float32 bounds are rounded inward); v1 clamps
-            // a bound rounded outward by one float32 ulp onto ±1.
-            let slack = if scale == Scale::Normalised { NORMALISED_SLACK } else { 0.0 };
+            // A bound rounded outward by a wrapper's float32 arithmetic is clamped onto it.
+            let ulps = slack_ulps(scale);
             for (i, x) in v.iter_mut().enumerate() {
+                let size = low[i].abs().max(high[i].abs());
+                let slack = ulps * f32_ulp(size);
                 if !(low[i] - slack <= *x && *x <= high[i] + slack) {
-                    let note = if slack > 0.0 {
-                        " (normalised stiffness; one float32 ulp beyond a bound is clamped onto it)"
-                    } else {
-                        ""
+                    let what = match scale {
+                        Scale::Normalised => "normalised stiffness",
+                        Scale::Stiffness => "stiffness",
                     };
                     return Err(PyValueError::new_err(format!(
-                        "action[{i}]: {x} is outside [{}, {}]{note}",
+                        "action[{i}]: {x} is outside [{}, {}] ({what}: up to {ulps} float32 \
+                         ulp(s) of {size}, {slack:e}, past a bound is clamped onto it, farther \
+                         is refused)",
                         low[i], high[i]
                     )));
                 }
@@ -420,6 +463,36 @@ fn step_values(step: &Step<Obs, PegInfo>, applied: Vec<f64>) -> StepTuple {
     )
 }
 
+/// The steps of the current run, which an unpickled env replays. The sensor-noise stream
+/// goes on across a run's episodes and a step draws from it as its physics goes, so only
+/// the same actions stepped from the run's start bring a rebuilt task to the same state.
+/// It costs 24 bytes a step (8 for a discrete task) until the next `reset(seed)`.
+#[derive(Default)]
+struct History {
+    /// The steps taken in each episode of the run, the current one last.
+    steps: Vec<u64>,
+    /// Each step's action in order, little-endian: the index as a u64 (discrete task), the
+    /// applied stiffness as f64s (continuous).
+    actions: Vec<u8>,
+}
+
+impl History {
+    fn record(&mut self, action: &Action) {
+        match action {
+            Action::Index(i) => self.actions.extend_from_slice(&(*i as u64).to_le_bytes()),
+            Action::Vector(v) => v.iter().for_each(|x| self.actions.extend(x.to_le_bytes())),
+        }
+        if let Some(n) = self.steps.last_mut() {
+            *n += 1;
+        }
+    }
+}
+
+/// What pickling carries of a `Core`: the pegrl version and the resolved configuration it
+/// was made with, the run seed, the episode index, whether `reset` was called, and the
+/// run's [`History`] (steps per episode, action bytes).
+type RunState<'py> = (String, String, u64, u64, bool, Vec<u64>, Bound<'py, PyBytes>);
+
 /// One peg-in-hole task, stepped from Python.
 #[pyclass(module = "pegrl._core")]
 struct Core {
@@ -436,6 +509,8 @@ struct Core {
     /// The last step's diagnostics and the simulator action it applied, for `render`
     /// (`None` after `reset`).
     last: Option<(PegInfo, PegAction)>,
+    /// The steps of the current run, for pickling.
+    history: History,
 }
 
 impl Core {
@@ -445,6 +520,46 @@ impl Core {
         self.task = py.detach(|| Task::build(config, seed)).map_err(value_error)?;
         self.run_seed = seed;
         self.last = None;
+        self.history = History::default();
+        Ok(())
+    }
+
+    /// Step `history` from the start of the current run (just rebuilt): the task then stands
+    /// where the pickled one stood, mid-episode included.
+    fn replay(&mut self, py: Python<'_>, history: History) -> PyResult<()> {
+        let width = self.task.action_width();
+        let total = history.steps.iter().try_fold(0usize, |n, &k| n.checked_add(k as usize));
+        if total.and_then(|n| n.checked_mul(width)) != Some(history.actions.len()) {
+            return Err(PyValueError::new_err(format!(
+                "pickled state: {} action bytes do not hold the {} steps it lists ({width} bytes each)",
+                history.actions.len(),
+                total.map_or("too many".to_string(), |n| n.to_string())
+            )));
+        }
+        let task = &mut self.task;
+        let last = py
+            .detach(|| {
+                let mut actions = history.actions.chunks_exact(width);
+                let mut last = None;
+                for (k, &n) in history.steps.iter().enumerate() {
+                    task.reset(task.inner().episode_seed(k as u64));
+                    last = None;
+                    for i in 1..=n {
+                        let Some(bytes) = actions.next() else {
+                            return Err(format!("pickled state: episode {k} has no step {i}"));
+                        };
+                        let a = task.decode(bytes);
+                        let step = task.step(&a).map_err(|e| {
+                            format!("pickled state: step {i} of episode {k} is refused: {e}")
+                        })?;
+                        last = task.peg_action(&a).map(|p| (step.info, p));
+                    }
+                }
+                Ok::<_, String>(last)
+            })
+            .map_err(PyValueError::new_err)?;
+        self.last = last;
+        self.history = history;
         Ok(())
     }
 }
@@ -466,7 +581,16 @@ impl Core {
         let run_seed = config.run.seed;
         let task = py.detach(|| Task::build(&config, run_seed)).map_err(value_error)?;
         let scale = Scale::of(&task, normalised, experiment)?;
-        Ok(Core { config, task, scale, run_seed, episode: 0, ready: false, last: None })
+        Ok(Core {
+            config,
+            task,
+            scale,
+            run_seed,
+            episode: 0,
+            ready: false,
+            last: None,
+            history: History::default(),
+        })
     }
 
     /// "discrete" or "continuous".
@@ -524,21 +648,54 @@ impl Core {
         c.inner_cycles as f64 * c.translation.period_s
     }
 
-    /// The run seed and episode index as `resume` takes them back, and whether `reset` has
-    /// been called (pickling).
-    fn run_state(&self) -> (u64, u64, bool) {
-        (self.run_seed, self.episode, self.ready)
+    /// What an unpickled env's `resume` takes back: see [`RunState`].
+    fn run_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let h = &self.history;
+        (
+            env!("CARGO_PKG_VERSION"),
+            self.config.to_toml(),
+            self.run_seed,
+            self.episode,
+            self.ready,
+            h.steps.clone(),
+            PyBytes::new(py, &h.actions),
+        )
+            .into_pyobject(py)
     }
 
-    /// Continue the run `run_seed` after its episode `episode` (an unpickled env): the task
-    /// is rebuilt for that run, and the next `reset()` without a seed starts episode
-    /// `episode + 1` (episode 0 if `ready` is false). The sensor-noise stream restarts at
-    /// the run's beginning: start poses repeat, readings do not.
-    fn resume(&mut self, py: Python<'_>, run_seed: u64, episode: u64, ready: bool) -> PyResult<()> {
+    /// Stand where the pickled env of `state` ([`RunState`], from `run_state`) stood: the
+    /// task is rebuilt for its run and every step of the run is stepped again, so the next
+    /// step or `reset()` gives what the original's would, bit for bit. Refused when `state`
+    /// comes from another pegrl version or another configuration (an overlay file that
+    /// changed): replaying it would not reach the same state.
+    fn resume<'py>(&mut self, py: Python<'py>, state: RunState<'py>) -> PyResult<()> {
+        let (version, config, run_seed, episode, ready, steps, actions) = state;
+        if version != env!("CARGO_PKG_VERSION") {
+            return Err(PyValueError::new_err(format!(
+                "pickled state: written by pegrl {version}, this is pegrl {}: its episodes \
+                 cannot be continued here",
+                env!("CARGO_PKG_VERSION")
+            )));
+        }
+        if config != self.config.to_toml() {
+            return Err(PyValueError::new_err(
+                "pickled state: its configuration differs from the one resolved now from the \
+                 same experiment and overlay (an overlay file that changed?): its episodes \
+                 cannot be continued",
+            ));
+        }
+        let episodes = if ready { episode.checked_add(1) } else { Some(0) };
+        if episodes != Some(steps.len() as u64) {
+            return Err(PyValueError::new_err(format!(
+                "pickled state: the steps of {} episodes for episode index {episode} (reset \
+                 called: {ready})",
+                steps.len()
+            )));
+        }
         self.rebuild(py, run_seed)?;
         self.episode = episode;
         self.ready = ready;
-        Ok(())
+        self.replay(py, History { steps, actions: actions.as_bytes().to_vec() })
     }
 
     /// The side view of the current state as RGB bytes, `height` rows of `width` × 3.
@@ -580,6 +737,7 @@ impl Core {
         let obs = py.detach(|| task.reset(pose_seed));
         self.ready = true;
         self.last = None;
+        self.history.steps.push(0);
         Ok((obs.into_pyobject(py)?, self.task.inner().pose().depth_mm(), pose_seed))
     }
 
@@ -602,6 +760,7 @@ impl Core {
             .map_err(|e| PyValueError::new_err(format!("action: {e}")))?;
         let values = step_values(&step, self.task.applied(&action));
         self.last = self.task.peg_action(&action).map(|a| (step.info.clone(), a));
+        self.history.record(&action);
         Ok((step.observation.into_pyobject(py)?, values))
     }
 
@@ -704,6 +863,14 @@ fn write_run_manifest(folder: PathBuf) -> PyResult<Vec<String>> {
     Ok(m.files.into_iter().map(|f| f.path).collect())
 }
 
+/// The `task.max_steps` of `experiment` resolved with `overlay` (as `Core` takes them),
+/// without building the task: what the registry's `max_episode_steps` says.
+#[pyfunction]
+#[pyo3(signature = (experiment, overlay=None))]
+fn task_max_steps(experiment: &str, overlay: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    Ok(resolve(experiment, overlay)?.task.max_steps)
+}
+
 /// The names of the experiments, in the paper's order.
 #[pyfunction]
 fn experiments() -> Vec<&'static str> {
@@ -715,6 +882,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Core>()?;
     m.add_function(wrap_pyfunction!(native_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(experiments, m)?)?;
+    m.add_function(wrap_pyfunction!(task_max_steps, m)?)?;
     m.add_function(wrap_pyfunction!(claim_run_folder, m)?)?;
     m.add_function(wrap_pyfunction!(write_file, m)?)?;
     m.add_function(wrap_pyfunction!(write_run_manifest, m)?)?;

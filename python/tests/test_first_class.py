@@ -1,10 +1,10 @@
 """What a Python RL user needs beyond the v0 env (issue 21): the normalised v1 action
-space and its wrappers, rendering and RecordVideo, a truthful spec and docstrings, typing
-files, NumPy overlays, seed and options errors, the one version and the changelog, the
-Python-version claim, the install's refusal without cargo, and pickling a run."""
+space and its wrappers, rendering and RecordVideo, docstrings, typing files, NumPy
+overlays, seed and options errors, the changelog, the Python-version claim, the install's
+refusal without cargo, and pickling a run (the spec's episode length, pickling's exact
+continuation and the one version: test_install_promises.py)."""
 
 import ast
-import importlib.metadata
 import itertools
 import os
 import pickle
@@ -244,31 +244,7 @@ def test_record_video_writes_a_video_of_the_frames(tmp_path):
     assert frames == steps + 1  # one frame at reset and one a step
 
 
-# ---- 3. the spec and the docstrings ------------------------------------------------------------
-
-
-@pytest.mark.parametrize("env_id", ["pegrl/PegInHole-v0", "pegrl/PegInHole-v1", "pegrl/PegInHoleDiscrete-v0"])
-def test_spec_max_episode_steps_is_the_resolved_task_max_steps(env_id):
-    default = tomllib.loads(gymnasium.make(env_id).unwrapped.config_toml(1))["task"]["max_steps"]
-    assert gymnasium.make(env_id).spec.max_episode_steps == default
-    env = gymnasium.make(env_id, overlay={"task": {"max_steps": 7}})
-    assert env.spec.max_episode_steps == 7 == env.unwrapped.max_steps
-    # No TimeLimit wrapper of its own: the simulator truncates at task.max_steps.
-    assert not any(isinstance(w, gymnasium.wrappers.TimeLimit) for w in _wrappers(env))
-    env.reset(seed=0)
-    for n in range(1, 8):
-        _, _, te, tr, _ = env.step(env.action_space.sample())
-        if te or tr:
-            break
-    assert n <= 7 and (te or (tr and n == 7))
-    # Re-made from its spec, the same episode length.
-    assert gymnasium.make(env.spec).unwrapped.max_steps == 7
-
-
-def _wrappers(env):
-    while isinstance(env, gymnasium.Wrapper):
-        yield env
-        env = env.env
+# ---- 3. the docstrings (the spec: test_install_promises.py) ------------------------------------------------------------
 
 
 def test_class_step_reset_and_render_have_full_docstrings():
@@ -353,15 +329,7 @@ def test_unknown_options_are_refused_naming_them():
         env.reset(options=[1])
 
 
-# ---- 6. one version, and the env history ----------------------------------------------------------
-
-
-def test_one_version_read_from_the_extension():
-    assert pegrl.__version__ == pegrl._core.__version__ == importlib.metadata.version("pegrl")
-    project = tomllib.loads((PYTHON / "pyproject.toml").read_text())["project"]
-    assert "version" not in project and "version" in project["dynamic"]
-    cargo = tomllib.loads((PYTHON / "Cargo.toml").read_text())["package"]["version"]
-    assert cargo == pegrl.__version__
+# ---- 6. the env history (one version: test_install_promises.py) ----------------------------------------------------------
 
 
 def test_the_changelog_lists_every_env_id_and_this_version():
@@ -465,17 +433,6 @@ def test_pickling_keeps_the_run_seed_and_the_episode_counter():
     fresh.np_random  # created now, as at a first reset()
     twin = pickle.loads(pickle.dumps(fresh))
     assert fresh.reset()[1]["run_seed"] == twin.reset()[1]["run_seed"]
-
-
-def test_an_unpickled_env_needs_a_reset_before_stepping():
-    env = pegrl.PegInHoleEnv("ddpg", SHORT)
-    env.reset(seed=1)
-    env.step([1.0, 1.0, 1.0])
-    clone = pickle.loads(pickle.dumps(env))
-    with pytest.raises(pegrl.ResetNeeded):
-        clone.step([1.0, 1.0, 1.0])
-    _, info = clone.reset()
-    assert info["episode"] == 1 and info["run_seed"] == 1
 
 
 def test_the_spec_survives_pickling():

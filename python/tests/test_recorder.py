@@ -78,7 +78,7 @@ def snapshot(folder):
 def test_done_is_the_manifest_of_its_files(tmp_path):
     folder, _ = record(tmp_path)
     done = tomllib.loads((folder / "DONE").read_text())
-    crate = tomllib.loads((ROOT / "Cargo.toml").read_text())["package"]["version"]
+    crate = tomllib.loads((ROOT / "Cargo.toml").read_text())["workspace"]["package"]["version"]
     assert (done["format"], done["version"], done["kind"], done["pegrl"]) == ("pegrl-manifest", 1, "run", crate)
     assert set(done["depends"]) == {"arch", "os", "target_env", "compiled_features", "cpu_features"}
     assert [f["path"] for f in done["files"]] == RECORDED
