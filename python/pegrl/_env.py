@@ -529,14 +529,20 @@ def native_rollout(
     actions: Sequence[Any],
     *,
     normalized_actions: bool = False,
+    per_episode: bool = False,
 ) -> Tuple[List[Dict[str, Any]], List[float]]:
     """The same task stepped by a pure Rust loop (no Python between steps): episode k
     starts like ``reset(seed=run_seed)`` then k plain ``reset()`` calls, and step i takes
-    ``actions[i % len(actions)]``. Returns ``(rows, seconds)``: one dict per step and
-    the time spent in the Rust ``step`` alone."""
-    acts = [int(a) if isinstance(a, (int, np.integer)) else np.asarray(a, dtype=np.float64).tolist() for a in actions]
+    ``actions[i % len(actions)]``, or with ``per_episode`` ``actions[k][i]`` (one list an
+    episode, as long as it lasts: the episodes a Python loop recorded). Returns ``(rows,
+    seconds)``: one dict per step and the time spent in the Rust ``step`` alone."""
+
+    def plain(a: Any) -> Any:
+        return int(a) if isinstance(a, (int, np.integer)) else np.asarray(a, dtype=np.float64).tolist()
+
+    acts = [[plain(a) for a in episode] for episode in actions] if per_episode else [plain(a) for a in actions]
     rows, seconds = _core.native_rollout(
-        experiment, _core_overlay(overlay), int(run_seed), int(episodes), acts, bool(normalized_actions)
+        experiment, _core_overlay(overlay), int(run_seed), int(episodes), acts, bool(normalized_actions), bool(per_episode)
     )
     out = []
     for episode, step, obs, (reward, terminated, truncated, depth, max_force, outcome, label, _, applied, duration, settled) in rows:

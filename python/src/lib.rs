@@ -777,12 +777,13 @@ impl Core {
 
 /// Run `episodes` episodes of `experiment` (with `overlay`, actions read as `normalised`
 /// or not) under `run_seed` in a pure Rust loop, taking `actions[i % len]` at step i of
-/// each episode. No Python runs while it
-/// steps (the GIL is released). Returns (per-step rows, seconds each `step` took alone),
-/// each row (episode, step, observation, and the values of `Core.step`).
+/// each episode, or with `per_episode` `actions[k][i]` at step i of episode k (the same
+/// episodes as a Python loop that recorded its actions, a random policy's included). No
+/// Python runs while it steps (the GIL is released). Returns (per-step rows, seconds each
+/// `step` took alone), each row (episode, step, observation, and the values of `Core.step`).
 #[pyfunction]
-#[pyo3(signature = (experiment, overlay, run_seed, episodes, actions, normalised=false))]
-#[allow(clippy::type_complexity)]
+#[pyo3(signature = (experiment, overlay, run_seed, episodes, actions, normalised=false, per_episode=false))]
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 fn native_rollout<'py>(
     py: Python<'py>,
     experiment: &str,
@@ -791,16 +792,34 @@ fn native_rollout<'py>(
     episodes: u64,
     actions: &Bound<'py, PyList>,
     normalised: bool,
+    per_episode: bool,
 ) -> PyResult<(Vec<(u64, usize, Bound<'py, PyAny>, StepTuple)>, Vec<f64>)> {
     let config = resolve(experiment, overlay)?;
     let mut task = py.detach(|| Task::build(&config, run_seed)).map_err(value_error)?;
     let (scale, range) =
         (Scale::of(&task, normalised, experiment)?, config.continuous.stiffness_range);
-    let actions = actions
-        .iter()
-        .map(|a| parse_action(&task, scale, range, &a))
-        .collect::<PyResult<Vec<_>>>()?;
-    if actions.is_empty() {
+    let parse = |list: &Bound<'py, PyAny>, field: &str| -> PyResult<Vec<Action>> {
+        let list = list.cast::<PyList>().map_err(|_| {
+            PyTypeError::new_err(format!("{field}: expected a list of an episode's actions"))
+        })?;
+        list.iter().map(|a| parse_action(&task, scale, range, &a)).collect()
+    };
+    let lists = if per_episode {
+        if actions.len() as u64 != episodes {
+            return Err(PyValueError::new_err(format!(
+                "actions: {} lists for {episodes} episodes (per_episode: one list an episode)",
+                actions.len()
+            )));
+        }
+        actions
+            .iter()
+            .enumerate()
+            .map(|(k, l)| parse(&l, &format!("actions[{k}]")))
+            .collect::<PyResult<Vec<_>>>()?
+    } else {
+        vec![parse(actions.as_any(), "actions")?]
+    };
+    if lists.first().is_some_and(Vec::is_empty) && !per_episode {
         return Err(PyValueError::new_err("actions: the list is empty"));
     }
     let (trace, seconds) = py
@@ -811,9 +830,18 @@ fn native_rollout<'py>(
                 let seed = task.inner().episode_seed(k);
                 task.reset(seed);
                 for i in 0.. {
-                    let a = &actions[i % actions.len()];
+                    let a = if per_episode {
+                        lists[k as usize].get(i).ok_or_else(|| {
+                            format!(
+                                "actions[{k}]: its {i} actions end before the episode does \
+                                 (per_episode)"
+                            )
+                        })?
+                    } else {
+                        &lists[0][i % lists[0].len()]
+                    };
                     let t0 = Instant::now();
-                    let step = task.step(a)?;
+                    let step = task.step(a).map_err(|e| format!("action: {e}"))?;
                     seconds.push(t0.elapsed().as_secs_f64());
                     let done = step.done();
                     let applied = task.applied(a);
@@ -825,7 +853,7 @@ fn native_rollout<'py>(
             }
             Ok::<_, String>((trace, seconds))
         })
-        .map_err(|e| PyValueError::new_err(format!("action: {e}")))?;
+        .map_err(PyValueError::new_err)?;
     let rows = trace
         .into_iter()
         .map(|(k, step, applied)| {

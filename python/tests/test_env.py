@@ -84,6 +84,30 @@ def test_same_physics_as_the_native_rust_loop(experiment, actions):
             assert obs == n["observation"]
 
 
+def test_native_rollout_per_episode_steps_a_random_policys_episodes():
+    """The benchmark's pure Rust loop (python/benchmarks/bench_step.py) steps the episodes a
+    Python loop recorded, one action list an episode."""
+    env = gymnasium.make("pegrl/PegInHole-v1", overlay=SHORT)
+    env.action_space.seed(4)
+    recorded, rewards = [], []
+    for k in range(3):
+        env.reset(seed=9) if k == 0 else env.reset()
+        actions, done = [], False
+        while not done:
+            actions.append(env.action_space.sample())
+            _, r, te, tr, _ = env.step(actions[-1])
+            rewards.append(r)
+            done = te or tr
+        recorded.append(actions)
+    rows, seconds = pegrl.native_rollout("ddpg", SHORT, 9, 3, recorded, normalized_actions=True, per_episode=True)
+    assert [r["reward"].hex() for r in rows] == [r.hex() for r in rewards] and len(seconds) == len(rows)
+    assert [r["episode"] for r in rows] == [k for k, a in enumerate(recorded) for _ in a]
+    with pytest.raises(ValueError, match=r"actions\[1\]: its 0 actions end before the episode does"):
+        pegrl.native_rollout("ddpg", SHORT, 9, 3, [recorded[0], [], recorded[2]], normalized_actions=True, per_episode=True)
+    with pytest.raises(ValueError, match="3 lists for 2 episodes"):
+        pegrl.native_rollout("ddpg", SHORT, 9, 2, recorded, normalized_actions=True, per_episode=True)
+
+
 def test_same_episodes_as_the_cli(pegrl_cli, tmp_path):
     """The constant experiment of `pegrl run` and the same fixed action from Python."""
     out = tmp_path / "cli"
