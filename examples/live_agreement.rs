@@ -8,11 +8,13 @@
 #[path = "../tests/support/agreement.rs"]
 mod agreement;
 
+use pegrl::env::peg::ContactSampling;
+
 fn main() {
     let n: usize = std::env::args().nth(1).map_or(50, |s| s.parse().expect("a number of episodes"));
     let started = std::time::Instant::now();
     let cases = agreement::cases();
-    let a = agreement::compare(&cases, n, 4242);
+    let a = agreement::compare(&cases, n, 4242, ContactSampling::Adaptive);
     println!("| controller | episodes | same outcome and steps | also depth within 0.05 mm |");
     println!("|---|---|---|---|");
     for (label, compared, end, depth) in &a.per_case {

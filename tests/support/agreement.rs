@@ -93,15 +93,16 @@ pub struct Agreement {
     pub misses: Vec<String>,
 }
 
-/// Run every case `n` episodes (run seed `seed`) both ways, in parallel, and compare.
-pub fn compare(cases: &[Case], n: usize, seed: u64) -> Agreement {
+/// Run every case `n` episodes (run seed `seed`) both ways, the plain loop and `fast`, in
+/// parallel, and compare.
+pub fn compare(cases: &[Case], n: usize, seed: u64, fast: ContactSampling) -> Agreement {
     let runs: Vec<(usize, Vec<EpisodeRecord>, Vec<EpisodeRecord>)> = cases
         .par_iter()
         .enumerate()
         .map(|(i, case)| {
             let (plain, adaptive) = rayon::join(
                 || episodes(case, n, seed, ContactSampling::EveryCycle),
-                || episodes(case, n, seed, ContactSampling::Adaptive),
+                || episodes(case, n, seed, fast),
             );
             (i, plain, adaptive)
         })
