@@ -245,6 +245,9 @@ pub struct AdmittanceAxis {
     a: f64,
     b_prime: f64,
     c: f64,
+    /// T² and 1 / A, for the recursion.
+    t2: f64,
+    inv_a: f64,
     /// X(k−1), X(k−2).
     x_hist: [f64; 2],
     /// F(k−1), F(k−2).
@@ -255,17 +258,27 @@ impl AdmittanceAxis {
     /// An axis at rest (zero history) with parameters `params`.
     pub fn new(params: AdmittanceParams) -> Self {
         let (a, b_prime, c) = params.coefficients();
-        AdmittanceAxis { params, a, b_prime, c, x_hist: [0.0; 2], f_hist: [0.0; 2] }
+        let t2 = params.period_s * params.period_s;
+        AdmittanceAxis {
+            params,
+            a,
+            b_prime,
+            c,
+            t2,
+            inv_a: 1.0 / a,
+            x_hist: [0.0; 2],
+            f_hist: [0.0; 2],
+        }
     }
 
     /// Advance one sampling period with force error `force_error` = F(k) (desired minus
     /// measured, N or N·m) and return the displacement X(k) from the rest position at the
     /// last reset (mm or rad).
     pub fn update(&mut self, force_error: f64) -> f64 {
-        let t2 = self.params.period_s * self.params.period_s;
         let [x1, x2] = self.x_hist;
         let [f1, f2] = self.f_hist;
-        let x = (t2 * (force_error + 2.0 * f1 + f2) - self.b_prime * x1 - self.c * x2) / self.a;
+        let x = (self.t2 * (force_error + 2.0 * f1 + f2) - self.b_prime * x1 - self.c * x2)
+            * self.inv_a;
         self.x_hist = [x, x1];
         self.f_hist = [force_error, f1];
         x
@@ -311,6 +324,7 @@ impl AdmittanceAxis {
         self.params.stiffness = k;
         let (a, b_prime, c) = self.params.coefficients();
         self.a = a;
+        self.inv_a = 1.0 / a;
         self.b_prime = b_prime;
         self.c = c;
     }

@@ -157,6 +157,8 @@ pub struct ServoAxis {
     /// The target held since the last command.
     pub target: f64,
     time_constant: f64,
+    /// 1 / τ, the proportional gain.
+    rate: f64,
     max_speed: f64,
     max_acceleration: f64,
 }
@@ -169,6 +171,7 @@ impl ServoAxis {
             velocity: 0.0,
             target: 0.0,
             time_constant,
+            rate: 1.0 / time_constant,
             max_speed,
             max_acceleration,
         }
@@ -203,7 +206,7 @@ impl ServoAxis {
         if e == 0.0 && self.velocity == 0.0 {
             return;
         }
-        let wanted = (e / self.time_constant).clamp(-self.max_speed, self.max_speed);
+        let wanted = (e * self.rate).clamp(-self.max_speed, self.max_speed);
         let dv = self.max_acceleration * dt;
         self.velocity += (wanted - self.velocity).clamp(-dv, dv);
         self.position += self.velocity * dt;
