@@ -80,7 +80,7 @@ fn eval_refuses_a_run_whose_files_are_not_the_ones_it_wrote() {
             "config.toml edited",
             &|r| {
                 let config = std::fs::read_to_string(r.join("config.toml")).unwrap();
-                let edited = config.replacen("friction = 0.5\n", "friction = 0.4\n", 1);
+                let edited = config.replacen("friction = 0.3\n", "friction = 0.4\n", 1);
                 assert_ne!(edited, config);
                 std::fs::write(r.join("config.toml"), edited).unwrap();
             },
