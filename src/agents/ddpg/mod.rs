@@ -22,9 +22,15 @@
 //!
 //! # Deviations from the paper
 //! - **Unstated choices are ours:** actor `obs_dim → 64 → 64 → action_dim`, critic
-//!   `[s, u] → 64 → 64 → 1`, ReLU hidden layers; He-uniform weights, zero biases, the last
-//!   layer of both networks from U(±3·10⁻³) ([`DdpgConfig::output_init_bound`], Lillicrap et
-//!   al. 2016); Adam with β = (0.9, 0.999), ε = 10⁻⁸; no L2 weight decay.
+//!   `[s, u] → 64 → 64 → 1`, ReLU hidden layers; Adam with β = (0.9, 0.999), ε = 10⁻⁸; no
+//!   L2 weight decay.
+//! - **Initialisation as Lillicrap et al. 2016** ([`DdpgConfig::init`] `fan-in`): hidden
+//!   weights and biases from U(±1/√fan_in), which is also PyTorch's `nn.Linear` default and so
+//!   Stable-Baselines3's; the last layer of both networks, weights and biases, from
+//!   U(±3·10⁻³) ([`DdpgConfig::output_init_bound`]). Until issue 27 the hidden weights were
+//!   He-uniform with zero biases (`init = "he"`): on two tasks of known optimum at Table 2
+//!   that left pegrl's DDPG further from the optimum than SB3's, and the critic's
+//!   initialisation was the cause (`docs/learners.md`, "DDPG against a known optimum").
 //! - **The action enters the critic at its input**, concatenated with the state and scaled
 //!   to u ∈ [−1, 1], not at the second layer as in Lillicrap et al.
 //! - **The loss** is the standard mean squared TD error with the target actor μ' and the
@@ -44,6 +50,14 @@
 //! - **Single precision:** the four networks and their Adam states are `f32`; the replay
 //!   memory, observations, actions, TD targets and the loss stay `f64`. Adam flushes moments
 //!   that fall below the normal `f32` range to 0 (they move a parameter by < 10⁻²⁹·α).
+//! - **Where SB3's DDPG chooses otherwise and pegrl does not follow** (each measured against
+//!   the known optima, `docs/learners.md`): SB3 acts uniformly at random for its first
+//!   `learning_starts` = 100 steps, adds no exploration noise by default and uses 400 × 300
+//!   networks; each of these, alone, moved pegrl further from the optimum. SB3 deploys its
+//!   last actor, which is nearer the optimum than the average early in a run and further
+//!   later; the average is kept for the peg task's `eval` successes. The update itself
+//!   (critic step, actor step through the updated critic, then the targets; uniform
+//!   sampling with replacement; truncation bootstraps) is the same in both.
 //! - Optional gradient clipping by global norm (`max_grad_norm`, off by default).
 //! - Observations are not scaled here: the environment's wrapper scales them to about
 //!   [−1, 1], because only it knows the ranges.
@@ -53,9 +67,9 @@
 //!
 //! # Details
 //! Hidden sizes are [`DdpgConfig::actor_hidden`] / [`DdpgConfig::critic_hidden`]; all
-//! initial weights come from `seeding::rng(seed, Stream::NetworkInit, 0 | 1)`. An update
-//! allocates nothing of its own (all buffers live in the learner); states and scaled actions
-//! are rounded to `f32` where they enter a network. `cargo run --release --example
+//! initial weights and biases come from `seeding::rng(seed, Stream::NetworkInit, 0 | 1)`.
+//! An update allocates nothing of its own (all buffers live in the learner); states and
+//! scaled actions are rounded to `f32` where they enter a network. `cargo run --release --example
 //! bench_ddpg` times one update.
 //!
 //! # Files
@@ -86,7 +100,7 @@ mod actor;
 pub use actor::{ACTOR_FILE, ACTOR_FORMAT, ACTOR_VERSION, Actor, CRITIC_FILE};
 
 use crate::agents::ddpg::actor::{ActionBox, greedy, narrow};
-use crate::agents::nn::{Activation, Adam, Mlp, Workspace, clip_grad_norm};
+use crate::agents::nn::{Activation, Adam, Init, Mlp, Workspace, clip_grad_norm};
 use crate::agents::noise::{GaussianNoise, NoiseSchedule};
 use crate::agents::replay::{Minibatch, ReplayMemory};
 use crate::env::{Agent, Environment, Space, Step};
@@ -130,10 +144,14 @@ pub struct DdpgConfig {
     pub updates_per_step: usize,
     /// Clip each network's gradient to this global norm; 0 disables clipping (0).
     pub max_grad_norm: f64,
-    /// The last layer of the actor and of the critic starts with weights drawn from
-    /// U(±this) (Lillicrap et al. 2016: 3·10⁻³), so the first policy sits near the middle of
-    /// the box with its tanh far from saturation, and the first Q values near 0; 0 draws it
-    /// Xavier-uniform, as the default initialisation does before a tanh or identity (0.003).
+    /// How the layers of both networks are drawn: `fan-in`, weights and biases from
+    /// U(±1/√fan_in) (Lillicrap et al. 2016; PyTorch's `nn.Linear` default, so SB3's), or
+    /// `he`, He-uniform weights and zero biases, pegrl's until issue 27 (`fan-in`).
+    pub init: Init,
+    /// The last layer of the actor and of the critic starts with weights (and, under
+    /// `init = "fan-in"`, biases) drawn from U(±this) (Lillicrap et al. 2016: 3·10⁻³), so the
+    /// first policy sits near the middle of the box with its tanh far from saturation, and
+    /// the first Q values near 0; 0 draws it as `init` draws the other layers (0.003).
     pub output_init_bound: f64,
     /// Rate r of the exponential moving average of the actor's weights: θ̄ is θμ after the
     /// first update and θ̄ ← r·θμ + (1 − r)·θ̄ after every later one. The average is the
@@ -159,6 +177,7 @@ impl Default for DdpgConfig {
             learning_starts: 50,
             updates_per_step: 1,
             max_grad_norm: 0.0,
+            init: Init::FanIn,
             output_init_bound: 0.003,
             saved_actor_average: 0.01,
         }
@@ -426,15 +445,17 @@ impl Ddpg {
         let bounds = ActionBox::new(action_low, action_high)?;
         let action_dim = bounds.dim();
         let output_bound = Some(config.output_init_bound).filter(|&b| b > 0.0);
-        let actor = Mlp::with_output_bound(
+        let actor = Mlp::initialised(
             obs_dim,
             &actor_spec(&config.actor_hidden, action_dim),
+            config.init,
             output_bound,
             &mut seeding::rng(seed, Stream::NetworkInit, 0),
         );
-        let critic = Mlp::with_output_bound(
+        let critic = Mlp::initialised(
             obs_dim + action_dim,
             &critic_spec(&config.critic_hidden),
+            config.init,
             output_bound,
             &mut seeding::rng(seed, Stream::NetworkInit, 1),
         );
@@ -1157,6 +1178,10 @@ mod tests {
         assert_eq!(partial.batch_size, 10);
         assert_eq!(partial.memory_size, 300);
         assert!(toml::from_str::<DdpgConfig>("batch = 10").is_err());
+        assert_eq!(config.init, Init::FanIn);
+        assert_eq!(toml::from_str::<DdpgConfig>("init = \"he\"").unwrap().init, Init::He);
+        let err = toml::from_str::<DdpgConfig>("init = \"xavier\"").unwrap_err().to_string();
+        assert!(err.contains("`fan-in`") && err.contains("`he`"), "{err}");
     }
 
     #[test]

@@ -128,6 +128,19 @@ impl Activation {
     }
 }
 
+/// How a network's weights and biases are first drawn
+/// ([`crate::agents::ddpg::DdpgConfig::init`] chooses it for DDPG).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Init {
+    /// Weights and biases from U(±1/√fan_in), every layer: Lillicrap et al. 2016's hidden
+    /// layers, and PyTorch's `nn.Linear` default (so Stable-Baselines3's).
+    FanIn,
+    /// Weights He-uniform, U(±√(6/fan_in)), before a ReLU and Xavier-uniform,
+    /// U(±√(6/(fan_in + fan_out))), before tanh or identity; biases zero.
+    He,
+}
+
 /// Shape and position of one dense layer inside the flat parameter vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Layer {
@@ -173,9 +186,7 @@ impl Mlp {
         Mlp { input_dim, layers: shapes, params: vec![0.0; offset] }
     }
 
-    /// A network initialised from `rng`: He-uniform weights, U(±√(6/fan_in)), before a ReLU,
-    /// Xavier-uniform, U(±√(6/(fan_in + fan_out))), before tanh or identity; biases zero.
-    /// Each weight is drawn in `f64` and rounded to `f32`.
+    /// A network initialised from `rng` by [`Init::He`] (see there); biases zero.
     ///
     /// # Panics
     /// As [`Mlp::zeros`].
@@ -185,18 +196,22 @@ impl Mlp {
         layers: &[(usize, Activation)],
         rng: &mut R,
     ) -> Self {
-        Mlp::with_output_bound(input_dim, layers, None, rng)
+        Mlp::initialised(input_dim, layers, Init::He, None, rng)
     }
 
-    /// As [`Mlp::new`], but with the last layer's weights drawn from U(±`output_bound`) when
-    /// it is given (DDPG's small final layer, Lillicrap et al. 2016: 3·10⁻³). The generator
-    /// is used exactly as by [`Mlp::new`].
+    /// A network whose hidden layers are drawn by `init`, and whose last layer too unless
+    /// `output_bound` is given: then its weights come from U(±`output_bound`) (DDPG's small
+    /// final layer, Lillicrap et al. 2016: 3·10⁻³), and its biases from the same interval
+    /// under [`Init::FanIn`] (as Lillicrap et al. draw them) or 0 under [`Init::He`]. Layer
+    /// by layer, the weights are drawn first, then (under [`Init::FanIn`]) the biases, each
+    /// in `f64` and rounded to `f32`; the generator is used the same whatever the bound.
     ///
     /// # Panics
     /// As [`Mlp::zeros`], or if `output_bound` is not positive and finite.
-    pub(crate) fn with_output_bound<R: rand::Rng + ?Sized>(
+    pub(crate) fn initialised<R: rand::Rng + ?Sized>(
         input_dim: usize,
         layers: &[(usize, Activation)],
+        init: Init,
         output_bound: Option<f64>,
         rng: &mut R,
     ) -> Self {
@@ -207,13 +222,20 @@ impl Mlp {
         let last = net.layers.len() - 1;
         for (l, layer) in net.layers.clone().into_iter().enumerate() {
             let (fan_in, fan_out) = (layer.inputs as f64, layer.outputs as f64);
-            let bound = match (layer.activation, output_bound) {
-                (_, Some(b)) if l == last => b,
-                (Activation::Relu, _) => (6.0 / fan_in).sqrt(),
-                (Activation::Tanh | Activation::Identity, _) => (6.0 / (fan_in + fan_out)).sqrt(),
+            let bound = match (init, layer.activation, output_bound) {
+                (_, _, Some(b)) if l == last => b,
+                (Init::FanIn, _, _) => 1.0 / fan_in.sqrt(),
+                (Init::He, Activation::Relu, _) => (6.0 / fan_in).sqrt(),
+                (Init::He, Activation::Tanh | Activation::Identity, _) => {
+                    (6.0 / (fan_in + fan_out)).sqrt()
+                }
+            };
+            let drawn = match init {
+                Init::FanIn => layer.weights..layer.bias + layer.outputs,
+                Init::He => layer.weights..layer.bias,
             };
             // Drawn in f64 and rounded, so the generator is used as by an f64 network.
-            for w in &mut net.params[layer.weights..layer.bias] {
+            for w in &mut net.params[drawn] {
                 *w = rng.random_range(-bound..bound) as f32;
             }
         }
@@ -854,9 +876,10 @@ mod tests {
     fn output_bound_redraws_only_the_last_layer() {
         let spec = [(16, Activation::Relu), (16, Activation::Relu), (3, Activation::Tanh)];
         let plain = Mlp::new(5, &spec, &mut seeding::rng(9, Stream::NetworkInit, 0));
-        let small = Mlp::with_output_bound(
+        let small = Mlp::initialised(
             5,
             &spec,
+            Init::He,
             Some(3e-3),
             &mut seeding::rng(9, Stream::NetworkInit, 0),
         );
@@ -872,6 +895,45 @@ mod tests {
             assert!((f64::from(s) - f64::from(p) * b / xavier).abs() < 1e-7, "{s} vs {p}");
         }
         assert!(small.params()[last.bias..].iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn fan_in_draws_weights_and_biases_within_one_over_root_fan_in() {
+        let spec = [(16, Activation::Relu), (8, Activation::Relu), (3, Activation::Tanh)];
+        let net = Mlp::initialised(
+            5,
+            &spec,
+            Init::FanIn,
+            None,
+            &mut seeding::rng(4, Stream::NetworkInit, 0),
+        );
+        let small = Mlp::initialised(
+            5,
+            &spec,
+            Init::FanIn,
+            Some(3e-3),
+            &mut seeding::rng(4, Stream::NetworkInit, 0),
+        );
+        for (l, layer) in net.layers.iter().enumerate() {
+            let bound = 1.0 / (layer.inputs as f64).sqrt();
+            let (weights, biases) = (
+                &net.params()[layer.weights..layer.bias],
+                &net.params()[layer.bias..layer.bias + layer.outputs],
+            );
+            for values in [weights, biases] {
+                let widest = values.iter().map(|&v| f64::from(v).abs()).fold(0.0, f64::max);
+                // Uniform on ±bound: the widest of n draws is near the bound, never past it.
+                assert!(widest <= bound && widest > 0.5 * bound, "layer {l}: {widest} vs {bound}");
+            }
+            // The small last layer: the same draws on ±3·10⁻³, weights and biases alike.
+            let scale = if l == 2 { 3e-3 / bound } else { 1.0 };
+            for (&s, &p) in small.params()[layer.weights..layer.bias + layer.outputs]
+                .iter()
+                .zip(&net.params()[layer.weights..layer.bias + layer.outputs])
+            {
+                assert!((f64::from(s) - f64::from(p) * scale).abs() < 1e-7 * bound, "{s} vs {p}");
+            }
+        }
     }
 
     #[test]
