@@ -1,44 +1,26 @@
 //! DDPG on a task with a known optimum: the 1-D point mass of [`support::PointMass`],
 //! x_{t+1} = x_t + u_t, u ∈ [−1, 1], reward −|x_{t+1}|, 10 steps per episode (the limit
-//! truncates, so it bootstraps).
-//!
-//! The optimal policy is u = clip(−x, −1, 1): the reward of a step depends only on the
-//! position it reaches, that position is as close to 0 as the step allows, and being closer
-//! never makes later steps worse. From x0 the optimal undiscounted return is therefore
-//! −Σ_{t=1}^{10} max(|x0| − t, 0), for any discount.
+//! truncates, so it bootstraps), scored by `support::optimum` against its optimal policy
+//! u = clip(−x, −1, 1). `tests/ddpg_optimum.rs` checks Table 2 itself at the paper's budget.
 
 mod support;
 
 use pegrl::agents::ddpg::{ACTOR_FILE, Actor, Ddpg, DdpgConfig};
 use pegrl::env::Agent;
 use pegrl::env::runner::run_episode;
+use support::optimum::{self, KnownOptimum};
 use support::{HORIZON, PointMass};
-
-/// Evaluation starts: both signs, far enough out that several steps saturate.
-const EVAL_STARTS: [f64; 8] = [-4.5, -3.5, -2.5, -1.5, 1.5, 2.5, 3.5, 4.5];
-
-fn optimal_return(x0: f64) -> f64 {
-    -(1..=HORIZON).map(|t| (x0.abs() - t as f64).max(0.0)).sum::<f64>()
-}
-
-/// The return of one episode through the crate's episode loop; learns when `learn`.
-fn episode<A: Agent<PointMass>>(agent: &mut A, env: &mut PointMass, seed: u64, learn: bool) -> f64 {
-    let steps = run_episode(env, agent, seed, learn).expect("the actor's box is the action space");
-    steps.iter().map(|s| s.reward).sum()
-}
 
 /// Mean greedy return over the evaluation starts.
 fn evaluate<A: Agent<PointMass>>(agent: &mut A) -> f64 {
-    let total: f64 = EVAL_STARTS
-        .iter()
-        .map(|&x0| episode(agent, &mut PointMass::starting_at(x0), 0, false))
-        .sum();
-    total / EVAL_STARTS.len() as f64
+    optimum::evaluate::<PointMass, A>(agent).0
 }
 
-/// Table 2 except τ (1 → 0.05) and a slower noise decay with a floor: with τ = 1 the
-/// point mass fails on most seeds (the actor ends in tanh saturation), see the `ddpg` module
-/// doc.
+/// Table 2 except τ (1 → 0.05) and a slower noise decay with a floor, chosen when Table 2
+/// as is failed here (docs/measurements.md, "DDPG's τ on the point mass"). With the
+/// initialisation of issue 27 this config ends 300 episodes within 10 % of the optimum on
+/// seeds 1–10 (saved actor, median 0.5 %), and Table 2 as is ends 100 episodes within 10 %
+/// on 38 of 40 seeds (docs/learners.md, "DDPG against a known optimum").
 fn test_config() -> DdpgConfig {
     DdpgConfig {
         target_update_rate: 0.05,
@@ -51,8 +33,8 @@ fn test_config() -> DdpgConfig {
 
 #[test]
 fn greedy_return_is_within_ten_percent_of_optimal() {
-    let optimal =
-        EVAL_STARTS.iter().map(|&x0| optimal_return(x0)).sum::<f64>() / EVAL_STARTS.len() as f64;
+    let cases = PointMass::evaluation();
+    let optimal = cases.iter().map(|(_, best)| best).sum::<f64>() / cases.len() as f64;
     assert!((optimal - (-3.75)).abs() < 1e-12, "optimum {optimal}");
 
     let config = test_config();
@@ -63,7 +45,7 @@ fn greedy_return_is_within_ten_percent_of_optimal() {
     // this look at the untrained policy.
     let untrained = evaluate(&mut agent.clone());
     for e in 0..300 {
-        episode(&mut agent, &mut env, e, true);
+        run_episode(&mut env, &mut agent, e, true).expect("the actor's box is the action space");
     }
     assert_eq!(agent.updates(), 300 * HORIZON as u64 - config.learning_starts as u64 + 1);
 

@@ -9,7 +9,7 @@ use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Element, Environment, Space, check_env};
 use pegrl::experiment::{ExperimentConfig, ExperimentKind};
 use pegrl::sim::wrench::Wrench;
-use support::{Chain, PointMass};
+use support::{Chain, PointMass, Regulator};
 
 /// The peg task's checks: a few episodes, capped (each step runs 80 inner cycles). Its
 /// sensor noise is one stream per run, so `reset(seed)` fixes the start pose but not the
@@ -59,6 +59,14 @@ fn the_test_point_mass_keeps_the_contract() {
     let summary = check_env(PointMass::new, &toy_options()).unwrap();
     assert_eq!(summary.truncated, 20, "{summary:?}");
     assert_eq!(summary.steps, 20 * support::HORIZON);
+    assert!(summary.rejected >= 6, "{summary:?}");
+}
+
+#[test]
+fn the_test_regulator_keeps_the_contract() {
+    let summary = check_env(Regulator::new, &toy_options()).unwrap();
+    assert_eq!(summary.truncated, 20, "{summary:?}");
+    assert_eq!(summary.steps, 20 * support::REGULATOR_HORIZON);
     assert!(summary.rejected >= 6, "{summary:?}");
 }
 

@@ -4,6 +4,8 @@
 //! Each test binary compiles this module and uses only part of it.
 #![allow(dead_code, reason = "each test binary uses only part of the support module")]
 
+pub mod optimum;
+
 use pegrl::env::{ActionError, AsElement, Environment, Space, Step, StepResult};
 use pegrl::seeding::{self, Stream};
 use rand::RngExt;
@@ -150,6 +152,96 @@ impl Environment for PointMass {
             reward: -self.x.abs(),
             terminated: false,
             truncated: self.t >= HORIZON,
+            info: (),
+        })
+    }
+}
+
+/// Steps per episode of [`Regulator`] (the limit truncates, so it bootstraps).
+pub const REGULATOR_HORIZON: usize = 10;
+/// Weight R of the force in the stage cost x² + R·u² of [`Regulator`].
+pub const REGULATOR_R: f64 = 0.5;
+
+/// A discrete-time linear-quadratic regulator: x_{t+1} = x_t + u_t, u ∈ [−1, 1], reward
+/// −(x_t² + 0.5·u_t²) of the state before the step, 10 steps per episode, starts uniform in
+/// [−1, 1]; the observation is x.
+///
+/// Its optimum is known in closed form ([`Regulator::riccati`]): u = −K·x with K < 1, so
+/// from every start in [−1, 1] the optimal force stays inside the box (it only shrinks
+/// along the optimal path), the bound never binds, and the unconstrained Riccati policy is
+/// the optimal policy of the bounded task, whose feasible set is a subset. Unlike
+/// [`PointMass`], whose optimum pushes at the bound, the optimum is inside the box.
+pub struct Regulator {
+    x: f64,
+    t: usize,
+    /// Start of the next episode instead of a random draw (evaluation).
+    fixed_start: Option<f64>,
+}
+
+impl Regulator {
+    /// Starts drawn from the reset seed.
+    pub fn new() -> Self {
+        Regulator { x: 0.0, t: 0, fixed_start: None }
+    }
+
+    /// Every episode starts at `x0`.
+    pub fn starting_at(x0: f64) -> Self {
+        Regulator { x: x0, t: 0, fixed_start: Some(x0) }
+    }
+
+    /// (P, K) of the discounted scalar Riccati equation at discount γ,
+    /// K = γP/(R + γP), P = 1 + R·K² + γ(1 − K)²·P, iterated from P = 1 to its fixed
+    /// point: the optimal value of x is −P·x² and the optimal force −K·x.
+    pub fn riccati(gamma: f64) -> (f64, f64) {
+        let mut p: f64 = 1.0;
+        loop {
+            let k = gamma * p / (REGULATOR_R + gamma * p);
+            let next = 1.0 + REGULATOR_R * k * k + gamma * (1.0 - k) * (1.0 - k) * p;
+            if (next - p).abs() <= 1e-15 * p {
+                return (next, k);
+            }
+            p = next;
+        }
+    }
+}
+
+impl Environment for Regulator {
+    type Observation = Vec<f64>;
+    type Action = Vec<f64>;
+    type Info = ();
+
+    /// From a start within ±1, REGULATOR_HORIZON steps of at most 1 reach at most
+    /// 1 + REGULATOR_HORIZON.
+    fn observation_space(&self) -> Space {
+        Space::uniform_box(1, -1.0 - REGULATOR_HORIZON as f64, 1.0 + REGULATOR_HORIZON as f64)
+    }
+
+    fn action_space(&self) -> Space {
+        Space::uniform_box(1, -1.0, 1.0)
+    }
+
+    fn reset(&mut self, seed: u64) -> Vec<f64> {
+        self.x = match self.fixed_start {
+            Some(x) => x,
+            None => seeding::rng(seed, Stream::InitialPose, 0).random_range(-1.0..1.0),
+        };
+        self.t = 0;
+        vec![self.x]
+    }
+
+    fn step(&mut self, action: &Vec<f64>) -> StepResult<Vec<f64>, ()> {
+        if !self.action_space().contains(&action.to_element()) {
+            return Err(ActionError::new(action, self.action_space()));
+        }
+        let u = action[0];
+        let reward = -(self.x * self.x + REGULATOR_R * u * u);
+        self.x += u;
+        self.t += 1;
+        Ok(Step {
+            observation: vec![self.x],
+            reward,
+            terminated: false,
+            truncated: self.t >= REGULATOR_HORIZON,
             info: (),
         })
     }
