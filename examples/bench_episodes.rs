@@ -43,7 +43,17 @@ fn main() {
     for k in [0.1, 1.0, 4.0] {
         let mut cfg = config(ExperimentKind::Constant, n);
         cfg.constant.stiffness = [k; 3];
-        cases.push((if k == 0.1 { "K = 0.1" } else if k == 1.0 { "K = 1" } else { "K = 4" }, cfg, None));
+        cases.push((
+            if k == 0.1 {
+                "K = 0.1"
+            } else if k == 1.0 {
+                "K = 1"
+            } else {
+                "K = 4"
+            },
+            cfg,
+            None,
+        ));
     }
     cases.push(("fuzzy", config(ExperimentKind::Fuzzy, n), None));
     for (label, kind) in [
@@ -53,13 +63,19 @@ fn main() {
     ] {
         cases.push((label, config(kind, n), Some(trained(kind))));
     }
-    println!("| controller | episodes | median (ms) | p99 (ms) | largest (ms) | largest / median |");
+    println!(
+        "| controller | episodes | median (ms) | p99 (ms) | largest (ms) | largest / median |"
+    );
     println!("|---|---|---|---|---|---|");
     for (label, cfg, policy) in &cases {
         let mut t = times(cfg, policy.as_ref());
         t.sort_by(f64::total_cmp);
         let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize] * 1e3;
         let (median, p99, max) = (at(0.5), at(0.99), t[t.len() - 1] * 1e3);
-        println!("| {label} | {} | {median:.1} | {p99:.1} | {max:.1} | {:.1} |", t.len(), max / median);
+        println!(
+            "| {label} | {} | {median:.1} | {p99:.1} | {max:.1} | {:.1} |",
+            t.len(),
+            max / median
+        );
     }
 }
