@@ -445,7 +445,12 @@ def whitney(pegrl: str, work: Path, tilts_deg: list[float]) -> list[dict]:
     """The first depth of two-point contact in both engines against l*, on a long peg in a
     deep hole (an overlay: at 3° l* ≈ 58 mm, past the default's 40 mm peg)."""
     overlay = work / "whitney.toml"
-    overlay.write_text("[geometry]\npeg_length_mm = 100.0\nhole_depth_mm = 100.0\n")
+    # The depth of first two-point contact is geometry, so the contact stiffness is free
+    # here; the default 40 N/mm would fail the torque loop's stability rule (model.md §3.1)
+    # at the 100 mm peg's lever, which pegrl refuses to build.
+    overlay.write_text(
+        "[geometry]\npeg_length_mm = 100.0\nhole_depth_mm = 100.0\n[contact]\nstiffness_n_per_mm = 2.0\n"
+    )
     mjcf = work / "whitney.xml"
     pegrl_scene(pegrl, mjcf, overlay)
     scene = Scene.load(mjcf)
