@@ -128,8 +128,8 @@ fn episodes(
 
 /// The held-error protocol's adaptive numerics (the motion in closed form, the contact
 /// evaluated only where it can have changed) against the plain loop that evaluates it at
-/// every 0.5 ms cycle, on 100 episodes: Table 1's K = 1 and the fuzzy controller, 50 each, at
-/// 1 mm/s and 1 mm/s². Issue 19 asks every episode to end the same way after the
+/// every 0.5 ms cycle, on 40 episodes: Table 1's K = 1 and the fuzzy controller, 20 each, at
+/// 1 mm/s and 1 mm/s² (the plain loop costs about 0.4 CPU-s an episode). Issue 19 asks every episode to end the same way after the
 /// same number of steps at a depth within 0.05 mm. Measured (docs/measurements.md, "Settled
 /// steps"): outcome and steps agree in all but an occasional fuzzy episode (fuzzy switches
 /// stiffness on thresholds, so a hundredth of a millimetre can change its next action), and
@@ -138,7 +138,7 @@ fn episodes(
 #[test]
 fn adaptive_numerics_give_the_plain_loops_episodes() {
     let cases: Vec<(ExperimentKind, [f64; 3], usize)> =
-        vec![(ExperimentKind::Constant, [1.0; 3], 50), (ExperimentKind::Fuzzy, [1.0; 3], 50)];
+        vec![(ExperimentKind::Constant, [1.0; 3], 20), (ExperimentKind::Fuzzy, [1.0; 3], 20)];
     let runs: Vec<_> = cases
         .par_iter()
         .flat_map(|&(kind, k, n)| {
@@ -169,10 +169,10 @@ fn adaptive_numerics_give_the_plain_loops_episodes() {
             }
         }
     }
-    assert_eq!(compared, 100);
-    eprintln!("{same_end}/100 same outcome and steps, {same_depth}/100 also within 0.05 mm");
-    assert!(same_end >= 98, "{same_end}/100 end alike:\n{}", misses.join("\n"));
-    assert!(same_depth >= 88, "{same_depth}/100 within 0.05 mm:\n{}", misses.join("\n"));
+    assert_eq!(compared, 40);
+    eprintln!("{same_end}/40 same outcome and steps, {same_depth}/40 also within 0.05 mm");
+    assert!(same_end >= 39, "{same_end}/40 end alike:\n{}", misses.join("\n"));
+    assert!(same_depth >= 35, "{same_depth}/40 within 0.05 mm:\n{}", misses.join("\n"));
 }
 
 fn kind_is_constant(kind: ExperimentKind) -> bool {

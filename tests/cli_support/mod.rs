@@ -99,7 +99,60 @@ pub fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 /// constant K = 1 and no robustness table, into `dir` (from `root`), with `extra` flags
 /// (other seeds, a shard, `--config`, another sweep); its stdout. The one such helper of
 /// the test files.
+///
+/// Each distinct reproduction is run once per test binary and copied for every later test
+/// that asks for it (a reproduction folder holds no path of its own, and a copy keeps the
+/// modification times): each one costs about 17 CPU-seconds on the default physics, and
+/// the tests ask for the same few many times. The key is the flags with a `--config` file
+/// read for its text, so two tests' overlays of the same text share one run. `root` only
+/// matters for a relative `dir`, which is resolved against it.
 pub fn tiny_reproduction(root: &Path, dir: &Path, extra: &[&str]) -> String {
+    use std::sync::{Arc, Mutex, OnceLock};
+    // A folder that exists already is the test's own (a reproduction to resume, to repair,
+    // to be refused): pegrl runs on it, as a user's second command would.
+    if root.join(dir).exists() {
+        let args = tiny_reproduction_args(dir, extra);
+        return ok(pegrl(root, &args), &args.join(" "));
+    }
+    type Slot = Arc<(usize, OnceLock<(PathBuf, String)>)>;
+    static CACHE: OnceLock<(tempfile::TempDir, Mutex<BTreeMap<String, Slot>>)> = OnceLock::new();
+    let (store, cache) = CACHE.get_or_init(|| {
+        // Under cargo's target/tmp (a static is never dropped, so this folder stays until
+        // `cargo clean`), not the system's temporary folder.
+        let store = tempfile::Builder::new()
+            .prefix("tiny-reproductions-")
+            .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
+            .expect("a folder under target/tmp");
+        (store, Mutex::new(BTreeMap::new()))
+    });
+    let mut key = String::new();
+    let mut flags = extra.iter();
+    while let Some(flag) = flags.next() {
+        key.push_str(flag);
+        key.push('\u{0}');
+        if *flag == "--config" {
+            let file = flags.next().expect("--config takes a file");
+            key.push_str(&std::fs::read_to_string(root.join(file)).expect("the overlay reads"));
+            key.push('\u{0}');
+        }
+    }
+    let slot: Slot = {
+        let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
+        let n = map.len();
+        Arc::clone(map.entry(key).or_insert_with(|| Arc::new((n, OnceLock::new()))))
+    };
+    // Built outside the map's lock, so that two different reproductions run at once.
+    let (made, out) = slot.1.get_or_init(|| {
+        let made = store.path().join(format!("rep-{}", slot.0));
+        let args = tiny_reproduction_args(&made, extra);
+        let out = ok(pegrl(root, &args), &args.join(" "));
+        (made, out)
+    });
+    copy_tree(made, &root.join(dir));
+    out.clone()
+}
+
+fn tiny_reproduction_args<'a>(dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec!["reproduce", "--episodes", "2", "--no-robustness", "--out", s(dir)];
     if !extra.contains(&"--seeds") {
         args.extend(["--seeds", "1"]);
@@ -108,5 +161,27 @@ pub fn tiny_reproduction(root: &Path, dir: &Path, extra: &[&str]) -> String {
         args.extend(["--sweep-grid", "1"]);
     }
     args.extend_from_slice(extra);
-    ok(pegrl(root, &args), &args.join(" "))
+    args
+}
+
+/// Copy the folder `from` to `to` (which must not exist), file by file, with each file's
+/// modification time.
+pub fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_tree(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).unwrap();
+            let modified = entry.metadata().unwrap().modified().unwrap();
+            std::fs::File::options()
+                .write(true)
+                .open(&target)
+                .unwrap()
+                .set_modified(modified)
+                .unwrap();
+        }
+    }
 }
