@@ -2,7 +2,7 @@
 policy, and the binding's overhead against a pure Rust loop of the same episodes.
 
     python python/benchmarks/bench_step.py [--episodes 20] [--repeat 5] [--seed 1]
-        [--env-id pegrl/PegInHole-v1] [--overlay FILE.toml] [--mujoco]
+        [--env-id pegrl/PegInHole-v1] [--overlay FILE.toml] [--mujoco] [--figure FILE.png]
 
 1. **Random policy**: ``gymnasium.make(env_id)`` (the default configuration unless
    ``--overlay``), ``reset(seed)`` then plain ``reset()``, each step
@@ -14,7 +14,8 @@ policy, and the binding's overhead against a pure Rust loop of the same episodes
    included), the unwrapped ``PegInHoleEnv``, and ``pegrl.native_rollout(...,
    per_episode=True)``, a pure Rust loop that times ``Environment::step`` alone and must
    step bit for bit the same episodes (checked: every reward). Per step, the fastest of
-   ``--repeat`` rounds (the machine may be shared), then totals over the steps.
+   ``--repeat`` rounds (the machine may be shared; the three ways take turns going first),
+   then totals over the steps.
 
 The binding's overhead is the unwrapped ``env.step`` less the Rust step (argument checks,
 the action's and the observation's conversion, the info dict, releasing and taking the
@@ -22,6 +23,8 @@ GIL): the median over the steps of the paired differences, as a share of the mea
 the median Rust step; Gymnasium's wrappers are the made env's ``step`` less the unwrapped
 one. The script prints a Markdown table (docs/measurements.md keeps it, dated).
 With ``--mujoco`` it also times a MuJoCo Gymnasium env's step (``gymnasium[mujoco]``).
+With ``--figure`` it draws, per step, the Rust step's time and the binding's and the
+wrappers' share of it (matplotlib needed).
 """
 
 import argparse
@@ -65,6 +68,44 @@ def python_loop(env, recorded, seed):
     return np.asarray(times), rewards
 
 
+def figure(path, rust, unwrapped, made, binding, title):
+    """Left: each step's time, Rust alone and from Python, sorted by the Rust time. Right:
+    each step's binding overhead (paired difference) as a share of its Rust step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    order = np.argsort(rust)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    x = np.arange(len(rust))
+    left.plot(x, rust[order] * 1e6, ".", ms=3, label="Rust step alone")
+    left.plot(x, unwrapped[order] * 1e6, ".", ms=2, label="PegInHoleEnv.step from Python")
+    left.plot(x, made[order] * 1e6, ".", ms=1.5, label="gymnasium.make env's step")
+    left.set_yscale("log")
+    left.set_xlabel("steps, sorted by the Rust step's time")
+    left.set_ylabel("time of one step (µs, fastest of the rounds)")
+    left.legend(fontsize=8)
+    left.grid(alpha=0.3)
+    share = 100 * (unwrapped - rust) / rust
+    right.plot(rust * 1e6, share, ".", ms=3, alpha=0.6, label="binding overhead of each step")
+    right.axhline(10, color="r", ls="--", lw=1, label="target: 10 % of a step")
+    right.axhline(100 * binding / rust.mean(), color="k", lw=1,
+                  label=f"median overhead {binding * 1e6:.1f} µs / mean Rust step = {100 * binding / rust.mean():.2f} %")
+    right.axhline(100 * binding / np.median(rust), color="k", ls=":", lw=1,
+                  label=f"median overhead / median Rust step = {100 * binding / np.median(rust):.1f} %")
+    right.set_xscale("log")
+    right.set_yscale("symlog", linthresh=1)
+    right.set_xlabel("Rust step's time (µs)")
+    right.set_ylabel("(PegInHoleEnv.step − Rust step) / Rust step (%)")
+    right.legend(fontsize=7)
+    right.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env-id", default="pegrl/PegInHole-v1", choices=sorted(pegrl.ENV_IDS))
@@ -73,7 +114,10 @@ def main():
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--mujoco", action="store_true")
+    p.add_argument("--figure", default=None, help="write the per-step figure there (PNG; needs matplotlib)")
     args = p.parse_args()
+    if args.episodes < 1 or args.repeat < 1:
+        p.error(f"--episodes and --repeat: at least 1, got {args.episodes} and {args.repeat}")
 
     kwargs = pegrl.ENV_IDS[args.env_id]
     made = gymnasium.make(args.env_id, overlay=args.overlay)
@@ -82,11 +126,10 @@ def main():
 
     unwrapped = pegrl.PegInHoleEnv(overlay=args.overlay, **kwargs)
     native_actions = [[np.asarray(a).tolist() if isinstance(a, np.ndarray) else int(a) for a in ep] for ep in recorded]
-    best = {}
-    for _ in range(args.repeat):
-        t_made, r_made = python_loop(made, recorded, args.seed)
-        t_unwrapped, r_unwrapped = python_loop(unwrapped, recorded, args.seed)
-        rows, t_rust = pegrl.native_rollout(
+    rows = []  # the Rust loop's rows, for the outcomes
+
+    def rust_loop():
+        rows[:], t = pegrl.native_rollout(
             kwargs["experiment"],
             args.overlay,
             args.seed,
@@ -95,11 +138,23 @@ def main():
             normalized_actions=kwargs.get("normalized_actions", False),
             per_episode=True,
         )
-        r_rust = [row["reward"] for row in rows]
-        # The same episodes, bit for bit, or the comparison means nothing.
-        assert [r.hex() for r in r_made] == [r.hex() for r in r_unwrapped] == [r.hex() for r in r_rust], "episodes differ"
-        for name, t in (("made", t_made), ("unwrapped", t_unwrapped), ("rust", np.asarray(t_rust))):
+        return np.asarray(t), [row["reward"] for row in rows]
+
+    loops = {
+        "made": lambda: python_loop(made, recorded, args.seed),
+        "unwrapped": lambda: python_loop(unwrapped, recorded, args.seed),
+        "rust": rust_loop,
+    }
+    names, best = list(loops), {}
+    for r in range(args.repeat):
+        # The order rotates: a slow phase of the shared machine that comes back every few
+        # seconds must not fall on the same way of stepping in every round.
+        rewards = {}
+        for name in names[r % 3 :] + names[: r % 3]:
+            t, rewards[name] = loops[name]()
             best[name] = t if name not in best else np.minimum(best[name], t)
+        # The same episodes, bit for bit, or the comparison means nothing.
+        assert [x.hex() for x in rewards["made"]] == [x.hex() for x in rewards["unwrapped"]] == [x.hex() for x in rewards["rust"]], "episodes differ"
 
     rust, unw, mk = best["rust"], best["unwrapped"], best["made"]
     # A step's cost varies 100-fold (how long it takes to settle), and a shared machine
@@ -132,10 +187,22 @@ def main():
             f"{t.max() * 1e6:.1f} | {1 / t.mean():.0f} |"
         )
     print()
-    for name, t in (("binding overhead (PegInHoleEnv less Rust)", binding), ("Gymnasium's wrappers (make less PegInHoleEnv)", wrappers)):
+    both = float(np.median(mk - rust))
+    for name, t in (
+        ("binding overhead (PegInHoleEnv less Rust)", binding),
+        ("Gymnasium's wrappers (make less PegInHoleEnv)", wrappers),
+        ("binding and wrappers together (make less Rust)", both),
+    ):
         print(f"{name}: {t * 1e6:.1f} µs a step (median of the paired differences) = "
               f"{100 * t / mean_rust:.2f} % of the mean Rust step, {100 * t / median_rust:.2f} % of the median one")
     print("(target for the binding: at most 10 % of a step)")
+    if min(binding, wrappers, both) < 0:
+        # Each of these does strictly more work than the one it is compared with.
+        print("a difference came out negative: on this run the machine's noise exceeds it")
+    if args.figure:
+        figure(args.figure, rust, unw, mk, binding,
+               f"{args.env_id} ({overlay}), random policy, {args.episodes} episodes, {steps} steps, "
+               f"fastest of {args.repeat} rounds; pegrl {pegrl.__version__}")
 
     if args.mujoco:
         try:
