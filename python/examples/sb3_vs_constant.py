@@ -53,6 +53,7 @@ import pegrl
 EVAL_SEED = 1_000_000
 ROOT = Path(__file__).resolve().parents[2]
 OUTCOMES = ("success", "bottomed", "force_limit", "step_limit")
+ALGOS = ("ppo", "sac", "td3")
 
 
 def evaluate(policy: Any, episodes: int) -> Dict[str, float]:
@@ -108,9 +109,11 @@ def constants(grid: Sequence[float], episodes: int) -> List[Dict[str, Any]]:
     return out
 
 
-def train(algo: str, seed: int, budgets: Sequence[int], episodes: int) -> List[Dict[str, Any]]:
+def train(algo: str, seed: int, budgets: Sequence[int], episodes: int,
+          on_row: Any = None) -> List[Dict[str, Any]]:
     """One training run to ``max(budgets)``, its deterministic policy evaluated on the
-    held-out starts at each budget: a row per budget."""
+    held-out starts at each budget: a row per budget. ``on_row(rows)`` is called with the
+    rows so far after each budget (a run stopped mid-seed keeps its finished budgets)."""
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -133,6 +136,8 @@ def train(algo: str, seed: int, budgets: Sequence[int], episodes: int) -> List[D
                 row = {"algo": algo, "seed": seed, "budget": self.pending.pop(0), "steps": self.num_timesteps, "episodes": episodes}
                 row["train_seconds"] = round(time.perf_counter() - t0 - self.eval_seconds, 1)
                 self.rows.append({**row, **scores})
+                if on_row is not None:
+                    on_row(self.rows)
                 print(f"{algo} seed {seed} at {row['steps']} steps: success {scores['success_rate']:.2f}, "
                       f"reward {scores['mean_reward']:.2f}, {row['train_seconds']:.0f} s of training", flush=True)
 
@@ -263,6 +268,11 @@ def summary(out: Path, results: Dict[str, List[Dict[str, Any]]], table: List[Dic
         ran = f", by `{command.read_text().strip()}`" if command.exists() else ""
         seeds = sorted({r["seed"] for r in rows})
         lines.append(f"- {algo.upper()}: SB3 defaults, seeds {' '.join(map(str, seeds))}, budgets {' '.join(map(str, by_budget(rows)))} steps, deterministic policy{ran}.")
+        # A seed stopped before its last budget: said, so that no mean is read as over all seeds.
+        for b, group in by_budget(rows).items():
+            missing = sorted(set(seeds) - {r["seed"] for r in group})
+            if missing:
+                lines.append(f"  - budget {b}: no row for seed {' '.join(map(str, missing))} (its run stopped before it); the mean there is over {len(group)} seeds.")
     lines += [
         "",
         "| method | budget (steps taken) | success | mean reward | mean steps | failures | training s |",
@@ -292,7 +302,7 @@ def summary(out: Path, results: Dict[str, List[Dict[str, Any]]], table: List[Dic
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--algos", nargs="+", default=["ppo"], choices=["ppo", "sac", "td3"])
+    p.add_argument("--algos", nargs="+", default=["ppo"], choices=list(ALGOS))
     p.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--steps", type=int, help="one budget: train this many steps (default 20000)")
@@ -351,9 +361,21 @@ def main() -> None:
                     print(f"{algo} seed {seed}: read {path}")
                     out.extend(done[seed])
                 else:
-                    out.extend(train(algo, seed, budgets, a.episodes))
+                    out.extend(train(algo, seed, budgets, a.episodes, on_row=lambda rows: write_csv(path, out + rows)))
                 write_csv(path, out)
             results[algo] = out
+
+    # The summary and the curve cover every algorithm with a CSV in OUT, not only those of
+    # this command: runs of one algorithm at a time must not drop the others' rows.
+    for algo in ALGOS:
+        path = a.out / f"{algo}.csv"
+        if algo not in results and path.exists():
+            rows = read_csv(path)
+            if all(r["episodes"] == best["episodes"] for r in rows):
+                results[algo] = rows
+            else:
+                print(f"{path} left out of the summary: evaluated on other episodes than constants.csv")
+    results = {algo: results[algo] for algo in ALGOS if algo in results}
 
     lines = summary(a.out, results, table, best)
     (a.out / "summary.md").write_text("\n".join(lines) + "\n")
