@@ -5,13 +5,15 @@
 //!
 //!     cargo run --release --example bench_episodes [-- N]
 
-use pegrl::experiment::{self, ExperimentConfig, ExperimentKind, Policy, config_file};
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::{ExperimentConfig, overlay};
+use pegrl::experiment::{self, Policy};
 use std::time::Instant;
 
 fn config(kind: ExperimentKind, episodes: usize) -> ExperimentConfig {
-    let mut cfg = config_file::resolve(Some(kind), None).unwrap();
+    let mut cfg = overlay::resolve(Some(kind), None).unwrap();
     cfg.run.episodes = episodes;
-    cfg.run.seed = experiment::EVAL_SEED;
+    cfg.run.seed = pegrl::config::EVAL_SEED;
     cfg
 }
 
@@ -35,7 +37,7 @@ fn times(cfg: &ExperimentConfig, policy: Option<&Policy>) -> Vec<f64> {
 fn main() {
     let n: usize = std::env::args().nth(1).map_or(50, |s| s.parse().expect("a number of episodes"));
     let trained = |kind: ExperimentKind| {
-        let mut cfg = config_file::resolve(Some(kind), None).unwrap();
+        let mut cfg = overlay::resolve(Some(kind), None).unwrap();
         cfg.run.seed = 7;
         experiment::run(&cfg, &mut |_, _| {}).unwrap().policy.unwrap()
     };

@@ -12,6 +12,7 @@
 #![forbid(unsafe_code)]
 
 pub mod agents;
+pub mod config;
 pub mod env;
 pub mod error;
 pub mod experiment;

@@ -18,9 +18,10 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("fuzzy", &[]),
     ("env", &["sim", "fuzzy"]),
     ("agents", &["env"]),
-    ("experiment", &["agents", "env", "fuzzy", "sim"]),
-    ("report", &["experiment", "agents", "env", "fuzzy", "sim"]),
-    ("workflow", &["report", "experiment", "agents", "env", "fuzzy", "sim"]),
+    ("config", &["agents", "env", "fuzzy", "sim"]),
+    ("experiment", &["config", "agents", "env", "fuzzy", "sim"]),
+    ("report", &["experiment", "config", "agents", "env", "fuzzy", "sim"]),
+    ("workflow", &["report", "experiment", "config", "agents", "env", "fuzzy", "sim"]),
 ];
 
 /// The shared modules every layer may use, and what each of them may use.

@@ -3,11 +3,12 @@
 
 mod support;
 
+use pegrl::config::ExperimentConfig;
+use pegrl::config::kind::ExperimentKind;
 use pegrl::env::check::CheckOptions;
 use pegrl::env::peg::{PegAction, PegInHole, PegObservation};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Element, Environment, Space, check_env};
-use pegrl::experiment::{ExperimentConfig, ExperimentKind};
 use pegrl::sim::wrench::Wrench;
 use support::{Chain, PointMass, Regulator};
 

@@ -4,11 +4,12 @@
 //! and a seed fixes everything.
 
 use parry3d_f64::math::{Rot3, Vector};
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::overlay;
 use pegrl::env::Environment;
 use pegrl::env::Outcome;
 use pegrl::env::peg::{PegAction, PegEnvConfig, PegInHole, PegInfo};
 use pegrl::env::runner::{ConstantAgent, run_episode};
-use pegrl::experiment::{ExperimentKind, config_file};
 use pegrl::seeding::{self, Stream};
 use pegrl::sim::calibrate::{random_free_space_pose, run_calibration};
 use pegrl::sim::contact::{ContactConfig, ContactModel};
@@ -276,7 +277,7 @@ fn a_rigidly_held_ten_degree_peg_jams_before_whitneys_depth() {
 fn fast_arm() -> PegEnvConfig {
     let overlay =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/fast-arm.toml");
-    config_file::resolve(Some(ExperimentKind::Constant), Some(&overlay)).unwrap().env_config()
+    overlay::resolve(Some(ExperimentKind::Constant), Some(&overlay)).unwrap().env_config()
 }
 
 /// Everything in one step's info and observation is finite and physically bounded: the

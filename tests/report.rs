@@ -1,13 +1,15 @@
 //! Table 3 and the regression check on hand-made run folders, and the reproduction's
 //! sharding, restart and merge on tiny real runs.
 
+use pegrl::config::ExperimentConfig;
+use pegrl::config::kind::ExperimentKind;
 use pegrl::env::Outcome;
 use pegrl::error::Result;
+use pegrl::experiment;
 use pegrl::experiment::layout::{self as files, run_dir};
 use pegrl::experiment::manifest;
 use pegrl::experiment::record::{EpisodeRecord, write_episodes};
 use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
-use pegrl::experiment::{self, ExperimentConfig, ExperimentKind};
 use pegrl::report::stats::ConvergenceRule;
 use pegrl::report::{self, Expectations, TABLE3_CSV_HEADER};
 use pegrl::workflow::{ReproduceOutcome, Stages};
@@ -58,8 +60,9 @@ fn write_fixture_run(
 /// 100 episodes succeed.
 fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, successes: usize) {
     let run = run_dir(dir, kind, seed);
-    let cfg = experiment::eval_config(&ExperimentConfig::load(&run.join(files::CONFIG)).unwrap());
-    let records: Vec<EpisodeRecord> = (0..experiment::EVAL_EPISODES)
+    let cfg =
+        pegrl::config::eval_config(&ExperimentConfig::load(&run.join(files::CONFIG)).unwrap());
+    let records: Vec<EpisodeRecord> = (0..pegrl::config::EVAL_EPISODES)
         .map(|i| EpisodeRecord {
             episode: i + 1,
             reward: -2.0,
@@ -484,7 +487,7 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     let reward = episodes.iter().map(|e| e.reward).sum::<f64>() / n;
     let steps = episodes.iter().map(|e| e.steps as f64).sum::<f64>() / n;
     // The sweep chose on its own starts; the constant's held-out score is on eval's.
-    assert_eq!(rows[0].episodes, experiment::SELECTION_EPISODES);
+    assert_eq!(rows[0].episodes, pegrl::config::SELECTION_EPISODES);
     let sweep_dir = opts.out.join(files::SWEEP_DIR);
     let [held, _] =
         pegrl::experiment::sweep::read_held_out(&sweep_dir.join("held_out.csv"), &rows).unwrap();
@@ -577,11 +580,11 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
         assert!(!constant.join(files::EVAL_DIR).exists(), "no policy, no evaluation");
         let eval = run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
         let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
-        assert_eq!(episodes.len(), experiment::EVAL_EPISODES);
+        assert_eq!(episodes.len(), pegrl::config::EVAL_EPISODES);
         let cfg = ExperimentConfig::load(&eval.join(files::CONFIG)).unwrap();
         assert_eq!(
             (cfg.run.seed, cfg.run.episodes),
-            (experiment::EVAL_SEED, experiment::EVAL_EPISODES)
+            (pegrl::config::EVAL_SEED, pegrl::config::EVAL_EPISODES)
         );
     }
     let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
@@ -779,7 +782,7 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     let baseline = table.baseline.as_ref().expect("the sweep is the baseline");
     assert_eq!(
         (baseline.seed(), baseline.episodes, baseline.grid.clone()),
-        (Some(experiment::SELECTION_SEED), experiment::SELECTION_EPISODES, vec![1.0])
+        (Some(pegrl::config::SELECTION_SEED), pegrl::config::SELECTION_EPISODES, vec![1.0])
     );
     assert!(
         table

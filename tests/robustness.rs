@@ -4,7 +4,7 @@
 //! refused with a message naming it.
 
 use pegrl::agents::sarsa::QTable;
-use pegrl::experiment::ExperimentConfig;
+use pegrl::config::ExperimentConfig;
 use pegrl::experiment::manifest;
 use pegrl::experiment::robustness::CONDITIONS;
 use std::path::{Path, PathBuf};

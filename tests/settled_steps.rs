@@ -3,9 +3,11 @@
 //! the fast-arm overlay's slices. (The live step's physics and numerics: `live_steps.rs`.)
 
 use parry3d_f64::math::Vector;
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::overlay;
 use pegrl::env::Environment;
 use pegrl::env::peg::{ContactSampling, PegAction, PegEnvConfig, PegInHole};
-use pegrl::experiment::{self, ExperimentKind, config_file};
+use pegrl::experiment;
 use pegrl::sim::geometry::PegPose;
 use rayon::prelude::*;
 use std::path::Path;
@@ -117,7 +119,7 @@ fn episodes(
     sampling: ContactSampling,
     episodes: usize,
 ) -> Vec<experiment::record::EpisodeRecord> {
-    let mut cfg = config_file::resolve(Some(kind), Some(&held_error())).unwrap();
+    let mut cfg = overlay::resolve(Some(kind), Some(&held_error())).unwrap();
     cfg.run.episodes = episodes;
     cfg.run.seed = 4242;
     cfg.constant.stiffness = stiffness;
@@ -189,9 +191,9 @@ fn kind_is_constant(kind: ExperimentKind) -> bool {
 fn the_fast_arm_overlay_is_the_old_regime() {
     let overlay = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/fast-arm.toml");
     let held_out = |overlay: Option<&Path>| {
-        let mut cfg = config_file::resolve(Some(ExperimentKind::Constant), overlay).unwrap();
+        let mut cfg = overlay::resolve(Some(ExperimentKind::Constant), overlay).unwrap();
         cfg.run.episodes = 100;
-        cfg.run.seed = experiment::EVAL_SEED;
+        cfg.run.seed = pegrl::config::EVAL_SEED;
         cfg.constant.stiffness = [1.0; 3];
         let result = experiment::run(&cfg, &mut |_, _| {}).unwrap();
         let successes = result.episodes.iter().filter(|e| e.success).count();

@@ -275,7 +275,7 @@ fn seeds_are_limited_to_what_config_toml_holds_and_round_trip_at_the_limit() {
     }
     // A configuration built in code (as the Python binding does) is held to the same limit.
     let mut cfg =
-        pegrl::experiment::ExperimentConfig::defaults(pegrl::experiment::ExperimentKind::Sarsa);
+        pegrl::config::ExperimentConfig::defaults(pegrl::config::kind::ExperimentKind::Sarsa);
     cfg.run.seed = 1 << 63;
     let e = cfg.validate("<code>").unwrap_err().to_string();
     contains_all(&e, &["<code>: field `run.seed`", &format!("[0, {max}]")]);
@@ -498,7 +498,9 @@ fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn the_fuzz_corpora_replay_without_a_panic() {
-    use pegrl::experiment::{ExperimentConfig, ExperimentKind, check_policy, parse_policy};
+    use pegrl::config::ExperimentConfig;
+    use pegrl::config::kind::ExperimentKind;
+    use pegrl::experiment::{check_policy, parse_policy};
     let p = Path::new("fuzz.input");
     let mut parsed = 0;
     for target in ["policy_qtable", "policy_actor"] {
@@ -517,10 +519,9 @@ fn the_fuzz_corpora_replay_without_a_panic() {
     for (path, bytes) in corpus("config_overlay") {
         let Ok(text) = std::str::from_utf8(&bytes) else { continue };
         let Ok(value) = toml::from_str::<toml::Value>(text) else { continue };
-        if let Ok(config) = pegrl::experiment::config_file::resolve_value(None, value, "fuzz.toml")
-        {
+        if let Ok(config) = pegrl::config::overlay::resolve_value(None, value, "fuzz.toml") {
             let back = toml::from_str::<toml::Value>(&config.to_toml()).unwrap();
-            let again = pegrl::experiment::config_file::resolve_value(
+            let again = pegrl::config::overlay::resolve_value(
                 Some(config.run.experiment),
                 back,
                 "config.toml",

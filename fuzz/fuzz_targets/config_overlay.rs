@@ -1,10 +1,10 @@
-//! An overlay laid over the defaults and validated (`config_file::resolve_value`, what
+//! An overlay laid over the defaults and validated (`overlay::resolve_value`, what
 //! `--config` does), on arbitrary text. What validates must round-trip: its `config.toml`
 //! text resolves again to the same configuration (a run folder must be repeatable).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use pegrl::experiment::config_file::resolve_value;
+use pegrl::config::overlay::resolve_value;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };

@@ -3,7 +3,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use pegrl::experiment::{ExperimentConfig, ExperimentKind, check_policy, parse_policy};
+use pegrl::config::ExperimentConfig;
+use pegrl::config::kind::ExperimentKind;
+use pegrl::experiment::{check_policy, parse_policy};
 use std::path::Path;
 
 fuzz_target!(|data: &[u8]| {

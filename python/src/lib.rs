@@ -20,13 +20,13 @@
 //! `pegrl::experiment::claim` and the manifest of `pegrl::experiment::manifest`, so that a
 //! recorder's folder is refused and verified as a `pegrl run` folder is.
 
+use pegrl::config::overlay;
 use pegrl::env::peg::{PegAction, PegInHole, PegInfo};
 use pegrl::env::render::{self, Frame, SideView};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Environment, Space, Step};
 use pegrl::error::{Error, Remedy};
 use pegrl::experiment::claim;
-use pegrl::experiment::config_file;
 use pegrl::experiment::manifest::{self, FolderKind};
 use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
 use pyo3::create_exception;
@@ -332,11 +332,11 @@ fn resolve(experiment: &str, overlay: Option<&Bound<'_, PyAny>>) -> PyResult<Exp
     let kind: ExperimentKind =
         experiment.parse().map_err(|e: Error| PyValueError::new_err(format!("experiment: {e}")))?;
     let Some(overlay) = overlay.filter(|o| !o.is_none()) else {
-        return config_file::resolve(Some(kind), None).map_err(value_error);
+        return overlay::resolve(Some(kind), None).map_err(value_error);
     };
     if overlay.is_instance_of::<PyDict>() {
         let user = to_toml(overlay, "")?;
-        return config_file::resolve_value(Some(kind), user, "<overlay dict>").map_err(value_error);
+        return overlay::resolve_value(Some(kind), user, "<overlay dict>").map_err(value_error);
     }
     let path: PathBuf = overlay.extract().map_err(|_| {
         PyTypeError::new_err(format!(
@@ -344,7 +344,7 @@ fn resolve(experiment: &str, overlay: Option<&Bound<'_, PyAny>>) -> PyResult<Exp
             overlay.get_type().name().map(|n| n.to_string()).unwrap_or_default()
         ))
     })?;
-    config_file::resolve(Some(kind), Some(&path)).map_err(value_error)
+    overlay::resolve(Some(kind), Some(&path)).map_err(value_error)
 }
 
 /// A space as plain Python data: `("discrete", n)` or `("box", low, high)`.

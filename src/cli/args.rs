@@ -4,12 +4,10 @@
 
 use crate::cli::threads::MAX_THREADS;
 use clap::{Args, CommandFactory, Parser, Subcommand};
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::{EVAL_EPISODES, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES, SELECTION_SEED};
 use pegrl::env::render::SIZE_RANGE;
 use pegrl::experiment::animation::DELAY_RANGE_MS;
-use pegrl::experiment::config::{
-    EVAL_EPISODES, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES, SELECTION_SEED,
-};
-use pegrl::experiment::kind::ExperimentKind;
 use pegrl::experiment::layout::REPRODUCE_DIR;
 use pegrl::experiment::reproduce::{MAX_SEEDS, Shard};
 use std::collections::BTreeSet;

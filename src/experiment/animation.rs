@@ -8,6 +8,10 @@
 //! run that goes on across episodes, so the episodes before K are run too, undrawn.
 
 use crate::agents::sarsa::Sarsa;
+use crate::config::ExperimentConfig;
+use crate::config::envs::{PegTask, continuous_env, peg_env};
+use crate::config::kind::ExperimentKind;
+use crate::config::overlay;
 use crate::env::peg::PegAction;
 use crate::env::render::{Frame, SIZE_RANGE, SideView};
 use crate::env::runner::{ConstantAgent, run_episode};
@@ -15,10 +19,6 @@ use crate::env::tasks::FuzzyAgent;
 use crate::env::{Agent, Outcome};
 use crate::error::{Error, Result};
 use crate::experiment::claim::claim_beside;
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::config_file;
-use crate::experiment::envs::{PegTask, continuous_env, peg_env};
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{
     ANIMATION_FRAME, ANIMATION_GIF, CONFIG, FolderKind, default_animation_dir,
 };
@@ -147,7 +147,7 @@ impl AnimateOptions {
                 ),
             )),
             AnimationSource::Experiment(kind) => {
-                let mut config = config_file::resolve(Some(*kind), self.overlay.as_deref())?;
+                let mut config = overlay::resolve(Some(*kind), self.overlay.as_deref())?;
                 config.run.episodes = self.episode;
                 if let Some(seed) = self.seed {
                     config.run.seed = seed;

@@ -1,9 +1,9 @@
 //! The gravity-compensation calibration behind the paper's Fig. 11: its series and figure,
 //! written alike by `pegrl calibrate` into its own folder and by every reproduction.
 
+use crate::config::overlay;
 use crate::error::Result;
 use crate::experiment::claim::claim_beside;
-use crate::experiment::config_file;
 use crate::experiment::layout::{CALIBRATION_CSV, CALIBRATION_OUT_DIR, FIG11_STEM, FolderKind};
 use crate::experiment::manifest;
 use crate::experiment::plot;
@@ -48,7 +48,7 @@ impl CalibrateOptions {
     /// Claim the folder, run the calibration and write its folder: the series, Fig. 11,
     /// then `DONE`.
     pub fn run(&self) -> Result<CalibrationReport> {
-        let cfg = config_file::resolve(None, self.overlay.as_deref())?;
+        let cfg = overlay::resolve(None, self.overlay.as_deref())?;
         let out = self.out_dir();
         let claimed = claim_beside(&out, FolderKind::Calibration, self.replace, None)?;
         let dir = claimed.dir();

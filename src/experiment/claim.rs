@@ -7,8 +7,8 @@
 //! remove; it then removes only the files pegrl writes there, or builds the new folder
 //! beside the old one. docs/run-folders.md describes the rules.
 
+use crate::config::ExperimentConfig;
 use crate::error::{Error, Remedy, Result};
-use crate::experiment::config::ExperimentConfig;
 use crate::experiment::layout::{ACTOR_FILE, CONFIG, DONE, EVAL_DIR, FolderKind, QTABLE_FILE};
 use crate::experiment::manifest::{self, Done};
 use crate::io::{

@@ -1,6 +1,5 @@
-//! Experiments end to end: the experiments ([`kind`]) and their resolved configuration
-//! ([`config`], overlays in [`config_file`]), where every file goes ([`layout`], whose
-//! [`layout::scan`] finds the finished runs), the environments (`envs`), one run or
+//! Experiments end to end, from their configuration ([`crate::config`]): where every file goes ([`layout`], whose
+//! [`layout::scan`] finds the finished runs), one run or
 //! evaluation and its folder ([`mod@run`], resolved from what a user asks in [`options`]),
 //! saved policies ([`policy`]), the rows a run records and the one CSV reader and writer
 //! ([`record`]), the figures drawn from them ([`plot`]), the manifest of a finished
@@ -13,10 +12,6 @@
 pub mod animation;
 pub mod calibration;
 pub mod claim;
-pub mod config;
-pub mod config_file;
-pub(crate) mod envs;
-pub mod kind;
 pub mod layout;
 pub mod manifest;
 pub mod options;
@@ -29,11 +24,6 @@ pub mod run;
 pub mod sweep;
 
 // The names the fuzz targets and other users of the library reach from here.
-pub use config::{
-    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, MAX_SEED, SELECTION_EPISODES,
-    SELECTION_SEED, eval_config, eval_seed,
-};
-pub use kind::ExperimentKind;
 pub use policy::{Policy, check_policy, load_policy, parse_policy, policy_path, policy_sha256};
 pub use record::{
     EpisodeRecord, StepRecord, parse_episodes, parse_steps, read_episodes, read_steps,

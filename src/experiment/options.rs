@@ -2,10 +2,10 @@
 //! folder: the decisions behind `pegrl run` and `pegrl eval`, so that every caller makes
 //! them alike.
 
+use crate::config::kind::ExperimentKind;
+use crate::config::overlay;
+use crate::config::{ExperimentConfig, eval_seed};
 use crate::error::{Error, Result};
-use crate::experiment::config::{ExperimentConfig, eval_seed};
-use crate::experiment::config_file;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{CONFIG, EVAL_DIR, default_run_dir};
 use crate::experiment::policy::{Policy, check_policy_folder, load_policy, policy_folder};
 use crate::experiment::run::{
@@ -47,10 +47,10 @@ impl RunOptions {
     /// [`Error::Argument`] `stiffness` when it is not three values inside
     /// `continuous.stiffness_range`, or set for an experiment that chooses its own;
     /// [`Error::Argument`] `trace_episode` when it is not an episode of the run; what
-    /// [`config_file::resolve`] and [`ExperimentConfig::validate`] refuse.
+    /// [`overlay::resolve`] and [`ExperimentConfig::validate`] refuse.
     pub fn config(&self) -> Result<ExperimentConfig> {
         let kind = self.experiment;
-        let mut cfg = config_file::resolve(Some(kind), self.overlay.as_deref())?;
+        let mut cfg = overlay::resolve(Some(kind), self.overlay.as_deref())?;
         if let Some(e) = self.episodes {
             cfg.run.episodes = e;
         }
@@ -139,7 +139,7 @@ impl EvalOptions {
         let policy_dir = policy_folder(&self.policy);
         let beside = policy_dir.join(CONFIG);
         let overlay = self.overlay.clone().or_else(|| beside.exists().then_some(beside));
-        let mut cfg = config_file::resolve(Some(policy.kind()), overlay.as_deref())?;
+        let mut cfg = overlay::resolve(Some(policy.kind()), overlay.as_deref())?;
         cfg.run.episodes = self.episodes;
         cfg.run.seed = self.seed.unwrap_or_else(|| eval_seed(cfg.run.seed));
         if let Some(t) = self.tilt_deg {

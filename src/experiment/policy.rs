@@ -3,11 +3,11 @@
 
 use crate::agents::ddpg::{ACTOR_FORMAT, Actor};
 use crate::agents::sarsa::QTable;
+use crate::config::ExperimentConfig;
+use crate::config::envs::{continuous_env, discrete_values};
+use crate::config::kind::ExperimentKind;
 use crate::env::Environment;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::envs::{continuous_env, discrete_values};
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{ACTOR_FILE, EPISODES, QTABLE_FILE, STEPS};
 use crate::experiment::manifest::{self, Trust, sha256_hex};
 use crate::io::write_atomic;

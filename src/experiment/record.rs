@@ -8,9 +8,9 @@
 //! refuse another header and a file without rows; [`require_finite`] and [`require_rows`]
 //! are the finiteness and row-count checks of the readers (docs/file-formats.md).
 
+use crate::config::ExperimentConfig;
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
 use crate::experiment::layout::{CONFIG, EPISODES};
 use crate::io::write_atomic;
 use serde::de::DeserializeOwned;

@@ -36,12 +36,10 @@
 //! `pegrl robustness` resumes. The table, the verdicts and the figure are
 //! [`crate::report::robustness`].
 
+use crate::config::kind::ExperimentKind;
+use crate::config::{EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, eval_config};
 use crate::error::{Error, Result};
 use crate::experiment::claim::claim_beside;
-use crate::experiment::config::{
-    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, eval_config,
-};
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::scan::{damaged, finished_runs};
 use crate::experiment::layout::{
     CONFIG, EPISODES, FolderKind, POLICY_SOURCE, ROBUSTNESS_DIR, SWEEP_CSV, SWEEP_DIR, seed_folder,

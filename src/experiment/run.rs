@@ -5,16 +5,16 @@
 
 use crate::agents::ddpg::Ddpg;
 use crate::agents::sarsa::{QTable, Sarsa};
+use crate::config::envs::{
+    PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
+};
+use crate::config::eval_config;
 use crate::env::peg::{CycleRecord, PegAction, PegInfo, StepEnd};
 use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::{DepthBins, FuzzyAgent};
 use crate::env::{Agent, Outcome, Step};
 use crate::error::{Error, Result};
 use crate::experiment::claim::{self, claim_evaluation_beside};
-use crate::experiment::config::eval_config;
-use crate::experiment::envs::{
-    PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
-};
 use crate::experiment::layout::{
     CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
 };
@@ -30,8 +30,8 @@ use crate::seeding::{self, Stream};
 use std::path::Path;
 
 // Where these were first defined; the Python binding still names them here.
-pub use crate::experiment::config::ExperimentConfig;
-pub use crate::experiment::kind::ExperimentKind;
+pub use crate::config::ExperimentConfig;
+pub use crate::config::kind::ExperimentKind;
 
 /// What a finished run produced.
 #[derive(Debug, Clone)]

@@ -17,14 +17,14 @@
 //! over K1 × K3 with one panel per K2 and the two constants it selects outlined (the
 //! best constant in black, the best single stiffness in red).
 
+use crate::config::kind::ExperimentKind;
+use crate::config::overlay;
+use crate::config::{
+    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED,
+};
 use crate::env::Outcome;
 use crate::error::{Error, Result};
 use crate::experiment::claim::claim_beside;
-use crate::experiment::config::{
-    EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED,
-};
-use crate::experiment::config_file;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{
     CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
     SWEEP_PARTIAL_DEPENDS,
@@ -149,7 +149,7 @@ pub fn grid_of(rows: &[SweepRow]) -> Vec<f64> {
 /// overlay at `overlay` laid over them, `episodes` episodes per constant and seed `seed`,
 /// validated (errors name the overlay). `pegrl sweep` and `pegrl reproduce` both build it.
 pub fn base_config(overlay: Option<&Path>, episodes: usize, seed: u64) -> Result<ExperimentConfig> {
-    let base = config_file::resolve(Some(ExperimentKind::Constant), overlay)?;
+    let base = overlay::resolve(Some(ExperimentKind::Constant), overlay)?;
     let cfg = constant_config(&base, base.constant.stiffness, episodes, seed);
     let file = overlay.map_or("<defaults>".to_string(), |p| p.display().to_string());
     cfg.validate(&file)?;
@@ -498,7 +498,7 @@ impl SweepOptions {
 
     /// The configuration and the grid, both checked before anything is written.
     pub fn resolve(&self) -> Result<(ExperimentConfig, Vec<f64>)> {
-        config_file::require_no_experiment(
+        overlay::require_no_experiment(
             self.overlay.as_deref(),
             "a sweep runs the constant experiment (its physics and task are taken from the file)",
         )?;

@@ -10,9 +10,9 @@
 //!   compensated free-space force (Fig. 11);
 //! - `DIR/table3.md`, `DIR/table3.csv`: Table 3 ([`mod@crate::report::table3`]).
 
+use crate::config::kind::ExperimentKind;
 use crate::error::Result;
 use crate::experiment::calibration;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{
     CALIBRATION_CSV, FIG11_STEM, FIGURES_DIR, RunFolder, STEPS, read_runs,
 };

@@ -18,10 +18,10 @@
 //! table per learner and budget) and `budget.png`/`.svg` (reward and success against the
 //! budget, each seed a dot, the mean a line, the constant dashed).
 
+use crate::config::EVAL_EPISODES;
+use crate::config::kind::ExperimentKind;
+use crate::config::overlay;
 use crate::error::{Error, Remedy, Result};
-use crate::experiment::config::EVAL_EPISODES;
-use crate::experiment::config_file;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{EPISODES, EVAL_DIR, run_dir};
 use crate::experiment::plot::{BudgetSeries, budget_figure};
 use crate::experiment::record::{csv_bytes, read_episodes};
@@ -154,7 +154,7 @@ impl BudgetOptions {
         if self.multiples.iter().any(|&m| m > 100) {
             return Err(Error::argument("multiples", "at most 100× the paper's budget"));
         }
-        config_file::require_no_experiment(
+        overlay::require_no_experiment(
             self.overlay.as_deref(),
             "a budget lays the file over both learners",
         )
@@ -175,7 +175,7 @@ impl BudgetOptions {
 
 /// The paper's budget of `learner` under `overlay`: its default episodes.
 fn paper_budget(learner: ExperimentKind, overlay: Option<&Path>) -> Result<usize> {
-    Ok(config_file::resolve(Some(learner), overlay)?.run.episodes)
+    Ok(overlay::resolve(Some(learner), overlay)?.run.episodes)
 }
 
 /// Refuse an output folder holding anything but what a budget writes there.

@@ -1,7 +1,7 @@
 //! A regression check of a reproduction folder against an expectations file.
 
+use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::read_runs;
 use crate::experiment::reproduce::state::inspect_own;
 use crate::report::check::reuse::CheckPlan;

@@ -1,7 +1,7 @@
 //! A reproduction end to end, the merge of a sharded one, and the robustness table.
 
+use crate::config::EVAL_EPISODES;
 use crate::error::{Error, Result};
-use crate::experiment::config::EVAL_EPISODES;
 use crate::experiment::layout::SWEEP_DIR;
 use crate::experiment::reproduce::state::{SweepState, inspect, inspect_own};
 use crate::experiment::reproduce::{self, ReproduceOptions, ReproduceSummary};

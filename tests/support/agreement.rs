@@ -3,9 +3,11 @@
 //! episode. Shared by `tests/live_steps.rs` (a few episodes per controller) and
 //! `examples/live_agreement.rs` (the measurement: hundreds).
 
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::{ExperimentConfig, overlay};
 use pegrl::env::peg::ContactSampling;
 use pegrl::experiment::record::EpisodeRecord;
-use pegrl::experiment::{self, ExperimentConfig, ExperimentKind, Policy, config_file};
+use pegrl::experiment::{self, Policy};
 use rayon::prelude::*;
 
 /// One controller: Table 1's constant, a constant stiffness, the fuzzy controller, or a saved
@@ -25,7 +27,7 @@ fn config(
     seed: u64,
     sampling: ContactSampling,
 ) -> ExperimentConfig {
-    let mut cfg = config_file::resolve(Some(kind), None).unwrap();
+    let mut cfg = overlay::resolve(Some(kind), None).unwrap();
     cfg.run.episodes = episodes;
     cfg.run.seed = seed;
     cfg.control.contact_sampling = sampling;
@@ -36,7 +38,7 @@ fn config(
 /// A policy of `kind` (position or ddpg) trained on the default for its experiment's
 /// episodes, with run seed `seed`.
 pub fn trained(kind: ExperimentKind, seed: u64) -> Policy {
-    let mut cfg = config_file::resolve(Some(kind), None).unwrap();
+    let mut cfg = overlay::resolve(Some(kind), None).unwrap();
     cfg.run.seed = seed;
     experiment::run(&cfg, &mut |_, _| {}).unwrap().policy.expect("a learner saves a policy")
 }

@@ -2,13 +2,13 @@
 
 use crate::cli::args::ConfigArgs;
 use crate::cli::output::say_raw;
+use pegrl::config::overlay;
 use pegrl::error::Result;
-use pegrl::experiment::config_file;
 
 pub(crate) fn run(args: ConfigArgs) -> Result<()> {
-    let cfg = config_file::resolve(args.experiment, args.overlay.config.as_deref())?;
+    let cfg = overlay::resolve(args.experiment, args.overlay.config.as_deref())?;
     if args.reference {
-        say_raw!("{}", config_file::reference_text(&cfg))
+        say_raw!("{}", overlay::reference_text(&cfg))
     } else {
         say_raw!("{}", cfg.to_toml())
     }

@@ -21,8 +21,8 @@
 use crate::cli::args::SceneArgs;
 use crate::cli::output::say;
 use parry3d_f64::math::{Pose, Rot3, Vector};
+use pegrl::config::overlay;
 use pegrl::error::{Error, Result};
-use pegrl::experiment::config_file;
 use pegrl::sim::contact::{ContactConfig, ContactModel};
 use pegrl::sim::geometry::{PegPose, Scene};
 use std::fmt::Write as _;
@@ -40,7 +40,7 @@ pub(crate) const POSE_COLUMNS: [&str; 7] =
     ["tip_x_mm", "tip_y_mm", "tip_z_mm", "qw", "qx", "qy", "qz"];
 
 pub(crate) fn run(args: SceneArgs) -> Result<()> {
-    let cfg = config_file::resolve(None, args.overlay.config.as_deref())?;
+    let cfg = overlay::resolve(None, args.overlay.config.as_deref())?;
     let scene = Scene::new(&cfg.geometry);
     let mass = cfg.sensor.payload_mass_kg;
     if mass <= 0.0 {

@@ -66,8 +66,8 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
     say!("{}", line("best single stiffness", uniform))?;
     say!(
         "held out (seed {}, {} episodes; what Table 3 and check compare with):",
-        pegrl::experiment::EVAL_SEED,
-        pegrl::experiment::EVAL_EPISODES
+        pegrl::config::EVAL_SEED,
+        pegrl::config::EVAL_EPISODES
     )?;
     say!("{}", line("  best constant", &held_best))?;
     say!("{}", line("  best single stiffness", &held_uniform))

@@ -10,7 +10,7 @@ pub mod scan;
 
 pub use scan::{RunFolder, evaluation_of, finished_runs, read_runs};
 
-use crate::experiment::kind::ExperimentKind;
+use crate::config::kind::ExperimentKind;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

@@ -4,9 +4,9 @@
 //! 3, `check`, the figures, the robustness evaluations and the checker of a reproduction's
 //! state ([`crate::experiment::reproduce::state`]) all find their runs here.
 
+use crate::config::kind::ExperimentKind;
+use crate::config::{EVAL_EPISODES, ExperimentConfig, eval_config};
 use crate::error::{Error, Result};
-use crate::experiment::config::{EVAL_EPISODES, ExperimentConfig, eval_config};
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{CONFIG, EPISODES, EVAL_DIR, METHOD_FILE, seed_of_folder};
 use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::record::{EpisodeRecord, read_episodes};

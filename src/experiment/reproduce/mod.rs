@@ -31,8 +31,8 @@ pub use plan::{
 };
 pub use shard::Shard;
 
+use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
 use crate::experiment::layout::{CONFIG, DONE, EVAL_DIR, FolderKind, SWEEP_DIR, run_dir};
 use crate::experiment::policy::{load_policy, policy_path};
 use crate::experiment::reproduce::plan::refuse_other_depends;

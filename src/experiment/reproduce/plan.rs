@@ -1,10 +1,10 @@
 //! What a reproduction is to hold: its options, its jobs in their fixed order, and the
 //! record of them written to `DIR/reproduction.toml` when it starts ([`Reproduction`]).
 
+use crate::config::kind::ExperimentKind;
+use crate::config::overlay;
+use crate::config::{ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED};
 use crate::error::{Error, Remedy, Result};
-use crate::experiment::config::{ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED};
-use crate::experiment::config_file;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{RECORD_FILE, SWEEP_DIR};
 use crate::experiment::manifest::{Depends, sha256_hex};
 use crate::experiment::reproduce::shard::Shard;
@@ -34,7 +34,7 @@ pub struct ReproduceOptions {
     /// given here, and duplicates count once.
     pub experiments: Vec<ExperimentKind>,
     /// An experiment file laid over every experiment's defaults
-    /// ([`crate::experiment::config_file::resolve`]), e.g. to break the learners on
+    /// ([`crate::config::overlay::resolve`]), e.g. to break the learners on
     /// purpose. It must not name `run.experiment`; its `run.seed` is replaced by each job's
     /// seed, and its `run.episodes` by `episodes` when that is given.
     pub overlay: Option<PathBuf>,
@@ -73,7 +73,7 @@ impl ReproduceOptions {
         if self.experiments.is_empty() {
             return Err(Error::argument("experiments", "no experiment to reproduce"));
         }
-        config_file::require_no_experiment(
+        overlay::require_no_experiment(
             self.overlay.as_deref(),
             "a reproduction lays the file over every experiment",
         )
@@ -104,7 +104,7 @@ impl Job {
     /// The job's resolved configuration: the built-in defaults of its experiment, with
     /// `opts.overlay` laid over them, its seed and, if given, `opts.episodes`. Validated.
     pub fn config(&self, opts: &ReproduceOptions) -> Result<ExperimentConfig> {
-        let mut cfg = config_file::resolve(Some(self.kind), opts.overlay.as_deref())?;
+        let mut cfg = overlay::resolve(Some(self.kind), opts.overlay.as_deref())?;
         cfg.run.seed = self.seed;
         if let Some(n) = opts.episodes {
             cfg.run.episodes = n;

@@ -9,8 +9,8 @@
 //! ([`Inspection::refuse_merging`]); `check` reuses a folder only when the record of the
 //! reproduction it would run finds none.
 
+use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
 use crate::experiment::layout::scan::{SeedFolder, evaluation_of, seed_folders};
 use crate::experiment::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_CSV, SWEEP_DIR, run_dir};
 use crate::experiment::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
@@ -260,7 +260,7 @@ struct Found<'a> {
     record: Option<&'a Reproduction>,
     problems: Vec<Problem>,
     depends: Vec<(Depends, PathBuf)>,
-    finished: BTreeMap<(crate::experiment::kind::ExperimentKind, u64), FinishedRun>,
+    finished: BTreeMap<(crate::config::kind::ExperimentKind, u64), FinishedRun>,
 }
 
 impl<'a> Found<'a> {

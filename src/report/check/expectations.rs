@@ -7,8 +7,8 @@
 //! (the first minus the second). Both are read into [`Metric`] when the file is read, so a
 //! misspelt experiment or quantity is an error naming the bound before anything runs.
 
+use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::reproduce::MAX_SEEDS;
 use crate::experiment::robustness::{CONDITIONS, Condition, Method};
 use serde::de::{self, MapAccess, Visitor};

@@ -8,9 +8,9 @@ pub mod reuse;
 pub use expectations::{Bound, Expectations, Metric, Quantity, Term};
 pub use reuse::{Reuse, unfinished_reproduction};
 
+use crate::config::EVAL_EPISODES;
+use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::config::EVAL_EPISODES;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::robustness::CONDITIONS;
 use crate::report::check::expectations::number;
 use crate::report::robustness::{RobustnessRow, find};
@@ -188,7 +188,7 @@ fn policy_reward(
 /// - `reward_after_convergence`: mean over seeds of the mean cumulative reward of the last
 ///   5 episodes;
 /// - `policy_success`: mean over seeds of the success rate of the saved policy run greedily
-///   by a reproduction ([`crate::experiment::config::eval_config`]: [`EVAL_EPISODES`]
+///   by a reproduction ([`crate::config::eval_config`]: [`EVAL_EPISODES`]
 ///   episodes, the evaluation seed; what an evaluation of the run gives by default),
 ///   missing when a run has no such evaluation ([`crate::experiment::layout::evaluation_of`]);
 /// - `policy_reward`: mean over seeds of the mean reward of the same evaluation;

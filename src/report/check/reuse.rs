@@ -2,9 +2,9 @@
 //! folder when that is exactly the reproduction the check would run, or a reproduction it
 //! runs first.
 
+use crate::config::overlay;
+use crate::config::{EVAL_EPISODES, ExperimentConfig};
 use crate::error::Result;
-use crate::experiment::config::{EVAL_EPISODES, ExperimentConfig};
-use crate::experiment::config_file;
 use crate::experiment::layout::{CHECK_DIR, CONFIG, REPRODUCE_DIR, ROBUSTNESS_DIR, SWEEP_DIR};
 use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::reproduce::state::inspect;
@@ -62,7 +62,7 @@ impl CheckOptions {
     /// it is exactly the reproduction the check would run ([`unfinished_reproduction`]);
     /// else a reproduction into the folder first.
     pub fn plan(&self) -> Result<CheckPlan> {
-        config_file::require_no_experiment(
+        overlay::require_no_experiment(
             self.overlay.as_deref(),
             "a check lays the file over every experiment",
         )?;

@@ -2,9 +2,9 @@
 //! sweep, chosen on its selection starts and scored on the start poses of every saved
 //! policy's evaluation.
 
+use crate::config::ExperimentConfig;
+use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::scan::damaged;
 use crate::experiment::layout::{CONFIG, HELD_OUT_CSV, RunFolder, SWEEP_CSV, SWEEP_DIR};
 use crate::experiment::manifest::{Trust, trust};

@@ -1,8 +1,8 @@
 //! Table 3 as files: `table3.csv`, written by the one CSV writer of records
 //! ([`crate::experiment::record::csv_bytes`]), and `table3.md`.
 
+use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{TABLE3_CSV, TABLE3_MD};
 use crate::experiment::record::csv_bytes;
 use crate::experiment::sweep::SweepRow;

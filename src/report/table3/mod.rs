@@ -20,8 +20,8 @@ pub use files::TABLE3_CSV_HEADER;
 pub use paper::{PaperRow, paper_rows};
 pub use summary::{Estimate, OurRow, RunSummary, collect};
 
+use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{DONE, ROBUSTNESS_DIR, ROBUSTNESS_MD, read_runs};
 use crate::report::stats::ConvergenceRule;
 use std::collections::BTreeMap;

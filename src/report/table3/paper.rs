@@ -1,6 +1,6 @@
 //! The paper's rows of Table 3: its Table 3 and the numbers of its text (§3.2–3.5).
 
-use crate::experiment::kind::ExperimentKind;
+use crate::config::kind::ExperimentKind;
 
 /// A row of Table 3 as the paper reports it. Ranges are `(low, high)`, a single value has
 /// low = high; `None` where the paper gives no number.

@@ -1,8 +1,8 @@
 //! Table 3 as text: the Markdown of `table3.md` with its notes, and the compact table
 //! for a terminal.
 
-use crate::experiment::config::{EVAL_EPISODES, EVAL_SEED};
-use crate::experiment::kind::ExperimentKind;
+use crate::config::kind::ExperimentKind;
+use crate::config::{EVAL_EPISODES, EVAL_SEED};
 use crate::experiment::sweep::SweepRow;
 use crate::report::stats::TABLE_RESAMPLES;
 use crate::report::table3::Table3;

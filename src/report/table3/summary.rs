@@ -6,8 +6,8 @@
 //! episode is the trivial last window (k = n − window + 1, where the only window compares
 //! with itself) has not demonstrably converged and counts as not converged.
 
+use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::kind::ExperimentKind;
 use crate::experiment::layout::{RunFolder, read_runs};
 use crate::experiment::record::EpisodeRecord;
 use crate::report::stats::{

@@ -4,17 +4,25 @@
 //!
 //! Resolution order: built-in defaults (the paper's values, written out in
 //! `experiments/defaults.toml`), then the `--config` file (an overlay such as
-//! `experiments/<name>.toml`, [`crate::experiment::config_file`]), then the caller's
+//! `experiments/<name>.toml`, [`crate::config::overlay`]), then the caller's
 //! settings. The run folder keeps the full resolved configuration, so a run resolved from
 //! `<run>/config.toml` repeats it byte for byte.
+//!
+//! The layer holds what a run is asked, before any file is written: the experiments
+//! ([`kind`]), this resolved configuration, the overlays of experiment files ([`overlay`]) and
+//! the environment each experiment's configuration builds ([`envs`]).
+
+pub mod envs;
+pub mod kind;
+pub mod overlay;
 
 use crate::agents::ddpg::DdpgConfig;
 use crate::agents::sarsa::SarsaConfig;
+use crate::config::kind::ExperimentKind;
 use crate::env::peg::{ControlConfig, PegEnvConfig, TaskConfig};
 use crate::env::reward::RewardConfig;
 use crate::env::tasks::ObservationScale;
 use crate::error::{Error, Result, require, require_count};
-use crate::experiment::kind::ExperimentKind;
 use crate::fuzzy::controller::FuzzyControlConfig;
 use crate::sim::calibrate::CalibrationConfig;
 use crate::sim::contact::ContactConfig;

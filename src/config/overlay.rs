@@ -6,9 +6,9 @@
 //! every field, written by the code (`pegrl config --reference`) and held equal to it by a
 //! test, so that it documents the defaults without ever pinning stale ones.
 
+use crate::config::ExperimentConfig;
+use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::kind::ExperimentKind;
 use std::path::Path;
 
 /// The header of [`reference_text`]: how the file is made and what its numbers mean.

@@ -2,12 +2,12 @@
 //! task itself (constant, fuzzy), the depth-state view of the SARSA experiments and the
 //! continuous view of DDPG.
 
+use crate::config::ExperimentConfig;
+use crate::config::kind::ExperimentKind;
 use crate::env::Environment;
 use crate::env::peg::{PegAction, PegInHole, PegInfo};
 use crate::env::tasks::{ContinuousPeg, DepthBins};
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::kind::ExperimentKind;
 
 /// The peg-in-hole environment of `config`: what the constant and fuzzy experiments act
 /// on, and what the learners' views wrap.
