@@ -7,7 +7,8 @@
 
 use pegrl::config::kind::ExperimentKind;
 use pegrl::config::{ExperimentConfig, overlay};
-use pegrl::experiment::{self, Policy};
+use pegrl::experiment;
+use pegrl::store::Policy;
 use std::time::Instant;
 
 fn config(kind: ExperimentKind, episodes: usize) -> ExperimentConfig {

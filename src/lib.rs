@@ -21,4 +21,5 @@ pub mod io;
 pub mod report;
 pub mod seeding;
 pub mod sim;
+pub mod store;
 pub mod workflow;

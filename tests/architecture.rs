@@ -19,9 +19,10 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("env", &["sim", "fuzzy"]),
     ("agents", &["env"]),
     ("config", &["agents", "env", "fuzzy", "sim"]),
-    ("experiment", &["config", "agents", "env", "fuzzy", "sim"]),
-    ("report", &["experiment", "config", "agents", "env", "fuzzy", "sim"]),
-    ("workflow", &["report", "experiment", "config", "agents", "env", "fuzzy", "sim"]),
+    ("store", &["config", "agents", "env", "fuzzy", "sim"]),
+    ("experiment", &["store", "config", "agents", "env", "fuzzy", "sim"]),
+    ("report", &["experiment", "store", "config", "agents", "env", "fuzzy", "sim"]),
+    ("workflow", &["report", "experiment", "store", "config", "agents", "env", "fuzzy", "sim"]),
 ];
 
 /// The shared modules every layer may use, and what each of them may use.

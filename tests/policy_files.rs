@@ -2,7 +2,7 @@
 //! policy: each message names the file and what is wrong with it as a policy, rather than
 //! complaining about one particular format's fields.
 
-use pegrl::experiment::load_policy;
+use pegrl::store::load_policy;
 use std::path::Path;
 
 fn refusal(path: &Path) -> String {

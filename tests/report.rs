@@ -5,13 +5,12 @@ use pegrl::config::ExperimentConfig;
 use pegrl::config::kind::ExperimentKind;
 use pegrl::env::Outcome;
 use pegrl::error::Result;
-use pegrl::experiment;
-use pegrl::experiment::layout::{self as files, run_dir};
-use pegrl::experiment::manifest;
-use pegrl::experiment::record::{EpisodeRecord, write_episodes};
 use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
 use pegrl::report::stats::ConvergenceRule;
 use pegrl::report::{self, Expectations, TABLE3_CSV_HEADER};
+use pegrl::store::layout::{self as files, run_dir};
+use pegrl::store::manifest;
+use pegrl::store::record::{EpisodeRecord, write_episodes};
 use pegrl::workflow::{ReproduceOutcome, Stages};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -482,7 +481,7 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     assert_eq!(rows.len(), 1, "a one-value grid is one constant");
     assert_eq!(rows[0].stiffness(), [1.5; 3]);
     let eval = run_dir(&opts.out, ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
-    let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
+    let episodes = pegrl::store::read_episodes(&eval.join(files::EPISODES)).unwrap();
     let n = episodes.len() as f64;
     let reward = episodes.iter().map(|e| e.reward).sum::<f64>() / n;
     let steps = episodes.iter().map(|e| e.steps as f64).sum::<f64>() / n;
@@ -579,7 +578,7 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
         let constant = run_dir(a.path(), ExperimentKind::Constant, seed);
         assert!(!constant.join(files::EVAL_DIR).exists(), "no policy, no evaluation");
         let eval = run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
-        let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
+        let episodes = pegrl::store::read_episodes(&eval.join(files::EPISODES)).unwrap();
         assert_eq!(episodes.len(), pegrl::config::EVAL_EPISODES);
         let cfg = ExperimentConfig::load(&eval.join(files::CONFIG)).unwrap();
         assert_eq!(
@@ -747,9 +746,9 @@ fn method_file_names_the_row_and_mixed_methods_are_refused() {
     // As the recorder writes it: the label first, then the manifest that lists it.
     let label = |seed: u64, text: &str| {
         let run = run_dir(a.path(), ExperimentKind::Constant, seed);
-        let policy = pegrl::experiment::manifest::manifest(&run).unwrap().policy_sha256;
+        let policy = pegrl::store::manifest::manifest(&run).unwrap().policy_sha256;
         std::fs::write(run.join(files::METHOD_FILE), text).unwrap();
-        pegrl::experiment::manifest::write(&run, files::FolderKind::Run, policy).unwrap();
+        pegrl::store::manifest::write(&run, files::FolderKind::Run, policy).unwrap();
     };
     let run = run_dir(a.path(), ExperimentKind::Constant, 1);
     std::fs::write(run.join(files::METHOD_FILE), "label = \"SAC (Stable-Baselines3)\"\n").unwrap();
@@ -801,7 +800,7 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     );
     // Written so (its manifest made again), it is a sweep of other physics.
     let sweep = a.path().join(files::SWEEP_DIR);
-    pegrl::experiment::manifest::write(&sweep, files::FolderKind::Sweep, None).unwrap();
+    pegrl::store::manifest::write(&sweep, files::FolderKind::Sweep, None).unwrap();
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("sweep") && e.contains("physics"), "{e}");
 }

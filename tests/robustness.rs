@@ -5,8 +5,8 @@
 
 use pegrl::agents::sarsa::QTable;
 use pegrl::config::ExperimentConfig;
-use pegrl::experiment::manifest;
 use pegrl::experiment::robustness::CONDITIONS;
+use pegrl::store::manifest;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
@@ -52,7 +52,7 @@ fn force_sarsa(dir: &Path, k: &str) {
     // The run's manifest is written again for the new policy, as if it had been trained so:
     // an edited file under the old manifest is a damaged run, which compare and check refuse.
     let sha = manifest::sha256_hex(&std::fs::read(&policy).unwrap());
-    manifest::write(&run, manifest::FolderKind::Run, Some(sha)).unwrap();
+    manifest::write(&run, pegrl::store::layout::FolderKind::Run, Some(sha)).unwrap();
 }
 
 fn robustness(root: &Path, dir: &Path) -> String {
@@ -107,7 +107,7 @@ fn conditions_reach_the_simulator_and_every_method_sees_the_same_starts() {
                 // A real manifest, naming the evaluated policy for the learners.
                 let done =
                     manifest::manifest(&d).unwrap_or_else(|| panic!("{key} {m}: no manifest"));
-                assert_eq!(done.kind, manifest::FolderKind::Evaluation, "{key} {m}");
+                assert_eq!(done.kind, pegrl::store::layout::FolderKind::Evaluation, "{key} {m}");
                 assert_eq!(
                     done.policy_sha256.is_some(),
                     matches!(*m, "sarsa" | "ddpg"),

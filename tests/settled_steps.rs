@@ -118,7 +118,7 @@ fn episodes(
     stiffness: [f64; 3],
     sampling: ContactSampling,
     episodes: usize,
-) -> Vec<experiment::record::EpisodeRecord> {
+) -> Vec<pegrl::store::record::EpisodeRecord> {
     let mut cfg = overlay::resolve(Some(kind), Some(&held_error())).unwrap();
     cfg.run.episodes = episodes;
     cfg.run.seed = 4242;

@@ -393,7 +393,7 @@ fn reproduction() -> (TempDir, PathBuf, PathBuf) {
 /// file and writes its manifest again would leave it: then the files' contents are all
 /// that the readers can check.
 fn forge_manifest(dir: &Path) {
-    use pegrl::experiment::{layout::FolderKind, manifest};
+    use pegrl::store::{layout::FolderKind, manifest};
     manifest::write(dir, FolderKind::Run, None).unwrap();
 }
 
@@ -429,12 +429,12 @@ fn a_truncated_steps_csv_is_refused_not_drawn() {
     let (_tmp, _repro, dir) = reproduction();
     let steps = dir.join("steps.csv");
     let whole = std::fs::read_to_string(&steps).unwrap();
-    pegrl::experiment::read_steps(&steps).unwrap();
+    pegrl::store::read_steps(&steps).unwrap();
     let cut: String =
         whole.lines().take(whole.lines().count() - 2).map(|l| format!("{l}\n")).collect();
     std::fs::write(&steps, cut).unwrap();
     forge_manifest(&dir);
-    let e = pegrl::experiment::read_steps(&steps).unwrap_err().to_string();
+    let e = pegrl::store::read_steps(&steps).unwrap_err().to_string();
     contains_all(&e, &[&format!("{}: ", steps.display()), "should have", "incomplete"]);
     // The figures of a reproduction read it: they are refused too.
     let repro = dir.parent().unwrap().parent().unwrap();
@@ -500,7 +500,7 @@ fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
 fn the_fuzz_corpora_replay_without_a_panic() {
     use pegrl::config::ExperimentConfig;
     use pegrl::config::kind::ExperimentKind;
-    use pegrl::experiment::{check_policy, parse_policy};
+    use pegrl::store::{check_policy, parse_policy};
     let p = Path::new("fuzz.input");
     let mut parsed = 0;
     for target in ["policy_qtable", "policy_actor"] {
@@ -530,10 +530,10 @@ fn the_fuzz_corpora_replay_without_a_panic() {
         }
     }
     for (_, bytes) in corpus("episodes_csv") {
-        let _ = pegrl::experiment::parse_episodes(&bytes, p);
+        let _ = pegrl::store::parse_episodes(&bytes, p);
     }
     for (_, bytes) in corpus("steps_csv") {
-        let _ = pegrl::experiment::parse_steps(&bytes, p);
+        let _ = pegrl::store::parse_steps(&bytes, p);
     }
     let mut sweeps = 0;
     for (_, bytes) in corpus("sweep_csv") {

@@ -1,11 +1,11 @@
-//! `pegrl::experiment::parse_policy` on arbitrary text (seeded with actor files), then
+//! `pegrl::store::parse_policy` on arbitrary text (seeded with actor files), then
 //! `check_policy` of what parses against the default configurations it could run under.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use pegrl::config::ExperimentConfig;
 use pegrl::config::kind::ExperimentKind;
-use pegrl::experiment::{check_policy, parse_policy};
+use pegrl::store::{check_policy, parse_policy};
 use std::path::Path;
 
 fuzz_target!(|data: &[u8]| {

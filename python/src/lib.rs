@@ -17,7 +17,7 @@
 //!
 //! `pegrl.RunRecorder` writes its run folders with pegrl's own rules, through
 //! [`claim_run_folder`], [`write_file`] and [`write_run_manifest`]: the write-once claim of
-//! `pegrl::experiment::claim` and the manifest of `pegrl::experiment::manifest`, so that a
+//! `pegrl::store::claim` and the manifest of `pegrl::store::manifest`, so that a
 //! recorder's folder is refused and verified as a `pegrl run` folder is.
 
 use pegrl::config::overlay;
@@ -26,9 +26,10 @@ use pegrl::env::render::{self, Frame, SideView};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Environment, Space, Step};
 use pegrl::error::{Error, Remedy};
-use pegrl::experiment::claim;
-use pegrl::experiment::manifest::{self, FolderKind};
 use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
+use pegrl::store::claim;
+use pegrl::store::layout::FolderKind;
+use pegrl::store::manifest;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileExistsError, PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -865,7 +866,7 @@ fn native_rollout<'py>(
 }
 
 /// Make `folder` ready for a run, as `pegrl run` claims its folder
-/// (`pegrl::experiment::claim::claim`): refused, untouched, when it holds files pegrl does
+/// (`pegrl::store::claim::claim`): refused, untouched, when it holds files pegrl does
 /// not write in a run folder, or (unless `replace`) any file it does, finished or not;
 /// then the files pegrl writes there are removed, and the folder created if missing.
 #[pyfunction]

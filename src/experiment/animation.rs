@@ -18,17 +18,17 @@ use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::FuzzyAgent;
 use crate::env::{Agent, Outcome};
 use crate::error::{Error, Result};
-use crate::experiment::claim::claim_beside;
-use crate::experiment::layout::{
-    ANIMATION_FRAME, ANIMATION_GIF, CONFIG, FolderKind, default_animation_dir,
-};
-use crate::experiment::manifest;
 use crate::experiment::options::{EvalOptions, SETTINGS};
-use crate::experiment::policy::{Policy, policy_sha256};
 use crate::experiment::run::qtable_env;
 use crate::fuzzy::controller::FuzzyStiffness;
 use crate::io::write_atomic;
 use crate::seeding::{self, Stream};
+use crate::store::claim::claim_beside;
+use crate::store::layout::{
+    ANIMATION_FRAME, ANIMATION_GIF, CONFIG, FolderKind, default_animation_dir,
+};
+use crate::store::manifest;
+use crate::store::policy::{Policy, policy_sha256};
 use std::path::PathBuf;
 
 /// The frame delays a GIF holds, ms: GIF counts in 10 ms, and a minute per step is already
@@ -236,7 +236,7 @@ impl AnimateOptions {
         let hash = policy.as_ref().map(policy_sha256).transpose()?;
         manifest::write(&dir, FolderKind::Animation, hash)?;
         claimed.commit()?;
-        files.push(out.join(crate::experiment::layout::DONE));
+        files.push(out.join(crate::store::layout::DONE));
         Ok(Animation { out, frames: frames.len(), outcome, files })
     }
 

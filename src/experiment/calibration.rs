@@ -3,11 +3,11 @@
 
 use crate::config::overlay;
 use crate::error::Result;
-use crate::experiment::claim::claim_beside;
-use crate::experiment::layout::{CALIBRATION_CSV, CALIBRATION_OUT_DIR, FIG11_STEM, FolderKind};
-use crate::experiment::manifest;
 use crate::experiment::plot;
 use crate::sim::calibrate::{CalibrationReport, run_calibration};
+use crate::store::claim::claim_beside;
+use crate::store::layout::{CALIBRATION_CSV, CALIBRATION_OUT_DIR, FIG11_STEM, FolderKind};
+use crate::store::manifest;
 use std::path::{Path, PathBuf};
 
 /// The title of Fig. 11, wherever it is drawn.

@@ -6,11 +6,11 @@ use crate::config::kind::ExperimentKind;
 use crate::config::overlay;
 use crate::config::{ExperimentConfig, eval_seed};
 use crate::error::{Error, Result};
-use crate::experiment::layout::{CONFIG, EVAL_DIR, default_run_dir};
-use crate::experiment::policy::{Policy, check_policy_folder, load_policy, policy_folder};
 use crate::experiment::run::{
     Progress, RunResult, check_trace_episode, run_into, write_evaluation,
 };
+use crate::store::layout::{CONFIG, EVAL_DIR, default_run_dir};
+use crate::store::policy::{Policy, check_policy_folder, load_policy, policy_folder};
 use std::path::PathBuf;
 
 /// The source that configuration errors name for the values a caller set itself (the

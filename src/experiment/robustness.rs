@@ -30,7 +30,7 @@
 //! `<condition>/<method>/` for fuzzy and the constant; each holds the evaluation's resolved
 //! `config.toml` (the condition shows there), its `episodes.csv`, a `policy.txt` naming the
 //! policy file and its SHA-256 (learners), and last `DONE`, the folder's manifest
-//! ([`crate::experiment::manifest`], the evaluated policy's SHA-256 in it). An evaluation of
+//! ([`crate::store::manifest`], the evaluated policy's SHA-256 in it). An evaluation of
 //! the run's policy under that `config.toml` repeats a learner's evaluation with its steps. A folder whose
 //! manifest holds, with the same configuration and the same policy, is skipped, so an interrupted
 //! `pegrl robustness` resumes. The table, the verdicts and the figure are
@@ -39,17 +39,17 @@
 use crate::config::kind::ExperimentKind;
 use crate::config::{EVAL_EPISODES, EVAL_SEED, ExperimentConfig, MAX_EPISODES, eval_config};
 use crate::error::{Error, Result};
-use crate::experiment::claim::claim_beside;
-use crate::experiment::layout::scan::{damaged, finished_runs};
-use crate::experiment::layout::{
-    CONFIG, EPISODES, FolderKind, POLICY_SOURCE, ROBUSTNESS_DIR, SWEEP_CSV, SWEEP_DIR, seed_folder,
-};
-use crate::experiment::manifest::{self, Trust};
-use crate::experiment::policy::{Policy, load_policy, policy_path};
-use crate::experiment::record::{EpisodeRecord, read_episodes, write_episodes};
 use crate::experiment::run::{evaluate as evaluate_policy, run};
 use crate::experiment::sweep;
 use crate::io::write_atomic;
+use crate::store::claim::claim_beside;
+use crate::store::layout::{
+    CONFIG, EPISODES, FolderKind, POLICY_SOURCE, ROBUSTNESS_DIR, SWEEP_CSV, SWEEP_DIR, seed_folder,
+};
+use crate::store::manifest::{self, Trust};
+use crate::store::policy::{Policy, load_policy, policy_path};
+use crate::store::record::{EpisodeRecord, read_episodes, write_episodes};
+use crate::store::scan::{damaged, finished_runs};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -666,7 +666,7 @@ pub fn robustness(opts: &RobustnessOptions, progress: &(dyn Fn() + Sync)) -> Res
     // Files of others in a folder to redo stop the pass before any evaluation runs, not
     // half-way through it.
     for w in work.iter().filter(|w| !finished(w)) {
-        crate::experiment::claim::refuse_foreign(&dir_of(w), FolderKind::Evaluation)?;
+        crate::store::claim::refuse_foreign(&dir_of(w), FolderKind::Evaluation)?;
     }
     let unique: Vec<Option<Vec<EpisodeRecord>>> = work
         .par_iter()

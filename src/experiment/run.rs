@@ -14,19 +14,19 @@ use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::{DepthBins, FuzzyAgent};
 use crate::env::{Agent, Outcome, Step};
 use crate::error::{Error, Result};
-use crate::experiment::claim::{self, claim_evaluation_beside};
-use crate::experiment::layout::{
-    CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
-};
-use crate::experiment::manifest;
 use crate::experiment::plot;
-use crate::experiment::policy::{Policy, check_policy, policy_sha256};
-use crate::experiment::record::{
-    EpisodeRecord, StepRecord, TraceRecord, write_episodes, write_steps, write_trace,
-};
 use crate::fuzzy::controller::FuzzyStiffness;
 use crate::io::{create_dir_all, write_atomic};
 use crate::seeding::{self, Stream};
+use crate::store::claim::{self, claim_evaluation_beside};
+use crate::store::layout::{
+    CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
+};
+use crate::store::manifest;
+use crate::store::policy::{Policy, check_policy, policy_sha256};
+use crate::store::record::{
+    EpisodeRecord, StepRecord, TraceRecord, write_episodes, write_steps, write_trace,
+};
 use std::path::Path;
 
 // Where these were first defined; the Python binding still names them here.
@@ -368,7 +368,7 @@ pub fn write_evaluation(
 /// `cfg`, into `dir/eval/`, replacing the evaluation there: what a reproduction writes for
 /// every learning run, before the run's `DONE`.
 pub fn write_default_evaluation(dir: &Path, cfg: &ExperimentConfig, policy: &Policy) -> Result<()> {
-    let eval_dir = dir.join(crate::experiment::layout::EVAL_DIR);
+    let eval_dir = dir.join(crate::store::layout::EVAL_DIR);
     write_evaluation(&eval_dir, &eval_config(cfg), policy, &mut |_, _| {}, true)?;
     Ok(())
 }

@@ -24,19 +24,19 @@ use crate::config::{
 };
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::claim::claim_beside;
-use crate::experiment::layout::{
-    CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
-    SWEEP_PARTIAL_DEPENDS,
-};
-use crate::experiment::manifest::{self, Depends, Trust};
 use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
-use crate::experiment::record::{
-    EpisodeRecord, csv_bytes, parse_csv as parse_rows_of, read_csv as read_rows_of, require_finite,
-};
 use crate::experiment::reproduce::shard::Shard;
 use crate::experiment::run::run;
 use crate::io::write_atomic;
+use crate::store::claim::claim_beside;
+use crate::store::layout::{
+    CONFIG, DONE, FolderKind, HELD_OUT_CSV, SWEEP_CSV, SWEEP_FIGURE, SWEEP_OUT_DIR, SWEEP_PARTIAL,
+    SWEEP_PARTIAL_DEPENDS,
+};
+use crate::store::manifest::{self, Depends, Trust};
+use crate::store::record::{
+    EpisodeRecord, csv_bytes, parse_csv as parse_rows_of, read_csv as read_rows_of, require_finite,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -831,7 +831,7 @@ pub struct SweepRun {
 /// `sweep.partial.csv` as it finishes, then `sweep.csv`, the heat map, the held-out scores
 /// and the `DONE` manifest. What `dir` holds first:
 /// - files pegrl does not write in a sweep folder: refused, named
-///   ([`crate::experiment::claim::claim_beside`]);
+///   ([`crate::store::claim::claim_beside`]);
 /// - an interrupted sweep of the same configuration: resumed, running only the constants
 ///   it did not finish (the same bytes as a sweep run at once);
 /// - this finished sweep: kept, nothing run, unless `replace`;
@@ -890,18 +890,18 @@ pub fn run_sweep(
 /// staging folders and temporary files killed commands left beside and in it are removed
 /// (as every claim removes them); `None` when `dir` does not exist yet (a claim makes it).
 fn in_place_lock(dir: &Path) -> Result<Option<crate::io::FolderLock>> {
-    crate::experiment::claim::remove_stale_beside(dir);
+    crate::store::claim::remove_stale_beside(dir);
     if !dir.is_dir() {
         return Ok(None);
     }
-    crate::experiment::claim::lock(dir).map(Some)
+    crate::store::claim::lock(dir).map(Some)
 }
 
 /// Refuse `dir` when it holds anything pegrl does not write in a sweep folder
-/// ([`crate::experiment::claim::refuse_foreign`]), without removing pegrl's own files (an
+/// ([`crate::store::claim::refuse_foreign`]), without removing pegrl's own files (an
 /// interrupted sweep's rows are resumed from).
 fn refuse_foreign(dir: &Path) -> Result<()> {
-    crate::experiment::claim::refuse_foreign(dir, FolderKind::Sweep)
+    crate::store::claim::refuse_foreign(dir, FolderKind::Sweep)
 }
 
 /// The rows of the constants `cells` of the sweep of `cfg` in `dir`, in that order: `done`
@@ -980,7 +980,7 @@ pub fn part_cells(grid: &[f64], shard: Shard) -> Vec<[f64; 3]> {
 
 /// The folder of `shard`'s part of the sweep inside the reproduction folder `out`.
 pub fn part_dir(out: &Path, shard: Shard) -> PathBuf {
-    crate::experiment::layout::sweep_part_dir(out, shard.index, shard.count)
+    crate::store::layout::sweep_part_dir(out, shard.index, shard.count)
 }
 
 /// The rows of the part of the sweep in `dir` if it is finished with its manifest intact

@@ -13,16 +13,15 @@
 use crate::config::kind::ExperimentKind;
 use crate::error::Result;
 use crate::experiment::calibration;
-use crate::experiment::layout::{
-    CALIBRATION_CSV, FIG11_STEM, FIGURES_DIR, RunFolder, STEPS, read_runs,
-};
 use crate::experiment::plot::{self, EpisodeBands, Quantity};
-use crate::experiment::record::{EpisodeRecord, read_steps};
 use crate::io::{create_dir_all, remove_stale_temporaries};
 use crate::report::stats::{TABLE_CONFIDENCE, TABLE_RESAMPLES, bootstrap_mean_band, bootstrap_rng};
 use crate::report::table3::{Baseline, RunSummary, Table3};
 use crate::sim::calibrate::{CalibrationConfig, run_calibration};
 use crate::sim::sensor::SensorConfig;
+use crate::store::layout::{CALIBRATION_CSV, FIG11_STEM, FIGURES_DIR, STEPS};
+use crate::store::record::{EpisodeRecord, read_steps};
+use crate::store::scan::{RunFolder, read_runs};
 use rand::Rng;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

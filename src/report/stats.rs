@@ -7,8 +7,8 @@
 //! gives NaN as well, so a broken value is never silently sorted away.
 
 use crate::error::{Error, Result};
-use crate::experiment::record::EpisodeRecord;
 use crate::seeding::{self, Stream};
+use crate::store::record::EpisodeRecord;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 

@@ -2,10 +2,10 @@
 
 use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::layout::read_runs;
 use crate::experiment::reproduce::state::inspect_own;
 use crate::report::check::reuse::CheckPlan;
 use crate::report::check::{CheckLine, check as check_bounds};
+use crate::store::scan::read_runs;
 use std::collections::BTreeMap;
 
 /// What [`check`] found.

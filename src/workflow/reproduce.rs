@@ -2,7 +2,6 @@
 
 use crate::config::EVAL_EPISODES;
 use crate::error::{Error, Result};
-use crate::experiment::layout::SWEEP_DIR;
 use crate::experiment::reproduce::state::{SweepState, inspect, inspect_own};
 use crate::experiment::reproduce::{self, ReproduceOptions, ReproduceSummary};
 use crate::experiment::robustness::{self as evaluations, RobustnessOptions, RobustnessRun};
@@ -10,6 +9,7 @@ use crate::experiment::sweep;
 use crate::report::aggregate::{Aggregate, aggregate};
 use crate::report::robustness::{self as table, RobustnessFiles};
 use crate::report::table3::{Table3, table3};
+use crate::store::layout::SWEEP_DIR;
 use std::path::Path;
 use std::time::{Duration, Instant};
 

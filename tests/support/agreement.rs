@@ -6,8 +6,9 @@
 use pegrl::config::kind::ExperimentKind;
 use pegrl::config::{ExperimentConfig, overlay};
 use pegrl::env::peg::ContactSampling;
-use pegrl::experiment::record::EpisodeRecord;
-use pegrl::experiment::{self, Policy};
+use pegrl::experiment;
+use pegrl::store::Policy;
+use pegrl::store::record::EpisodeRecord;
 use rayon::prelude::*;
 
 /// One controller: Table 1's constant, a constant stiffness, the fuzzy controller, or a saved

@@ -6,8 +6,8 @@ use crate::cli::output::say;
 use crate::cli::paths;
 use pegrl::config::kind::ExperimentKind;
 use pegrl::error::Result;
-use pegrl::experiment::layout::REPRODUCE_DIR;
 use pegrl::report::check::reuse::{CheckOptions, Reuse};
+use pegrl::store::layout::REPRODUCE_DIR;
 use std::process::ExitCode;
 
 pub(crate) fn run(args: CheckArgs) -> Result<ExitCode> {

@@ -4,8 +4,8 @@ use crate::cli::args::FolderArg;
 use crate::cli::output::{say, say_raw, tell};
 use crate::cli::paths;
 use pegrl::error::{Error, Result};
-use pegrl::experiment::layout::TABLE3_MD;
 use pegrl::report::table3::{Table3, robustness_pointer};
+use pegrl::store::layout::TABLE3_MD;
 use std::io::IsTerminal as _;
 use std::path::Path;
 

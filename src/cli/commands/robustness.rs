@@ -6,7 +6,7 @@ use crate::cli::output::say;
 use crate::cli::paths;
 use crate::cli::progress::Stages;
 use pegrl::error::Result;
-use pegrl::experiment::layout::ROBUSTNESS_DIR;
+use pegrl::store::layout::ROBUSTNESS_DIR;
 
 pub(crate) fn run(args: RobustnessArgs) -> Result<()> {
     paths::existing_folder(&args.folder.dir, paths::REPRODUCTION)?;

@@ -5,8 +5,8 @@ use crate::cli::output::{results_written, say};
 use crate::cli::paths;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
-use pegrl::experiment::layout::{TRACE, TRACE_FIGURE};
 use pegrl::experiment::options::RunOptions;
+use pegrl::store::layout::{TRACE, TRACE_FIGURE};
 
 pub(crate) fn run(args: RunArgs) -> Result<()> {
     paths::output(args.output.out.as_deref())?;

@@ -45,7 +45,7 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
     let best = sweep::best(rows).ok_or_else(empty)?;
     let uniform = sweep::best_uniform(rows).ok_or_else(empty)?;
     let [held_best, held_uniform] =
-        sweep::read_held_out(&out.join(pegrl::experiment::layout::HELD_OUT_CSV), rows)?;
+        sweep::read_held_out(&out.join(pegrl::store::layout::HELD_OUT_CSV), rows)?;
     let done = match (run.already_finished, run.resumed) {
         (true, _) => "already finished there, nothing run".to_string(),
         (false, 0) => format!("in {:.1} s", started.elapsed().as_secs_f64()),

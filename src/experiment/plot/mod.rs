@@ -22,8 +22,8 @@ pub use heat::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
 
 use crate::error::Result;
 use crate::experiment::plot::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
-use crate::experiment::policy::ScheduleBin;
-use crate::experiment::record::{EpisodeRecord, StepRecord, TraceRecord};
+use crate::store::policy::ScheduleBin;
+use crate::store::record::{EpisodeRecord, StepRecord, TraceRecord};
 use plotters::style::full_palette::{BLUE_700, GREEN_700, GREY_500, ORANGE_800};
 use plotters::style::{BLACK, RED};
 use std::path::Path;

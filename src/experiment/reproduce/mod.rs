@@ -33,12 +33,13 @@ pub use shard::Shard;
 
 use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};
-use crate::experiment::layout::{CONFIG, DONE, EVAL_DIR, FolderKind, SWEEP_DIR, run_dir};
-use crate::experiment::policy::{load_policy, policy_path};
 use crate::experiment::reproduce::plan::refuse_other_depends;
 use crate::experiment::reproduce::state::{EvalState, JobReport, JobState, inspect};
 use crate::experiment::run::{run, write_default_evaluation, write_run_and_evaluation};
-use crate::experiment::{claim, sweep};
+use crate::experiment::sweep;
+use crate::store::claim;
+use crate::store::layout::{CONFIG, DONE, EVAL_DIR, FolderKind, SWEEP_DIR, run_dir};
+use crate::store::policy::{load_policy, policy_path};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -203,7 +204,7 @@ fn refuse_a_finished_folder(out: &Path) -> Result<()> {
     if !out.join(DONE).is_file() {
         return Ok(());
     }
-    let what = match crate::experiment::manifest::manifest(out) {
+    let what = match crate::store::manifest::manifest(out) {
         Some(m) => format!("a finished {} folder", m.kind.what()),
         None => "a finished folder (DONE)".to_string(),
     };

@@ -11,12 +11,12 @@
 
 use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};
-use crate::experiment::layout::scan::{SeedFolder, evaluation_of, seed_folders};
-use crate::experiment::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_CSV, SWEEP_DIR, run_dir};
-use crate::experiment::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
 use crate::experiment::reproduce::plan::{Job, Reproduction, config_hash};
 use crate::experiment::reproduce::shard::Shard;
 use crate::experiment::sweep::{self, SweepRow};
+use crate::store::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_CSV, SWEEP_DIR, run_dir};
+use crate::store::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
+use crate::store::scan::{SeedFolder, evaluation_of, seed_folders};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};

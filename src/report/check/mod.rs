@@ -190,7 +190,7 @@ fn policy_reward(
 /// - `policy_success`: mean over seeds of the success rate of the saved policy run greedily
 ///   by a reproduction ([`crate::config::eval_config`]: [`EVAL_EPISODES`]
 ///   episodes, the evaluation seed; what an evaluation of the run gives by default),
-///   missing when a run has no such evaluation ([`crate::experiment::layout::evaluation_of`]);
+///   missing when a run has no such evaluation ([`crate::store::scan::evaluation_of`]);
 /// - `policy_reward`: mean over seeds of the mean reward of the same evaluation;
 /// - `policy_reward_minus_best_constant` (sarsa, ddpg): `policy_reward` minus the mean
 ///   reward of the best constant of the sweep on the same starts (SARSA: the best single

@@ -5,13 +5,13 @@
 use crate::config::overlay;
 use crate::config::{EVAL_EPISODES, ExperimentConfig};
 use crate::error::Result;
-use crate::experiment::layout::{CHECK_DIR, CONFIG, REPRODUCE_DIR, ROBUSTNESS_DIR, SWEEP_DIR};
-use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::reproduce::state::inspect;
 use crate::experiment::reproduce::{ReproduceOptions, Reproduction};
 use crate::experiment::robustness::{self, CONDITIONS};
 use crate::experiment::sweep;
 use crate::report::check::Expectations;
+use crate::store::layout::{CHECK_DIR, CONFIG, REPRODUCE_DIR, ROBUSTNESS_DIR, SWEEP_DIR};
+use crate::store::manifest::{Trust, trust};
 use std::path::{Path, PathBuf};
 
 /// What `pegrl check` is asked for.

@@ -27,14 +27,14 @@ pub use claims::{
 pub use figure::write_figure;
 
 use crate::error::{Error, Result};
-use crate::experiment::layout::{
-    DONE, FolderKind, ROBUSTNESS_CSV, ROBUSTNESS_DIR, ROBUSTNESS_FIGURE, ROBUSTNESS_MD,
-};
-use crate::experiment::manifest::{self, Trust};
-use crate::experiment::record::{EpisodeRecord, csv_bytes, parse_csv as parse_rows};
 use crate::experiment::robustness::{CONDITIONS, Condition, Evaluation, Method, RobustnessRun};
 use crate::io::write_atomic;
 use crate::report::stats::{TABLE_CONFIDENCE, TABLE_RESAMPLES, bootstrap_ci, bootstrap_rng, mean};
+use crate::store::layout::{
+    DONE, FolderKind, ROBUSTNESS_CSV, ROBUSTNESS_DIR, ROBUSTNESS_FIGURE, ROBUSTNESS_MD,
+};
+use crate::store::manifest::{self, Trust};
+use crate::store::record::{EpisodeRecord, csv_bytes, parse_csv as parse_rows};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -215,7 +215,7 @@ fn check_row(path: &Path, n: usize, row: &RobustnessRow) -> Result<()> {
         ("reward_ci_lo", row.reward_ci_lo),
         ("reward_ci_hi", row.reward_ci_hi),
     ];
-    crate::experiment::record::require_finite(path, n, &values)?;
+    crate::store::record::require_finite(path, n, &values)?;
     let refused = |message: String| Err(Error::format(path, format!("row {n}: {message}")));
     if row.seeds == 0 || row.episodes < row.seeds {
         return refused(format!(

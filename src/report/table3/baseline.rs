@@ -5,10 +5,11 @@
 use crate::config::ExperimentConfig;
 use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
-use crate::experiment::layout::scan::damaged;
-use crate::experiment::layout::{CONFIG, HELD_OUT_CSV, RunFolder, SWEEP_CSV, SWEEP_DIR};
-use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::sweep::{self, SweepRow};
+use crate::store::layout::{CONFIG, HELD_OUT_CSV, SWEEP_CSV, SWEEP_DIR};
+use crate::store::manifest::{Trust, trust};
+use crate::store::scan::RunFolder;
+use crate::store::scan::damaged;
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -1,15 +1,15 @@
 //! Table 3 as files: `table3.csv`, written by the one CSV writer of records
-//! ([`crate::experiment::record::csv_bytes`]), and `table3.md`.
+//! ([`crate::store::record::csv_bytes`]), and `table3.md`.
 
 use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::layout::{TABLE3_CSV, TABLE3_MD};
-use crate::experiment::record::csv_bytes;
 use crate::experiment::sweep::SweepRow;
 use crate::io::write_atomic;
 use crate::report::table3::Table3;
 use crate::report::table3::paper::PaperRow;
 use crate::report::table3::summary::{Estimate, OurRow};
+use crate::store::layout::{TABLE3_CSV, TABLE3_MD};
+use crate::store::record::csv_bytes;
 use std::path::{Path, PathBuf};
 
 /// A CSV number: shortest round-trip form, empty for NaN or none.

@@ -1,7 +1,7 @@
 //! Table 3, read from run folders.
 //!
 //! A reproduction folder holds one run folder per experiment and seed,
-//! `DIR/<experiment>/seed-<k>/`, which [`crate::experiment::layout::scan`] finds, whichever
+//! `DIR/<experiment>/seed-<k>/`, which [`crate::store::scan`] finds, whichever
 //! process or shard wrote it, so merging the folders of several shards needs no step of its
 //! own. Each run is condensed into a [`RunSummary`] ([`summary`]); [`Table3`] aggregates
 //! the runs per experiment (means with 95 % percentile bootstrap intervals, medians and IQR
@@ -22,8 +22,9 @@ pub use summary::{Estimate, OurRow, RunSummary, collect};
 
 use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
-use crate::experiment::layout::{DONE, ROBUSTNESS_DIR, ROBUSTNESS_MD, read_runs};
 use crate::report::stats::ConvergenceRule;
+use crate::store::layout::{DONE, ROBUSTNESS_DIR, ROBUSTNESS_MD};
+use crate::store::scan::read_runs;
 use std::collections::BTreeMap;
 use std::path::Path;
 

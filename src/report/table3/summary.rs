@@ -8,12 +8,12 @@
 
 use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::layout::{RunFolder, read_runs};
-use crate::experiment::record::EpisodeRecord;
 use crate::report::stats::{
     ConvergenceRule, TABLE_CONFIDENCE, TABLE_RESAMPLES, bootstrap_ci, bootstrap_rng, mean, median,
     quantile,
 };
+use crate::store::record::EpisodeRecord;
+use crate::store::scan::{RunFolder, read_runs};
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -12,13 +12,11 @@
 //! manifest cannot be told from the empty `DONE` of a pegrl before manifests (or of a
 //! `pegrl.RunRecorder` before it wrote them), and trusting one anywhere would let an
 //! emptied `DONE` switch every check off. Who may write into a folder is
-//! [`crate::experiment::claim`]'s; docs/run-folders.md describes both.
-
-pub use crate::experiment::layout::FolderKind;
+//! [`crate::store::claim`]'s; docs/run-folders.md describes both.
 
 use crate::error::{Error, Result};
-use crate::experiment::layout::DONE;
 use crate::io::{is_transient, write_atomic};
+use crate::store::layout::{DONE, FolderKind};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::Path;
@@ -346,7 +344,7 @@ pub fn trust(dir: &Path) -> Trust {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::layout::{CONFIG, EPISODES, STEPS};
+    use crate::store::layout::{CONFIG, EPISODES, STEPS};
 
     #[test]
     fn a_manifest_round_trips_and_names_a_changed_file() {
@@ -369,7 +367,7 @@ mod tests {
         std::fs::remove_file(dir.path().join(STEPS)).unwrap();
         // Any file or folder it does not list, whatever its name; not pegrl's temporaries.
         std::fs::write(dir.path().join(".pegrl-tmp-4194305-x-steps.csv"), b"half").unwrap();
-        std::fs::create_dir(dir.path().join(crate::experiment::layout::EVAL_DIR)).unwrap();
+        std::fs::create_dir(dir.path().join(crate::store::layout::EVAL_DIR)).unwrap();
         assert_eq!(damage(dir.path()), None);
         std::fs::write(dir.path().join("notes.txt"), b"mine").unwrap();
         std::fs::create_dir(dir.path().join("extra")).unwrap();

@@ -9,12 +9,12 @@
 
 use crate::config::ExperimentConfig;
 use crate::error::{Error, Remedy, Result};
-use crate::experiment::layout::{ACTOR_FILE, CONFIG, DONE, EVAL_DIR, FolderKind, QTABLE_FILE};
-use crate::experiment::manifest::{self, Done};
 use crate::io::{
     FolderLock, REPLACED_PREFIX, create_dir_all, is_transient, lock_holder,
     remove_stale_temporaries, staging_dir, swap_in,
 };
+use crate::store::layout::{ACTOR_FILE, CONFIG, DONE, EVAL_DIR, FolderKind, QTABLE_FILE};
+use crate::store::manifest::{self, Done};
 use std::path::{Path, PathBuf};
 
 /// Make `dir` ready for a `kind` folder, written once. Refused, with the folder untouched:
@@ -477,7 +477,7 @@ fn classify(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::layout::{EPISODES, STEPS};
+    use crate::store::layout::{EPISODES, STEPS};
 
     #[test]
     fn claim_refuses_foreign_files_and_replaces_only_its_own() {

@@ -11,8 +11,8 @@
 use crate::config::ExperimentConfig;
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::layout::{CONFIG, EPISODES};
 use crate::io::write_atomic;
+use crate::store::layout::{CONFIG, EPISODES};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -8,9 +8,9 @@ use crate::config::envs::{continuous_env, discrete_values};
 use crate::config::kind::ExperimentKind;
 use crate::env::Environment;
 use crate::error::{Error, Result};
-use crate::experiment::layout::{ACTOR_FILE, EPISODES, QTABLE_FILE, STEPS};
-use crate::experiment::manifest::{self, Trust, sha256_hex};
 use crate::io::write_atomic;
+use crate::store::layout::{ACTOR_FILE, EPISODES, QTABLE_FILE, STEPS};
+use crate::store::manifest::{self, Trust, sha256_hex};
 use std::path::{Path, PathBuf};
 
 /// A learned policy, ready to save.

@@ -7,9 +7,9 @@
 use crate::config::kind::ExperimentKind;
 use crate::config::{EVAL_EPISODES, ExperimentConfig, eval_config};
 use crate::error::{Error, Result};
-use crate::experiment::layout::{CONFIG, EPISODES, EVAL_DIR, METHOD_FILE, seed_of_folder};
-use crate::experiment::manifest::{Trust, trust};
-use crate::experiment::record::{EpisodeRecord, read_episodes};
+use crate::store::layout::{CONFIG, EPISODES, EVAL_DIR, METHOD_FILE, seed_of_folder};
+use crate::store::manifest::{Trust, trust};
+use crate::store::record::{EpisodeRecord, read_episodes};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

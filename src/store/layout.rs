@@ -3,12 +3,8 @@
 //! name or builds a `seed-<k>` path. docs/run-folders.md describes the layout.
 //!
 //! This module imports nothing of the crate but the experiments' names. Reading the folders
-//! it names is [`scan`]'s: the one walk over finished run folders, with the one rule of
-//! which of them are trusted.
-
-pub mod scan;
-
-pub use scan::{RunFolder, evaluation_of, finished_runs, read_runs};
+//! it names is [`crate::store::scan`]'s: the one walk over finished run folders, with the one
+//! rule of which of them are trusted.
 
 use crate::config::kind::ExperimentKind;
 use serde::{Deserialize, Serialize};
@@ -26,7 +22,7 @@ pub const TRACE: &str = "trace.csv";
 pub const TRACE_FIGURE: &str = "trace";
 /// Stem of the paper-style figure of a run or evaluation (`figure.png`, `figure.svg`).
 pub const FIGURE_STEM: &str = "figure";
-/// Written last, the manifest of the folder ([`crate::experiment::manifest`]): its presence
+/// Written last, the manifest of the folder ([`crate::store::manifest`]): its presence
 /// marks a finished folder.
 pub const DONE: &str = "DONE";
 /// The evaluation of a run's saved policy, itself a run folder inside the run folder.
