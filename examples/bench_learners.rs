@@ -398,7 +398,7 @@ fn run_windy(seeds: &str, steps: usize, curve: Option<&Path>, figure: Option<&Pa
 /// range of the seeds, and S&B's ≈ 170 episodes at 8000 steps.
 fn draw_windy(runs: &[(u64, Vec<usize>)], steps: usize, path: &Path) {
     use plotters::prelude::*;
-    pegrl::experiment::plot::register_fonts().unwrap();
+    pegrl::draw::register_fonts().unwrap();
     let size = (800, 520);
     draw_windy_on(SVGBackend::new(path, size).into_drawing_area(), runs, steps);
     let png = path.with_extension("png");
@@ -411,7 +411,7 @@ fn draw_windy_on<DB: plotters::prelude::DrawingBackend>(
     steps: usize,
 ) {
     use plotters::prelude::*;
-    let font = pegrl::experiment::plot::FONT_FAMILY;
+    let font = pegrl::draw::FONT_FAMILY;
     root.fill(&WHITE).unwrap();
     let max_ep = runs.iter().map(|(_, c)| c[steps - 1]).max().unwrap_or(1) as f64;
     let mut chart = ChartBuilder::on(&root)
@@ -572,7 +572,7 @@ fn report(inputs: &[PathBuf], figure: Option<&Path>, plot: Option<&str>) {
 
 fn draw(curves: &[(&String, &Vec<Row>)], path: &Path) {
     use plotters::prelude::*;
-    pegrl::experiment::plot::register_fonts().unwrap();
+    pegrl::draw::register_fonts().unwrap();
     let size = (900, 560);
     draw_on(SVGBackend::new(path, size).into_drawing_area(), curves);
     let png = path.with_extension("png");
@@ -584,7 +584,7 @@ fn draw_on<DB: plotters::prelude::DrawingBackend>(
     curves: &[(&String, &Vec<Row>)],
 ) {
     use plotters::prelude::*;
-    let font = pegrl::experiment::plot::FONT_FAMILY;
+    let font = pegrl::draw::FONT_FAMILY;
     root.fill(&WHITE).unwrap();
     let max_step = curves.iter().flat_map(|(_, r)| r.iter().map(|r| r.step)).max().unwrap_or(1);
     let mut chart = ChartBuilder::on(&root)

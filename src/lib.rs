@@ -13,6 +13,7 @@
 
 pub mod agents;
 pub mod config;
+pub mod draw;
 pub mod env;
 pub mod error;
 pub mod experiment;

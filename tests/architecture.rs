@@ -16,13 +16,17 @@ type Module = Vec<String>;
 const LAYERS: &[(&str, &[&str])] = &[
     ("sim", &[]),
     ("fuzzy", &[]),
-    ("env", &["sim", "fuzzy"]),
+    ("draw", &[]),
+    ("env", &["sim", "fuzzy", "draw"]),
     ("agents", &["env"]),
     ("config", &["agents", "env", "fuzzy", "sim"]),
     ("store", &["config", "agents", "env", "fuzzy", "sim"]),
-    ("experiment", &["store", "config", "agents", "env", "fuzzy", "sim"]),
-    ("report", &["experiment", "store", "config", "agents", "env", "fuzzy", "sim"]),
-    ("workflow", &["report", "experiment", "store", "config", "agents", "env", "fuzzy", "sim"]),
+    ("experiment", &["store", "config", "agents", "env", "fuzzy", "sim", "draw"]),
+    ("report", &["experiment", "store", "config", "agents", "env", "fuzzy", "sim", "draw"]),
+    (
+        "workflow",
+        &["report", "experiment", "store", "config", "agents", "env", "fuzzy", "sim", "draw"],
+    ),
 ];
 
 /// The shared modules every layer may use, and what each of them may use.

@@ -22,9 +22,9 @@ use crate::config::overlay;
 use crate::config::{
     EVAL_EPISODES, EVAL_SEED, ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED,
 };
+use crate::draw::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::plot::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
 use crate::experiment::reproduce::shard::Shard;
 use crate::experiment::run::run;
 use crate::io::write_atomic;

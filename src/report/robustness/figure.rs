@@ -1,8 +1,8 @@
 //! The robustness figure: success rate and mean reward per level, one panel per factor,
 //! one line per method.
 
+use crate::draw::{FONT_FAMILY, figure_paths, register_fonts};
 use crate::error::{Error, Result};
-use crate::experiment::plot::{FONT_FAMILY, figure_paths, register_fonts};
 use crate::experiment::robustness::{CONDITIONS, Condition, Factor, Method};
 use crate::io::{write_atomic, write_atomic_with};
 use crate::report::robustness::claims::method_label;
@@ -164,7 +164,7 @@ fn draw_panel<DB: DrawingBackend>(
 }
 
 /// Draw the figure to `<stem>.svg` and `<stem>.png`, each atomically, the PNG renamed into
-/// place only after the SVG (as every figure of [`crate::experiment::plot`]).
+/// place only after the SVG (as every figure of [`crate::draw`]).
 pub fn write_figure(rows: &[RobustnessRow], constant: Option<[f64; 3]>, stem: &Path) -> Result<()> {
     register_fonts()?;
     let (png, svg) = figure_paths(stem);

@@ -1,7 +1,7 @@
 //! Heat maps: a grid of coloured cells per panel with a colour scale (the sweep's).
 
+use crate::draw::chart::{CAPTION_HEIGHT, DrawResult, Drawing, text};
 use crate::error::Result;
-use crate::experiment::plot::chart::{CAPTION_HEIGHT, DrawResult, Drawing, text};
 use plotters::chart::ChartBuilder;
 use plotters::coord::Shift;
 use plotters::drawing::DrawingArea;

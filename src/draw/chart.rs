@@ -53,7 +53,7 @@ pub fn figure_paths(out_stem: &Path) -> (PathBuf, PathBuf) {
 }
 
 /// Height of the caption strip below each panel, px.
-pub(super) const CAPTION_HEIGHT: u32 = 36;
+pub(crate) const CAPTION_HEIGHT: u32 = 36;
 
 /// Width of the legend column right of each chart, px.
 const LEGEND_WIDTH: u32 = 230;
@@ -66,20 +66,20 @@ const BAND_ALPHA: f64 = 0.22;
 
 /// A figure described independently of the backend, so the PNG and the SVG are drawn by
 /// the same code.
-pub(super) struct Figure {
-    pub(super) title: String,
-    pub(super) size: (u32, u32),
-    pub(super) panels: Vec<Panel>,
+pub(crate) struct Figure {
+    pub(crate) title: String,
+    pub(crate) size: (u32, u32),
+    pub(crate) panels: Vec<Panel>,
 }
 
 /// One chart of a figure.
-pub(super) struct Panel {
+pub(crate) struct Panel {
     caption: String,
     x_label: String,
     y_label: String,
-    pub(super) bands: Vec<Band>,
-    pub(super) lines: Vec<Line>,
-    pub(super) markers: Vec<Markers>,
+    pub(crate) bands: Vec<Band>,
+    pub(crate) lines: Vec<Line>,
+    pub(crate) markers: Vec<Markers>,
     /// A dashed horizontal reference line: (y, legend label).
     reference: Option<(f64, String)>,
     /// Thin vertical lines at these x, with one legend label (the trace's step boundaries).
@@ -87,15 +87,15 @@ pub(super) struct Panel {
 }
 
 /// A shaded interval: (x, lo, hi) per point.
-pub(super) struct Band {
-    pub(super) label: String,
-    pub(super) color: RGBColor,
-    pub(super) area: Vec<(f64, f64, f64)>,
+pub(crate) struct Band {
+    pub(crate) label: String,
+    pub(crate) color: RGBColor,
+    pub(crate) area: Vec<(f64, f64, f64)>,
 }
 
 /// A polyline, optionally with a dot on each point. An empty label keeps it out of the
 /// legend.
-pub(super) struct Line {
+pub(crate) struct Line {
     label: String,
     color: RGBColor,
     dots: bool,
@@ -104,7 +104,7 @@ pub(super) struct Line {
 }
 
 /// Points without a line.
-pub(super) struct Markers {
+pub(crate) struct Markers {
     label: String,
     color: RGBColor,
     shape: Shape,
@@ -112,37 +112,37 @@ pub(super) struct Markers {
 }
 
 #[derive(Clone, Copy)]
-pub(super) enum Shape {
+pub(crate) enum Shape {
     Dot,
     Cross,
 }
 
-pub(super) type DrawResult<DB> =
+pub(crate) type DrawResult<DB> =
     std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 impl Line {
-    pub(super) fn plain(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+    pub(crate) fn plain(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
         Line { label: label.to_string(), color, dots: false, dashed: false, points }
     }
 
-    pub(super) fn with_dots(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+    pub(crate) fn with_dots(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
         Line { label: label.to_string(), color, dots: true, dashed: false, points }
     }
 
     /// A dashed line in `color`: a reference level of one series among several.
-    pub(super) fn dashed(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+    pub(crate) fn dashed(label: &str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
         Line { label: label.to_string(), color, dots: false, dashed: true, points }
     }
 }
 
 impl Markers {
-    pub(super) fn new(label: &str, color: RGBColor, shape: Shape, points: Vec<(f64, f64)>) -> Self {
+    pub(crate) fn new(label: &str, color: RGBColor, shape: Shape, points: Vec<(f64, f64)>) -> Self {
         Markers { label: label.to_string(), color, shape, points }
     }
 }
 
 impl Panel {
-    pub(super) fn new(caption: &str, x_label: &str, y_label: &str) -> Self {
+    pub(crate) fn new(caption: &str, x_label: &str, y_label: &str) -> Self {
         Panel {
             caption: caption.to_string(),
             x_label: x_label.to_string(),
@@ -156,16 +156,16 @@ impl Panel {
     }
 
     /// Mark every x of `xs` with a thin vertical line, under one legend `label`.
-    pub(super) fn set_verticals(&mut self, xs: Vec<f64>, label: &str) {
+    pub(crate) fn set_verticals(&mut self, xs: Vec<f64>, label: &str) {
         self.verticals = Some((xs, label.to_string()));
     }
 
-    pub(super) fn set_success_depth(&mut self, depth_mm: f64) {
+    pub(crate) fn set_success_depth(&mut self, depth_mm: f64) {
         self.set_reference(depth_mm, &format!("success depth {depth_mm} mm"));
     }
 
     /// A dashed horizontal line at `y` (none if it is not finite), under `label`.
-    pub(super) fn set_reference(&mut self, y: f64, label: &str) {
+    pub(crate) fn set_reference(&mut self, y: f64, label: &str) {
         self.reference = y.is_finite().then(|| (y, label.to_string()));
     }
 
@@ -378,7 +378,7 @@ fn draw_legend<DB: DrawingBackend>(
 }
 
 /// What can be drawn to a PNG and an SVG of one size: the line figures and the heat maps.
-pub(super) trait Drawing {
+pub(crate) trait Drawing {
     fn size(&self) -> (u32, u32);
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>;
 
@@ -457,21 +457,21 @@ fn png_error(png: &Path, error: DrawingAreaErrorKind<BitMapBackendError>) -> Err
     }
 }
 
-pub(super) fn drawing_error<E: std::error::Error + Send + Sync>(
+pub(crate) fn drawing_error<E: std::error::Error + Send + Sync>(
     path: &Path,
     error: DrawingAreaErrorKind<E>,
 ) -> Error {
     Error::Other(format!("{}: cannot draw the figure: {error}", path.display()))
 }
 
-pub(super) fn text(size: u32) -> TextStyle<'static> {
+pub(crate) fn text(size: u32) -> TextStyle<'static> {
     (FONT_FAMILY, size).into_font().color(&BLACK)
 }
 
 /// Tick label for an axis spanning `span`. plotters puts at most [`TICKS`] ticks at steps
 /// of 1, 2 or 5 × 10ⁿ, so a step is at least span / TICKS and needs no more decimals than
 /// that bound; trailing zeros are then dropped (30, 2.5, 0.001).
-pub(super) fn tick(value: f64, span: f64) -> String {
+pub(crate) fn tick(value: f64, span: f64) -> String {
     let finest = span.abs() / TICKS as f64;
     let decimals = if finest > 0.0 && finest.is_finite() {
         (-finest.log10().floor()).clamp(0.0, 12.0)
@@ -486,7 +486,7 @@ pub(super) fn tick(value: f64, span: f64) -> String {
 
 /// [min, max] of `values` widened by `fraction` of the span on each side; a single value
 /// gets ±1 (or ±5 % of its size if larger), no values give [0, 1].
-pub(super) fn padded(values: &[f64], fraction: f64) -> (f64, f64) {
+pub(crate) fn padded(values: &[f64], fraction: f64) -> (f64, f64) {
     let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if !(lo.is_finite() && hi.is_finite()) {

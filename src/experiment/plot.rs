@@ -2,26 +2,11 @@
 //! mean across seeds with a bootstrap band, the force and depth trajectory of one episode,
 //! the inner cycles of a traced episode, and the gravity-compensation check (Fig. 11).
 //!
-//! Every figure is written twice, `<stem>.png` and `<stem>.svg`: the suffix is appended to
-//! the whole file name of `out_stem`, so a stem such as `figs/fig9.sarsa` keeps its dot.
-//! The folder must exist (see [`crate::io::create_dir_all`]). Both files are drawn to
-//! temporary siblings ([`crate::io::TEMP_PREFIX`]) and renamed into place, the SVG first and
-//! the PNG only after it, so a failure while drawing or writing leaves neither a partial
-//! file, nor a temporary one, nor a lone new file (a previous pair, if any, stays).
-//!
-//! Text is rendered with the DejaVu Sans font embedded in the binary (crate `dejavu`),
-//! registered with plotters as the `sans-serif` family, so figures render the same on a
-//! machine without any system fonts. In the SVG the text stays text, with
-//! `font-family="sans-serif"`.
+//! Each is a [`crate::draw`] figure built from the records: how it is written (a PNG and an
+//! SVG, atomically, in the embedded font) is that layer's.
 
-mod chart;
-mod heat;
-
-pub use chart::{FONT_FAMILY, figure_paths, register_fonts};
-pub use heat::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
-
+use crate::draw::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
 use crate::error::Result;
-use crate::experiment::plot::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
 use crate::store::policy::ScheduleBin;
 use crate::store::record::{EpisodeRecord, StepRecord, TraceRecord};
 use plotters::style::full_palette::{BLUE_700, GREEN_700, GREY_500, ORANGE_800};
@@ -397,8 +382,9 @@ pub fn calibration_figure(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::draw::chart::{padded, tick};
+    use crate::draw::{FONT_FAMILY, figure_paths, register_fonts};
     use crate::env::Outcome;
-    use crate::experiment::plot::chart::{padded, tick};
     use plotters::style::IntoFont;
 
     fn episodes(n: usize, shift: f64) -> Vec<EpisodeRecord> {
@@ -641,8 +627,8 @@ mod tests {
     /// written is the whole PNG, encoded in memory, never one whose last flush failed unseen.
     #[test]
     fn a_png_is_written_whole_or_refused_naming_the_file_and_the_os_error() {
+        use crate::draw::chart::{Drawing, Figure};
         use crate::error::Error;
-        use crate::experiment::plot::chart::{Drawing, Figure};
         let dir = tempfile::tempdir().unwrap();
         register_fonts().unwrap();
         let mut panel = Panel::new("(a) a caption", "Episode", "Value");
