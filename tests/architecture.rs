@@ -297,6 +297,9 @@ fn child_reexports(module: &Module, code: &str, modules: &BTreeMap<Module, PathB
 struct Findings {
     upward: Vec<String>,
     cycles: Vec<Vec<String>>,
+    /// The rooms of a folder (its files and sub-folders) that import one another both ways,
+    /// each group named by its rooms.
+    folder_cycles: Vec<Vec<String>>,
     globs: Vec<String>,
 }
 
@@ -381,7 +384,40 @@ fn analyse(src: &Path) -> Findings {
         }
     }
     findings.cycles = cycles(&edges);
+    findings.folder_cycles = folder_cycles(&edges);
     findings
+}
+
+/// The circles between the rooms of each folder: every module below a folder counts as the
+/// room (file or sub-folder) of that folder it lies in, and the folder's own `mod.rs` as a
+/// room of its own, so that inside every folder the arrows run one way only, as between
+/// layers.
+fn folder_cycles(edges: &BTreeMap<Module, BTreeSet<Module>>) -> Vec<Vec<String>> {
+    let folders: BTreeSet<Module> =
+        edges.keys().flat_map(|m| (0..m.len()).map(|k| m[..k].to_vec())).collect();
+    let mut out = Vec::new();
+    for folder in &folders {
+        let room = |m: &Module| -> Option<Module> {
+            if m == folder {
+                Some(folder.iter().cloned().chain(["(mod)".to_string()]).collect())
+            } else if m.len() > folder.len() && m.starts_with(folder) {
+                Some(m[..=folder.len()].to_vec())
+            } else {
+                None
+            }
+        };
+        let mut rooms: BTreeMap<Module, BTreeSet<Module>> = BTreeMap::new();
+        for (from, targets) in edges {
+            let Some(a) = room(from) else { continue };
+            let out = rooms.entry(a.clone()).or_default();
+            out.extend(targets.iter().filter_map(&room).filter(|b| *b != a));
+        }
+        for target in rooms.values().flatten().cloned().collect::<Vec<_>>() {
+            rooms.entry(target).or_default();
+        }
+        out.extend(cycles(&rooms));
+    }
+    out
 }
 
 /// The strongly connected components of more than one module (Tarjan).
@@ -450,6 +486,11 @@ fn no_module_imports_a_layer_above_it_and_none_import_each_other_in_a_circle() {
     let f = analyse(&src);
     assert!(f.upward.is_empty(), "imports against the layer rule:\n{}", f.upward.join("\n"));
     assert!(f.cycles.is_empty(), "modules importing each other in a circle: {:?}", f.cycles);
+    assert!(
+        f.folder_cycles.is_empty(),
+        "rooms of a folder importing each other both ways: {:?}",
+        f.folder_cycles
+    );
     assert!(f.globs.is_empty(), "glob re-exports:\n{}", f.globs.join("\n"));
 }
 
@@ -475,7 +516,16 @@ fn the_analysis_finds_upward_imports_inline_paths_circles_and_globs_only() {
     write("sim/b.rs", "use crate::sim::{a::A, self};\npub struct B;\n");
     write(
         "experiment/mod.rs",
-        "pub mod run;\npub mod kind;\npub use kind::Kind;\npub use run::*;\n",
+        "pub mod run;\npub mod kind;\npub mod reproduce;\npub mod sweep;\npub use kind::Kind;\n\
+         pub use run::*;\n",
+    );
+    // Two rooms of experiment/ that import each other, through a file of one of them, with
+    // no circle of modules.
+    write("experiment/reproduce/mod.rs", "pub mod shard;\nuse crate::experiment::sweep::S;\n");
+    write("experiment/reproduce/shard.rs", "pub struct Shard;\n");
+    write(
+        "experiment/sweep.rs",
+        "use crate::experiment::reproduce::shard::Shard;\npub struct S;\n",
     );
     write("experiment/kind.rs", "pub struct Kind;\n");
     write("experiment/run.rs", "use crate::experiment::Kind;\n/* crate::report::q */\n");
@@ -484,6 +534,11 @@ fn the_analysis_finds_upward_imports_inline_paths_circles_and_globs_only() {
     assert_eq!(f.upward.len(), 1, "{:#?}", f.upward);
     assert!(f.upward[0].contains("sim/mod.rs:6") && f.upward[0].contains("crate::report::z"));
     assert_eq!(f.cycles, vec![vec!["sim::a".to_string(), "sim::b".to_string()]]);
+    let rooms = |a: &str, b: &str| vec![a.to_string(), b.to_string()];
+    assert_eq!(
+        f.folder_cycles,
+        vec![rooms("experiment::reproduce", "experiment::sweep"), rooms("sim::a", "sim::b")]
+    );
     assert_eq!(f.globs.len(), 1, "{:?}", f.globs);
     assert!(f.globs[0].contains("experiment::run::*"), "{:?}", f.globs);
 }

@@ -25,8 +25,8 @@ use crate::config::{
 use crate::draw::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
 use crate::env::Outcome;
 use crate::error::{Error, Result};
-use crate::experiment::reproduce::shard::Shard;
 use crate::experiment::run::run;
+use crate::experiment::shard::Shard;
 use crate::io::write_atomic;
 use crate::store::claim::claim_beside;
 use crate::store::layout::{

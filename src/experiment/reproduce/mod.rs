@@ -23,13 +23,11 @@
 //! `reproduction.toml` is finished, and never trains.
 
 pub mod plan;
-pub mod shard;
 pub mod state;
 
 pub use plan::{
     Job, MAX_SEEDS, ReproduceOptions, Reproduction, all_jobs, config_hash, jobs, sweep_config,
 };
-pub use shard::Shard;
 
 use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};

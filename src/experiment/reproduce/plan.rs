@@ -5,7 +5,7 @@ use crate::config::kind::ExperimentKind;
 use crate::config::overlay;
 use crate::config::{ExperimentConfig, SELECTION_EPISODES, SELECTION_SEED};
 use crate::error::{Error, Remedy, Result};
-use crate::experiment::reproduce::shard::Shard;
+use crate::experiment::shard::Shard;
 use crate::experiment::sweep;
 use crate::store::layout::{RECORD_FILE, SWEEP_DIR};
 use crate::store::manifest::{Depends, sha256_hex};

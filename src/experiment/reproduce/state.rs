@@ -12,7 +12,7 @@
 use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};
 use crate::experiment::reproduce::plan::{Job, Reproduction, config_hash};
-use crate::experiment::reproduce::shard::Shard;
+use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, SweepRow};
 use crate::store::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_CSV, SWEEP_DIR, run_dir};
 use crate::store::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
