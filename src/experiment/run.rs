@@ -52,14 +52,6 @@ impl RunResult {
     pub fn successes(&self) -> usize {
         self.episodes.iter().filter(|e| e.success).count()
     }
-
-    /// The median of the adjustment steps per episode (the upper one of an even count);
-    /// 0 for no episode.
-    pub fn median_steps(&self) -> usize {
-        let mut steps: Vec<usize> = self.episodes.iter().map(|e| e.steps).collect();
-        steps.sort_unstable();
-        steps.get(steps.len() / 2).copied().unwrap_or(0)
-    }
 }
 
 /// Progress of a run: called after each episode with (episodes done, successes so far).
@@ -515,7 +507,7 @@ mod tests {
     }
 
     #[test]
-    fn the_median_of_the_steps_is_the_upper_one() {
+    fn the_successes_are_the_episodes_that_succeeded() {
         let result = |steps: &[usize]| RunResult {
             episodes: steps
                 .iter()
@@ -534,8 +526,7 @@ mod tests {
             policy: None,
             trace: Vec::new(),
         };
-        assert_eq!(result(&[9, 1, 4, 7]).median_steps(), 7);
         assert_eq!(result(&[9, 1, 4]).successes(), 2);
-        assert_eq!(result(&[]).median_steps(), 0);
+        assert_eq!(result(&[]).successes(), 0);
     }
 }

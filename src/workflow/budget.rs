@@ -26,6 +26,7 @@ use crate::experiment::plot::{BudgetSeries, budget_figure};
 use crate::experiment::reproduce::{self, ReproduceOptions};
 use crate::experiment::sweep::SweepRow;
 use crate::io::write_atomic;
+use crate::report::stats::mean;
 use crate::report::table3::Baseline;
 use crate::store::layout::{EPISODES, EVAL_DIR, run_dir};
 use crate::store::record::{csv_bytes, read_episodes};
@@ -314,11 +315,6 @@ fn groups(rows: &[BudgetRow]) -> Vec<(&str, usize, Vec<&BudgetRow>)> {
     out
 }
 
-fn mean(values: impl Iterator<Item = f64>) -> f64 {
-    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
-    sum / n.max(1) as f64
-}
-
 /// The table: per learner and budget, the policies' mean success, steps and reward (and
 /// their range over seeds), the constant's, the seeds that beat it and whether the claim
 /// holds.
@@ -357,9 +353,9 @@ fn markdown(rows: &[BudgetRow], opts: &BudgetOptions, baseline: &Baseline) -> St
             out,
             "| {learner} | {episodes} | {:.0} % | {:.1} | {:.2} ({lo:.2} … {hi:.2}) | [{}, {}, {}] \
              | {:.0} % | {:.2} | {beating}/{} | {} |",
-            100.0 * mean(members.iter().map(|r| r.policy_success)),
-            mean(members.iter().map(|r| r.policy_steps)),
-            mean(rewards.iter().copied()),
+            100.0 * mean(&members.iter().map(|r| r.policy_success).collect::<Vec<_>>()),
+            mean(&members.iter().map(|r| r.policy_steps).collect::<Vec<_>>()),
+            mean(&rewards),
             first.constant_k1,
             first.constant_k2,
             first.constant_k3,

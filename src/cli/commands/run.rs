@@ -6,6 +6,7 @@ use crate::cli::paths;
 use crate::cli::progress::episodes;
 use pegrl::error::Result;
 use pegrl::experiment::options::RunOptions;
+use pegrl::report::stats::median;
 use pegrl::store::layout::{TRACE, TRACE_FIGURE};
 
 pub(crate) fn run(args: RunArgs) -> Result<()> {
@@ -26,10 +27,12 @@ pub(crate) fn run(args: RunArgs) -> Result<()> {
     results_written(&out);
     let n = result.episodes.len();
     let ok = result.successes();
+    // Table 3's median (report::stats), so that a run says what its row will say.
+    let steps: Vec<f64> = result.episodes.iter().map(|e| e.steps as f64).collect();
     say!(
         "{kind}: {n} episodes, success {ok}/{n} ({:.0} %), median adjustment steps {}, results in {}",
         100.0 * ok as f64 / n as f64,
-        result.median_steps(),
+        median(&steps),
         out.display()
     )?;
     match (opts.trace_episode, result.trace.last()) {
