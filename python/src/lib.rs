@@ -20,13 +20,14 @@
 //! `pegrl::store::claim` and the manifest of `pegrl::store::manifest`, so that a
 //! recorder's folder is refused and verified as a `pegrl run` folder is.
 
-use pegrl::config::overlay;
+use pegrl::config::envs::{self, View};
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::{ExperimentConfig, overlay};
 use pegrl::env::peg::{PegAction, PegInHole, PegInfo};
 use pegrl::env::render::{self, Frame, SideView};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Environment, Space, Step};
 use pegrl::error::{Error, Remedy};
-use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
 use pegrl::store::claim;
 use pegrl::store::layout::FolderKind;
 use pegrl::store::manifest;
@@ -160,31 +161,14 @@ impl<'py> IntoPyObject<'py> for Obs {
 }
 
 impl Task {
-    /// The view of `config`'s experiment, its environment seeded with `run_seed`.
+    /// The view of `config`'s experiment, its environment seeded with `run_seed`: the
+    /// library's own ([`envs::view`]), so that Python steps what the CLI runs.
     fn build(config: &ExperimentConfig, run_seed: u64) -> pegrl::error::Result<Task> {
-        let peg = PegInHole::new(config.env_config(), run_seed)?;
-        let d = &config.discrete;
-        Ok(match config.run.experiment {
-            ExperimentKind::Sarsa => Task::Discrete(DepthBins::new(
-                peg,
-                d.depth_bins_mm.clone(),
-                d.stiffness_actions.iter().map(|&k| PegAction::uniform(k)).collect(),
-            )?),
-            ExperimentKind::Position => Task::Discrete(DepthBins::new(
-                peg,
-                d.depth_bins_mm.clone(),
-                d.position_actions_mm
-                    .iter()
-                    .map(|&dx| PegAction::PositionX { dx_mm: dx })
-                    .collect(),
-            )?),
-            ExperimentKind::Ddpg | ExperimentKind::Constant | ExperimentKind::Fuzzy => {
-                Task::Continuous(ContinuousPeg::new(
-                    peg,
-                    config.continuous.observation_scale.clone(),
-                    config.continuous.stiffness_range,
-                )?)
-            }
+        let mut config = config.clone();
+        config.run.seed = run_seed;
+        Ok(match envs::view(&config)? {
+            View::Discrete(t) => Task::Discrete(t),
+            View::Continuous(t) => Task::Continuous(t),
         })
     }
 

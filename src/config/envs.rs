@@ -1,6 +1,12 @@
 //! The environment each experiment acts on, built from its configuration: the peg-in-hole
 //! task itself (constant, fuzzy), the depth-state view of the SARSA experiments and the
 //! continuous view of DDPG.
+//!
+//! [`view`] is the learner's view of any experiment, the one the Python package steps: the
+//! depth-bin view of position and sarsa with the configuration's sets, and the continuous
+//! view of ddpg, constant and fuzzy, whose controllers each choose three stiffnesses an
+//! adjustment step, as the continuous view's action does. So Python and the command line
+//! build the same environment for the same experiment.
 
 use crate::config::ExperimentConfig;
 use crate::config::kind::ExperimentKind;
@@ -11,7 +17,7 @@ use crate::error::{Error, Result};
 
 /// The peg-in-hole environment of `config`: what the constant and fuzzy experiments act
 /// on, and what the learners' views wrap.
-pub(crate) fn peg_env(config: &ExperimentConfig) -> Result<PegInHole> {
+pub fn peg_env(config: &ExperimentConfig) -> Result<PegInHole> {
     PegInHole::new(config.env_config(), config.run.seed)
 }
 
@@ -19,7 +25,7 @@ pub(crate) fn peg_env(config: &ExperimentConfig) -> Result<PegInHole> {
 /// `bins` and one action per value of `values`: a stiffness on every axis (sarsa) or an
 /// x displacement in mm (position). Training passes the configuration's sets, evaluation
 /// the sets a Q-table was trained on.
-pub(crate) fn depth_bins_env(
+pub fn depth_bins_env(
     config: &ExperimentConfig,
     bins: Vec<f64>,
     values: &[f64],
@@ -38,11 +44,13 @@ pub(crate) fn depth_bins_env(
     DepthBins::new(peg_env(config)?, bins, actions)
 }
 
-/// The continuous view of the ddpg experiment.
-pub(crate) fn continuous_env(config: &ExperimentConfig) -> Result<ContinuousPeg> {
-    if config.run.experiment != ExperimentKind::Ddpg {
+/// The continuous view, three stiffnesses an adjustment step: ddpg's, and that of constant
+/// and fuzzy, whose controllers choose three stiffnesses too.
+pub fn continuous_env(config: &ExperimentConfig) -> Result<ContinuousPeg> {
+    if matches!(config.run.experiment, ExperimentKind::Sarsa | ExperimentKind::Position) {
         return Err(Error::Other(format!(
-            "an actor is the policy of ddpg, not of the {} experiment",
+            "the continuous view is of ddpg, constant and fuzzy, not of the {} experiment \
+             (its view is the depth bins)",
             config.run.experiment
         )));
     }
@@ -53,9 +61,33 @@ pub(crate) fn continuous_env(config: &ExperimentConfig) -> Result<ContinuousPeg>
     )
 }
 
+/// The learner's view of an experiment ([`view`]).
+pub enum View {
+    /// The depth-bin view of position and sarsa.
+    Discrete(DepthBins),
+    /// The continuous view of ddpg, constant and fuzzy.
+    Continuous(ContinuousPeg),
+}
+
+/// The learner's view of `config`'s experiment, its environment seeded with
+/// `config.run.seed`: the depth bins of position and sarsa with the configuration's
+/// `discrete` sets, the continuous view of the others.
+pub fn view(config: &ExperimentConfig) -> Result<View> {
+    match config.run.experiment {
+        ExperimentKind::Sarsa | ExperimentKind::Position => {
+            let (values, _) = discrete_values(config);
+            depth_bins_env(config, config.discrete.depth_bins_mm.clone(), values)
+                .map(View::Discrete)
+        }
+        ExperimentKind::Ddpg | ExperimentKind::Constant | ExperimentKind::Fuzzy => {
+            continuous_env(config).map(View::Continuous)
+        }
+    }
+}
+
 /// The action values of a discrete experiment's configuration, and the field they come
 /// from.
-pub(crate) fn discrete_values(config: &ExperimentConfig) -> (&[f64], &'static str) {
+pub fn discrete_values(config: &ExperimentConfig) -> (&[f64], &'static str) {
     match config.run.experiment {
         ExperimentKind::Position => {
             (&config.discrete.position_actions_mm, "discrete.position_actions_mm")
@@ -106,5 +138,43 @@ impl PegTask for ContinuousPeg {
             &[k_xy, k_z, k_rot] => Some(PegAction::Stiffness { k_xy, k_z, k_rot }),
             _ => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::Space;
+
+    #[test]
+    fn the_view_of_each_experiment_acts_as_its_controller_does() {
+        for kind in ExperimentKind::ALL {
+            let config = ExperimentConfig::defaults(kind);
+            let (values, _) = discrete_values(&config);
+            match (kind, view(&config).unwrap()) {
+                (ExperimentKind::Sarsa | ExperimentKind::Position, View::Discrete(t)) => {
+                    assert_eq!(t.action_space(), Space::Discrete(values.len()), "{kind}");
+                    assert_eq!(
+                        t.action(0),
+                        Some(match kind {
+                            ExperimentKind::Sarsa => PegAction::uniform(values[0]),
+                            _ => PegAction::PositionX { dx_mm: values[0] },
+                        }),
+                        "{kind}"
+                    );
+                }
+                (
+                    ExperimentKind::Ddpg | ExperimentKind::Constant | ExperimentKind::Fuzzy,
+                    View::Continuous(t),
+                ) => {
+                    let Space::Box { low, .. } = t.action_space() else { panic!("{kind}") };
+                    assert_eq!(low.len(), 3, "{kind}: K1, K2, K3");
+                }
+                (kind, _) => panic!("the {kind} experiment got the other view"),
+            }
+        }
+        let sarsa = ExperimentConfig::defaults(ExperimentKind::Sarsa);
+        let Err(e) = continuous_env(&sarsa) else { panic!("sarsa has no continuous view") };
+        assert!(e.to_string().contains("depth bins"), "{e}");
     }
 }

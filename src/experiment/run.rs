@@ -5,10 +5,12 @@
 
 use crate::agents::ddpg::Ddpg;
 use crate::agents::sarsa::{QTable, Sarsa};
+use crate::config::ExperimentConfig;
 use crate::config::envs::{
     PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
 };
 use crate::config::eval_config;
+use crate::config::kind::ExperimentKind;
 use crate::env::peg::{CycleRecord, PegAction, PegInfo, StepEnd};
 use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::{DepthBins, FuzzyAgent};
@@ -28,10 +30,6 @@ use crate::store::record::{
     EpisodeRecord, StepRecord, TraceRecord, write_episodes, write_steps, write_trace,
 };
 use std::path::Path;
-
-// Where these were first defined; the Python binding still names them here.
-pub use crate::config::ExperimentConfig;
-pub use crate::config::kind::ExperimentKind;
 
 /// What a finished run produced.
 #[derive(Debug, Clone)]

@@ -475,6 +475,12 @@ fn check_qtable(table: &QTable, config: &ExperimentConfig) -> Result<()> {
 }
 
 fn check_actor(actor: &Actor, config: &ExperimentConfig) -> Result<()> {
+    if config.run.experiment != ExperimentKind::Ddpg {
+        return Err(Error::Other(format!(
+            "an actor is the policy of ddpg, not of the {} experiment",
+            config.run.experiment
+        )));
+    }
     let env = continuous_env(config)?;
     let crate::env::Space::Box { low, .. } = env.observation_space() else {
         return Err(Error::Other("the ddpg observation is a box".into()));
