@@ -264,7 +264,7 @@ mod tests {
             written == expected,
             "{} differs from the built-in defaults: regenerate it with \
              `target/release/pegrl config --reference > experiments/defaults.toml` or \
-             `PEGRL_BLESS=1 cargo test --release --lib experiment::`",
+             `PEGRL_BLESS=1 cargo test --release --lib config::overlay`",
             path.display()
         );
         // And it is a complete experiment file in its own right.
