@@ -157,6 +157,22 @@ fn help_and_a_runs_summary_into_a_full_stdout_both_exit_one_and_say_what_is_whol
     assert!(tmp.path().join("r").join("DONE").is_file());
 }
 
+/// `pegrl --help` lists each command on one short line (clap's `about`), as cargo and
+/// ripgrep do; the detail is in `pegrl help <command>` (its `long_about`).
+#[test]
+fn the_command_list_is_one_short_line_each_and_a_commands_help_has_the_detail() {
+    let tmp = TempDir::new().unwrap();
+    let text = stdout(&pegrl_cmd(tmp.path(), &["--help"]).output().unwrap());
+    let list = text.split("Commands:\n").nth(1).and_then(|s| s.split("\n\n").next());
+    let lines: Vec<&str> = list.unwrap_or_default().lines().collect();
+    assert!(lines.iter().any(|l| l.trim_start().starts_with("eval ")), "{text}");
+    for line in &lines {
+        assert!(line.chars().count() <= 80, "{} columns: {line}", line.chars().count());
+    }
+    let eval = stdout(&pegrl_cmd(tmp.path(), &["help", "eval"]).output().unwrap());
+    assert!(eval.contains("a training run is always refused"), "{eval}");
+}
+
 #[test]
 fn compare_with_a_closed_stdout_says_where_the_table_went() {
     // With `>&-`, the Rust runtime puts /dev/null where stdout was before main runs, so

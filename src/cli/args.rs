@@ -108,11 +108,15 @@ fn options_with_values() -> BTreeSet<String> {
 pub(crate) struct Cli {
     #[command(subcommand)]
     pub(crate) command: Command,
+    /// Worker threads of sweep, reproduce, robustness and check.
+    ///
     /// Worker threads of the parallel work of sweep, reproduce, robustness and check
     /// (default: SLURM_CPUS_PER_TASK if set, else the CPUs this process may use); the
     /// other commands run on one thread and read neither.
     #[arg(long, global = true, value_parser = whole::<u64>(1, Some(MAX_THREADS)))]
     pub(crate) threads: Option<u64>,
+    /// Say how many worker threads a parallel command runs.
+    ///
     /// Say on stderr how many worker threads a parallel command runs, and where that
     /// number came from.
     #[arg(long, short, global = true)]
@@ -121,48 +125,74 @@ pub(crate) struct Cli {
 
 #[derive(Subcommand)]
 pub(crate) enum Command {
+    /// Run one experiment and record it.
+    ///
     /// Run one experiment into runs/<experiment>/seed-<seed>/ (or --out).
     Run(RunArgs),
+    /// Evaluate a saved policy greedily, learning nothing.
+    ///
     /// Run a saved policy greedily, without learning, possibly under another start
     /// distribution, into eval/ beside the policy (or --out), under the config.toml beside
     /// it (or --config). An evaluation already there is replaced only when it is of the
     /// same policy and configuration; anything else needs --force, and a training run is
     /// always refused.
     Eval(EvalArgs),
+    /// Identify payload and sensor bias (paper Fig. 11).
+    ///
     /// Identify payload and sensor bias (gravity compensation, paper Fig. 11), into
     /// runs/calibration/ (or --out).
     Calibrate(CalibrateArgs),
+    /// Every constant stiffness of a grid: the baseline of the learners.
+    ///
     /// Every constant stiffness (K1, K2, K3) on a grid, compared on the selection starts;
     /// its best two scored on the held-out start poses of `pegrl eval`: the honest baseline
     /// of every learned stiffness, into runs/sweep/ (or --out).
     Sweep(SweepArgs),
+    /// Every experiment for N seeds, the sweep, figures and tables.
+    ///
     /// Every experiment for N seeds, in parallel; the sweep, aggregate figures, Table 3 and
     /// the robustness table. --config is laid over every experiment's defaults, so it must
     /// not set run.experiment.
     Reproduce(ReproduceArgs),
+    /// Table 3 and the figures of a sharded reproduction.
+    ///
     /// Table 3 and the aggregate figures of a sharded reproduction, once every shard has
     /// finished; runs nothing, and refuses, naming them, while jobs are missing.
     Merge(FolderArg),
+    /// Every method under shifted starts and physics; the claims judged.
+    ///
     /// Every saved policy, fuzzy and the sweep's best constant under shifted starts and
     /// physics, one factor at a time: the robustness table, the paper's claims, a figure.
     Robustness(RobustnessArgs),
+    /// Table 3 of a reproduction beside the paper's rows.
+    ///
     /// Table 3 from a reproduction folder, beside the paper's rows: printed (compact on a
     /// terminal, else Markdown), then written to table3.md (with all its notes) and
     /// table3.csv in the folder.
     Compare(FolderArg),
+    /// SARSA and DDPG at the paper's budgets beside the best constant.
+    ///
     /// SARSA and DDPG at the paper's budgets and multiples of them, each saved policy beside
     /// the best constant of a reproduction's sweep: the budget curves, table and figure.
     Budget(BudgetArgs),
+    /// Regression guard: reproduce with fixed seeds, check the bounds.
+    ///
     /// Regression guard: reproduce with fixed seeds and check every metric's bounds
     /// (--config is laid over every experiment's defaults).
     Check(CheckArgs),
+    /// Print the resolved configuration of an experiment.
+    ///
     /// Print the resolved configuration of an experiment: the built-in defaults, or
     /// `--config` laid over them (`experiments/defaults.toml` is this output for constant).
     Config(ConfigArgs),
+    /// Draw one episode as an animated GIF of the side view.
+    ///
     /// Draw one episode as an animated GIF of the side view, one frame per adjustment step,
     /// into runs/animation/<experiment>-seed-<seed>-episode-<K>/ (or --out): episode K of
     /// `pegrl run constant|fuzzy`, or of `pegrl eval` of a saved policy, step for step.
     Animate(AnimateArgs),
+    /// Write the contact scene as a MuJoCo model, for the cross-check.
+    ///
     /// Write the contact scene (peg, wall staves, floor, friction, stiffness) as a MuJoCo
     /// model in metres, and with --poses pegrl's contact points at those poses: the
     /// cross-check of python/crosscheck/.
