@@ -828,7 +828,12 @@ fn a_reproduction_resumes_its_interrupted_sweep_constant_by_constant() {
     }
     let partial = sweep.join("sweep.partial.csv");
     let done = [rows[7].clone(), rows[1].clone(), rows[4].clone()];
-    std::fs::write(&partial, pegrl::experiment::sweep::to_csv(&done, &partial).unwrap()).unwrap();
+    std::fs::write(
+        &partial,
+        <pegrl::experiment::sweep::SweepRow as pegrl::store::record::Table>::csv(&done, &partial)
+            .unwrap(),
+    )
+    .unwrap();
     let record = pegrl::experiment::sweep::partial_record_text(&done).unwrap();
     std::fs::write(sweep.join("sweep.partial.toml"), record).unwrap();
     let calls = Calls(Mutex::new(Vec::new()));

@@ -547,7 +547,9 @@ fn the_fuzz_corpora_replay_without_a_panic() {
     let mut tables = 0;
     for (_, bytes) in corpus("robustness_csv") {
         use pegrl::report::robustness;
-        if let Ok(rows) = robustness::parse_csv(&bytes, p) {
+        if let Ok(rows) =
+            <robustness::RobustnessRow as pegrl::store::record::Table>::parse(&bytes, p)
+        {
             tables += 1;
             let _ = (robustness::claims(&rows), robustness::markdown(&rows, None, &[]));
         }

@@ -34,9 +34,7 @@ use crate::store::layout::{
     SWEEP_PARTIAL_DEPENDS,
 };
 use crate::store::manifest::{self, Depends, Trust};
-use crate::store::record::{
-    EpisodeRecord, csv_bytes, parse_csv as parse_rows_of, read_csv as read_rows_of, require_finite,
-};
+use crate::store::record::{EpisodeRecord, Table, read_csv as read_rows_of, require_finite};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -284,30 +282,23 @@ pub fn read_held_out(path: &Path, rows: &[SweepRow]) -> Result<[SweepRow; 2]> {
     Ok([a, b])
 }
 
-/// The CSV text of the sweep.
-pub fn to_csv(rows: &[SweepRow], path: &Path) -> Result<Vec<u8>> {
-    csv_bytes(path, &SWEEP_CSV_HEADER, rows)
-}
+/// The rows of a `sweep.csv`, or of a shard's part of one ([`Table::read`]).
+impl Table for SweepRow {
+    const HEADER: &'static [&'static str] = &SWEEP_CSV_HEADER;
+    const ROW: &'static str = "constant";
 
-/// Read the rows of a `sweep.csv`, checking the header and every row: finite values,
-/// `success_rate` in [0, 1], successes plus the failures adding up to `episodes`,
-/// `mean_steps` ≥ 1, `max_force_n` ≥ 0, one episode count for every row. A shard's part
-/// of a sweep is read with it.
-pub fn read_rows(path: &Path) -> Result<Vec<SweepRow>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_rows(&bytes, path)
-}
-
-/// [`read_rows`] of the bytes of a file, `path` naming it in errors.
-pub fn parse_rows(bytes: &[u8], path: &Path) -> Result<Vec<SweepRow>> {
-    let rows: Vec<SweepRow> = parse_rows_of(bytes, path, &SWEEP_CSV_HEADER, "constant")?;
-    for (i, row) in rows.iter().enumerate() {
-        check_row(path, i + 1, row, rows[0].episodes)?;
+    /// Every row: finite values, `success_rate` in [0, 1], successes plus the failures
+    /// adding up to `episodes`, `mean_steps` ≥ 1, `max_force_n` ≥ 0, one episode count for
+    /// every row.
+    fn check(rows: &[Self], path: &Path) -> Result<()> {
+        for (i, row) in rows.iter().enumerate() {
+            check_row(path, i + 1, row, rows[0].episodes)?;
+        }
+        Ok(())
     }
-    Ok(rows)
 }
 
-/// The checks of one row (`n`, from 1) of [`read_rows`]; `episodes` is row 1's count.
+/// The checks of one row (`n`, from 1) of a sweep's table; `episodes` is row 1's count.
 fn check_row(path: &Path, n: usize, row: &SweepRow, episodes: usize) -> Result<()> {
     let values = [
         ("k1", row.k1),
@@ -346,7 +337,7 @@ fn check_row(path: &Path, n: usize, row: &SweepRow, episodes: usize) -> Result<(
     Ok(())
 }
 
-/// Read `sweep.csv` ([`read_rows`]), checking too that the rows form the full cube of
+/// Read `sweep.csv` (its rows read as a [`Table`]), checking too that the rows form the full cube of
 /// their grid, each cell exactly once. Every reader of a whole sweep's `sweep.csv` goes
 /// through it.
 pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
@@ -356,7 +347,7 @@ pub fn read_csv(path: &Path) -> Result<Vec<SweepRow>> {
 
 /// [`read_csv`] of the bytes of a file, `path` naming it in errors (what the fuzzer calls).
 pub fn parse_csv(bytes: &[u8], path: &Path) -> Result<Vec<SweepRow>> {
-    let rows = parse_rows(bytes, path)?;
+    let rows = SweepRow::parse(bytes, path)?;
     let grid = grid_of(&rows);
     if rows.len() != grid.len().pow(3) {
         return Err(Error::format(
@@ -634,7 +625,7 @@ fn unfinished(
         Err(_) if !path.ends_with(SWEEP_PARTIAL) => None,
         record => Some(record?),
     };
-    let rows = read_rows(&path).map_err(|e| e.to_string())?;
+    let rows = SweepRow::read(&path).map_err(|e| e.to_string())?;
     let vouched = |row: &SweepRow, record: &PartialRecord| {
         row_digest(row).is_ok_and(|digest| record.rows.contains(&digest))
     };
@@ -695,7 +686,8 @@ impl PartialRecord {
 /// SHA-256 of `row` as a sweep CSV holds it (header and line): what
 /// [`SWEEP_PARTIAL_DEPENDS`] records of each row it vouches for.
 fn row_digest(row: &SweepRow) -> Result<String> {
-    to_csv(std::slice::from_ref(row), Path::new(SWEEP_PARTIAL)).map(|b| manifest::sha256_hex(&b))
+    SweepRow::csv(std::slice::from_ref(row), Path::new(SWEEP_PARTIAL))
+        .map(|b| manifest::sha256_hex(&b))
 }
 
 /// The text of [`SWEEP_PARTIAL_DEPENDS`] this build writes on this machine for the finished
@@ -922,7 +914,7 @@ fn resume_cells(
     let digests = done.iter().map(row_digest).collect::<Result<Vec<_>>>()?;
     write_atomic(&record, PartialRecord::of(digests.clone()).text()?.as_bytes())?;
     let partial = dir.join(SWEEP_PARTIAL);
-    write_atomic(&partial, &to_csv(&done, &partial)?)?;
+    SweepRow::write(&done, &partial)?;
     let todo: Vec<[f64; 3]> =
         cells.iter().filter(|k| !done.iter().any(|r| r.stiffness() == **k)).copied().collect();
     let finished = std::sync::Mutex::new((done, digests));
@@ -934,7 +926,7 @@ fn resume_cells(
         // The record first: killed between the two, it vouches for a row the file lacks,
         // which then simply runs again.
         write_atomic(&record, PartialRecord::of(digests.clone()).text()?.as_bytes())?;
-        write_atomic(&partial, &to_csv(rows, &partial)?)?;
+        SweepRow::write(rows, &partial)?;
         // Held with the rows locked: no other worker writes a row while a test kills it.
         crate::io::hold_point("sweep-row");
         drop(guard);
@@ -954,12 +946,12 @@ fn resume_cells(
 fn write_folder(dir: &Path, cfg: &ExperimentConfig, rows: &[SweepRow], whole: bool) -> Result<()> {
     write_atomic(&dir.join(CONFIG), cfg.to_toml().as_bytes())?;
     let csv_path = dir.join(SWEEP_CSV);
-    write_atomic(&csv_path, &to_csv(rows, &csv_path)?)?;
+    SweepRow::write(rows, &csv_path)?;
     if whole {
         heat_map_figure(&heat_map(rows), &dir.join(SWEEP_FIGURE))?;
         let held = held_out(cfg, rows)?;
         let path = dir.join(HELD_OUT_CSV);
-        write_atomic(&path, &to_csv(&held, &path)?)?;
+        SweepRow::write(&held, &path)?;
     }
     for name in [SWEEP_PARTIAL, SWEEP_PARTIAL_DEPENDS] {
         let partial = dir.join(name);
@@ -993,7 +985,7 @@ pub fn read_part(dir: &Path, cfg: &ExperimentConfig, cells: &[[f64; 3]]) -> Opti
     if ExperimentConfig::load(&dir.join(CONFIG)).ok()? != *cfg {
         return None;
     }
-    let rows = read_rows(&dir.join(SWEEP_CSV)).ok()?;
+    let rows = SweepRow::read(&dir.join(SWEEP_CSV)).ok()?;
     let same =
         rows.len() == cells.len() && rows.iter().zip(cells).all(|(r, k)| r.stiffness() == *k);
     same.then_some(rows)
@@ -1105,9 +1097,9 @@ mod tests {
                 }
             }
         }
-        std::fs::write(&path, to_csv(&rows, &path).unwrap()).unwrap();
+        std::fs::write(&path, SweepRow::csv(&rows, &path).unwrap()).unwrap();
         assert_eq!(read_csv(&path).unwrap(), rows);
-        std::fs::write(&path, to_csv(&rows[..7], &path).unwrap()).unwrap();
+        std::fs::write(&path, SweepRow::csv(&rows[..7], &path).unwrap()).unwrap();
         let e = read_csv(&path).unwrap_err().to_string();
         assert!(e.contains("full") && e.contains("sweep.csv"), "{e}");
     }
@@ -1143,7 +1135,7 @@ mod tests {
         std::fs::write(cut.join(CONFIG), cfg.to_toml()).unwrap();
         let partial = cut.join(SWEEP_PARTIAL);
         let finished = [run.rows[5].clone(), run.rows[0].clone(), run.rows[2].clone()];
-        std::fs::write(&partial, to_csv(&finished, &partial).unwrap()).unwrap();
+        std::fs::write(&partial, SweepRow::csv(&finished, &partial).unwrap()).unwrap();
         // Rows without the record of the build and machine they ran on, or of another
         // build, are never mixed with this one's.
         let e = run_sweep(&cut, &cfg, &grid, false, &|| panic!("ran")).unwrap_err().to_string();

@@ -6,7 +6,9 @@
 //! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] / [`write_csv`] under
 //! its header, and every one it reads back is read by [`parse_csv`] / [`read_csv`], which
 //! refuse another header and a file without rows; [`require_finite`] and [`require_rows`]
-//! are the finiteness and row-count checks of the readers (docs/file-formats.md).
+//! are the finiteness and row-count checks of the readers (docs/file-formats.md). A table
+//! of rows is a [`Table`]: its header, the name of a row, and the checks of its rows, once;
+//! writing and reading it are the trait's.
 
 use crate::config::ExperimentConfig;
 use crate::env::Outcome;
@@ -178,7 +180,56 @@ pub const TRACE_HEADER: [&str; 24] = [
 
 /// Write `trace.csv` at `path`.
 pub fn write_trace(path: &Path, rows: &[TraceRecord]) -> Result<()> {
-    write_csv(path, &TRACE_HEADER, rows)
+    TraceRecord::write(rows, path)
+}
+
+/// A CSV table of rows pegrl writes and reads back: its header, what one row is called in
+/// errors, and the checks of the rows read. Writing ([`Table::csv`], [`Table::write`]) and
+/// reading ([`Table::parse`], [`Table::read`]: the header exactly, at least one row, then
+/// [`Table::check`]) are the same for every table.
+pub trait Table: Serialize + DeserializeOwned {
+    /// The header: the fields of a row, in order.
+    const HEADER: &'static [&'static str];
+    /// What one row is, in errors (`episode`).
+    const ROW: &'static str;
+
+    /// `Ok` when `rows`, read from `path` under the right header, are rows pegrl writes;
+    /// else the error naming the file, the row and the field.
+    fn check(rows: &[Self], path: &Path) -> Result<()>;
+
+    /// The CSV bytes of `rows` under [`Table::HEADER`]; `path` only names the file in errors.
+    fn csv(rows: &[Self], path: &Path) -> Result<Vec<u8>> {
+        csv_bytes(path, Self::HEADER, rows)
+    }
+
+    /// Write [`Table::csv`] to `path`, atomically.
+    fn write(rows: &[Self], path: &Path) -> Result<()> {
+        write_atomic(path, &Self::csv(rows, path)?)
+    }
+
+    /// The checked rows of the bytes of a file; `path` only names it in errors.
+    fn parse(bytes: &[u8], path: &Path) -> Result<Vec<Self>> {
+        let rows = parse_csv(bytes, path, Self::HEADER, Self::ROW)?;
+        Self::check(&rows, path)?;
+        Ok(rows)
+    }
+
+    /// [`Table::parse`] of the file at `path`.
+    fn read(path: &Path) -> Result<Vec<Self>> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&bytes, path)
+    }
+}
+
+impl Table for TraceRecord {
+    const HEADER: &'static [&'static str] = &TRACE_HEADER;
+    const ROW: &'static str = "inner cycle";
+
+    /// A trace is read by people and notebooks, never by pegrl: the header and the
+    /// fields' types are all a reader of it can ask.
+    fn check(_: &[Self], _: &Path) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The CSV bytes of `header` and then one line per row; `path` only names the file in
@@ -202,12 +253,12 @@ pub fn write_csv<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Resu
 /// Write `episodes.csv` at `path`: the file every run folder holds and Table 3 reads, as
 /// any recorder of episodes (pegrl's own runs, a Python training loop) should write it.
 pub fn write_episodes(path: &Path, rows: &[EpisodeRecord]) -> Result<()> {
-    write_csv(path, &EPISODES_HEADER, rows)
+    EpisodeRecord::write(rows, path)
 }
 
 /// Write `steps.csv` at `path`.
 pub fn write_steps(path: &Path, rows: &[StepRecord]) -> Result<()> {
-    write_csv(path, &STEPS_HEADER, rows)
+    StepRecord::write(rows, path)
 }
 
 /// The rows of a CSV file with exactly `header`, at least one; `path` only names the file
@@ -319,30 +370,39 @@ pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRecord>> {
 /// # Errors
 /// [`Error::Format`] naming the file, the row and the field.
 pub fn parse_episodes(bytes: &[u8], path: &Path) -> Result<Vec<EpisodeRecord>> {
-    let rows: Vec<EpisodeRecord> = parse_csv(bytes, path, &EPISODES_HEADER, "episode")?;
-    for (i, e) in rows.iter().enumerate() {
-        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
-        if e.episode != i + 1 {
-            return Err(row(format!("field `episode` is {}, expected {}", e.episode, i + 1)));
+    EpisodeRecord::parse(bytes, path)
+}
+
+impl Table for EpisodeRecord {
+    const HEADER: &'static [&'static str] = &EPISODES_HEADER;
+    const ROW: &'static str = "episode";
+
+    /// What [`parse_episodes`] says.
+    fn check(rows: &[Self], path: &Path) -> Result<()> {
+        for (i, e) in rows.iter().enumerate() {
+            let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+            if e.episode != i + 1 {
+                return Err(row(format!("field `episode` is {}, expected {}", e.episode, i + 1)));
+            }
+            let values =
+                [("reward", e.reward), ("depth_mm", e.depth_mm), ("max_force_n", e.max_force_n)];
+            require_finite(path, i + 1, &values)?;
+            if e.max_force_n < 0.0 {
+                return Err(row(format!("field `max_force_n` is {}, must be ≥ 0", e.max_force_n)));
+            }
+            if e.steps == 0 {
+                return Err(row("field `steps` is 0: an episode has at least one step".into()));
+            }
+            if e.success != (e.outcome == Outcome::Success) {
+                return Err(row(format!(
+                    "field `success` is {} but `outcome` is {}",
+                    e.success,
+                    e.outcome.as_str()
+                )));
+            }
         }
-        let values =
-            [("reward", e.reward), ("depth_mm", e.depth_mm), ("max_force_n", e.max_force_n)];
-        require_finite(path, i + 1, &values)?;
-        if e.max_force_n < 0.0 {
-            return Err(row(format!("field `max_force_n` is {}, must be ≥ 0", e.max_force_n)));
-        }
-        if e.steps == 0 {
-            return Err(row("field `steps` is 0: an episode has at least one step".into()));
-        }
-        if e.success != (e.outcome == Outcome::Success) {
-            return Err(row(format!(
-                "field `success` is {} but `outcome` is {}",
-                e.success,
-                e.outcome.as_str()
-            )));
-        }
+        Ok(())
     }
-    Ok(rows)
 }
 
 /// Read `steps.csv` ([`parse_steps`]), and when the run folder holding it has its
@@ -384,50 +444,59 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>> {
 /// # Errors
 /// [`Error::Format`] naming the file, the row and the field.
 pub fn parse_steps(bytes: &[u8], path: &Path) -> Result<Vec<StepRecord>> {
-    let rows: Vec<StepRecord> = parse_csv(bytes, path, &STEPS_HEADER, "step")?;
-    let mut previous: Option<&StepRecord> = None;
-    for (i, s) in rows.iter().enumerate() {
-        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
-        let expected = match previous {
-            Some(p) if p.episode == s.episode => (p.episode, p.step + 1),
-            Some(p) if s.episode > p.episode => (s.episode, 1),
-            Some(p) => {
+    StepRecord::parse(bytes, path)
+}
+
+impl Table for StepRecord {
+    const HEADER: &'static [&'static str] = &STEPS_HEADER;
+    const ROW: &'static str = "step";
+
+    /// What [`parse_steps`] says.
+    fn check(rows: &[Self], path: &Path) -> Result<()> {
+        let mut previous: Option<&StepRecord> = None;
+        for (i, s) in rows.iter().enumerate() {
+            let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+            let expected = match previous {
+                Some(p) if p.episode == s.episode => (p.episode, p.step + 1),
+                Some(p) if s.episode > p.episode => (s.episode, 1),
+                Some(p) => {
+                    return Err(row(format!(
+                        "field `episode` is {} after {}: episodes never decrease",
+                        s.episode, p.episode
+                    )));
+                }
+                None => (s.episode.max(1), 1),
+            };
+            if (s.episode, s.step) != expected {
                 return Err(row(format!(
-                    "field `episode` is {} after {}: episodes never decrease",
-                    s.episode, p.episode
+                    "episode {} step {}, expected episode {} step {} (episodes from 1, steps 1, 2, \
+                 3 … within each)",
+                    s.episode, s.step, expected.0, expected.1
                 )));
             }
-            None => (s.episode.max(1), 1),
-        };
-        if (s.episode, s.step) != expected {
-            return Err(row(format!(
-                "episode {} step {}, expected episode {} step {} (episodes from 1, steps 1, 2, \
-                 3 … within each)",
-                s.episode, s.step, expected.0, expected.1
-            )));
+            let values = [
+                ("depth_mm", s.depth_mm),
+                ("fx", s.fx),
+                ("fy", s.fy),
+                ("fz", s.fz),
+                ("mx", s.mx),
+                ("my", s.my),
+                ("theta_x_deg", s.theta_x_deg),
+                ("theta_y_deg", s.theta_y_deg),
+                ("reward", s.reward),
+                ("duration_s", s.duration_s),
+            ];
+            require_finite(path, i + 1, &values)?;
+            if s.duration_s <= 0.0 {
+                return Err(row(format!(
+                    "field `duration_s` is {}: a step lasts at least one inner cycle",
+                    s.duration_s
+                )));
+            }
+            previous = Some(s);
         }
-        let values = [
-            ("depth_mm", s.depth_mm),
-            ("fx", s.fx),
-            ("fy", s.fy),
-            ("fz", s.fz),
-            ("mx", s.mx),
-            ("my", s.my),
-            ("theta_x_deg", s.theta_x_deg),
-            ("theta_y_deg", s.theta_y_deg),
-            ("reward", s.reward),
-            ("duration_s", s.duration_s),
-        ];
-        require_finite(path, i + 1, &values)?;
-        if s.duration_s <= 0.0 {
-            return Err(row(format!(
-                "field `duration_s` is {}: a step lasts at least one inner cycle",
-                s.duration_s
-            )));
-        }
-        previous = Some(s);
+        Ok(())
     }
-    Ok(rows)
 }
 
 #[cfg(test)]

@@ -34,7 +34,7 @@ use crate::store::layout::{
     DONE, FolderKind, ROBUSTNESS_CSV, ROBUSTNESS_DIR, ROBUSTNESS_FIGURE, ROBUSTNESS_MD,
 };
 use crate::store::manifest::{self, Trust};
-use crate::store::record::{EpisodeRecord, csv_bytes, parse_csv as parse_rows};
+use crate::store::record::{EpisodeRecord, Table};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -169,42 +169,39 @@ pub fn rows(evaluations: &[Evaluation]) -> Vec<RobustnessRow> {
     out
 }
 
-/// The CSV text of `rows`.
-pub fn to_csv(rows: &[RobustnessRow], path: &Path) -> Result<Vec<u8>> {
-    csv_bytes(path, &ROBUSTNESS_CSV_HEADER, rows)
-}
+/// `robustness.csv` ([`Table::read`]): every row names a known method and condition, once,
+/// with the values [`rows`] can write.
+impl Table for RobustnessRow {
+    const HEADER: &'static [&'static str] = &ROBUSTNESS_CSV_HEADER;
+    const ROW: &'static str = "method and level";
 
-/// Read `robustness.csv`, checking the header and that every row names a known method and
-/// condition.
-pub fn read_csv(path: &Path) -> Result<Vec<RobustnessRow>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_csv(&bytes, path)
-}
-
-/// [`read_csv`] of the bytes of a file, `path` naming it in errors (what the fuzzer calls).
-pub fn parse_csv(bytes: &[u8], path: &Path) -> Result<Vec<RobustnessRow>> {
-    let rows: Vec<RobustnessRow> =
-        parse_rows(bytes, path, &ROBUSTNESS_CSV_HEADER, "method and level")?;
-    for (i, row) in rows.iter().enumerate() {
-        let known_method = Method::ALL.iter().any(|m| m.name() == row.method);
-        if !known_method || Condition::of_key(&row.key()).is_none() {
-            return Err(Error::format(
-                path,
-                format!("row {}: unknown method or condition {} {}", i + 1, row.method, row.key()),
-            ));
+    fn check(rows: &[Self], path: &Path) -> Result<()> {
+        for (i, row) in rows.iter().enumerate() {
+            let known_method = Method::ALL.iter().any(|m| m.name() == row.method);
+            if !known_method || Condition::of_key(&row.key()).is_none() {
+                return Err(Error::format(
+                    path,
+                    format!(
+                        "row {}: unknown method or condition {} {}",
+                        i + 1,
+                        row.method,
+                        row.key()
+                    ),
+                ));
+            }
+            check_row(path, i + 1, row)?;
+            if rows[..i].iter().any(|r| r.method == row.method && r.key() == row.key()) {
+                return Err(Error::format(
+                    path,
+                    format!("row {}: {} {} appears twice", i + 1, row.method, row.key()),
+                ));
+            }
         }
-        check_row(path, i + 1, row)?;
-        if rows[..i].iter().any(|r| r.method == row.method && r.key() == row.key()) {
-            return Err(Error::format(
-                path,
-                format!("row {}: {} {} appears twice", i + 1, row.method, row.key()),
-            ));
-        }
+        Ok(())
     }
-    Ok(rows)
 }
 
-/// The value checks of row `n` (from 1) of [`parse_csv`]: what [`rows`] can write.
+/// The value checks of row `n` (from 1) of a robustness table: what [`rows`] can write.
 fn check_row(path: &Path, n: usize, row: &RobustnessRow) -> Result<()> {
     let values = [
         ("success_rate", row.success_rate),
@@ -272,7 +269,7 @@ pub fn read(dir: &Path) -> Result<Option<Vec<RobustnessRow>>> {
             None,
         ));
     }
-    read_csv(&path).map(Some)
+    RobustnessRow::read(&path).map(Some)
 }
 
 /// Episodes per evaluation of the table's fewest: the row with the fewest episodes per
@@ -322,7 +319,7 @@ pub fn write(dir: &Path, run: &RobustnessRun) -> Result<RobustnessFiles> {
     }
     let rows = rows(&run.evaluations);
     let csv = out.join(ROBUSTNESS_CSV);
-    write_atomic(&csv, &to_csv(&rows, &csv)?)?;
+    RobustnessRow::write(&rows, &csv)?;
     let md = out.join(ROBUSTNESS_MD);
     write_atomic(&md, markdown(&rows, run.constant, &run.missing).as_bytes())?;
     let figure = out.join(ROBUSTNESS_FIGURE);
@@ -428,11 +425,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join(ROBUSTNESS_CSV);
         let rows = table("ddpg", 1.0, [1.0, 0.9, 0.5], [1.0, 1.0, 0.2]);
-        std::fs::write(&path, to_csv(&rows, &path).unwrap()).unwrap();
-        assert_eq!(read_csv(&path).unwrap(), rows);
+        std::fs::write(&path, RobustnessRow::csv(&rows, &path).unwrap()).unwrap();
+        assert_eq!(RobustnessRow::read(&path).unwrap(), rows);
         let bad = vec![row("ddpg", "tilt", "20-30", 1.0)];
-        std::fs::write(&path, to_csv(&bad, &path).unwrap()).unwrap();
-        let e = read_csv(&path).unwrap_err().to_string();
+        std::fs::write(&path, RobustnessRow::csv(&bad, &path).unwrap()).unwrap();
+        let e = RobustnessRow::read(&path).unwrap_err().to_string();
         assert!(e.contains("tilt_20_30") && e.contains(ROBUSTNESS_CSV), "{e}");
     }
 
@@ -440,8 +437,8 @@ mod tests {
     fn the_reader_refuses_values_no_table_holds() {
         let path = Path::new("robustness.csv");
         let rows = table("fuzzy", 0.9, [0.9, 0.8, 0.5], [0.9, 0.9, 0.7]);
-        let good = to_csv(&rows, path).unwrap();
-        assert_eq!(parse_csv(&good, path).unwrap(), rows);
+        let good = RobustnessRow::csv(&rows, path).unwrap();
+        assert_eq!(RobustnessRow::parse(&good, path).unwrap(), rows);
         let text = String::from_utf8(good).unwrap();
         let first = text.lines().nth(1).unwrap().to_string();
         for (bad, needle) in [
@@ -452,11 +449,11 @@ mod tests {
         ] {
             assert_ne!(bad, first, "{needle}: the edit did not apply");
             let edited = text.replacen(&first, &bad, 1);
-            let e = parse_csv(edited.as_bytes(), path).unwrap_err().to_string();
+            let e = RobustnessRow::parse(edited.as_bytes(), path).unwrap_err().to_string();
             assert!(e.starts_with("robustness.csv: ") && e.contains(needle), "{e}");
         }
         let twice = format!("{text}{first}\n");
-        let e = parse_csv(twice.as_bytes(), path).unwrap_err().to_string();
+        let e = RobustnessRow::parse(twice.as_bytes(), path).unwrap_err().to_string();
         assert!(e.contains("row 8: fuzzy training appears twice"), "{e}");
     }
 }
