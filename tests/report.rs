@@ -476,9 +476,10 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     opts.sweep_grid = None;
     let summary = reproduce_all(&opts).unwrap();
     assert!(summary.summary.swept);
-    let rows =
-        pegrl::experiment::sweep::read_csv(&opts.out.join(files::SWEEP_DIR).join(files::SWEEP_CSV))
-            .unwrap();
+    let sweep = pegrl::experiment::sweep::read_finished(&opts.out.join(files::SWEEP_DIR))
+        .unwrap()
+        .expect("a finished sweep");
+    let rows = &sweep.rows;
     assert_eq!(rows.len(), 1, "a one-value grid is one constant");
     assert_eq!(rows[0].stiffness(), [1.5; 3]);
     let eval = run_dir(&opts.out, ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
@@ -488,9 +489,7 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     let steps = episodes.iter().map(|e| e.steps as f64).sum::<f64>() / n;
     // The sweep chose on its own starts; the constant's held-out score is on eval's.
     assert_eq!(rows[0].episodes, pegrl::config::SELECTION_EPISODES);
-    let sweep_dir = opts.out.join(files::SWEEP_DIR);
-    let [held, _] =
-        pegrl::experiment::sweep::read_held_out(&sweep_dir.join("held_out.csv"), &rows).unwrap();
+    let [held, _] = &sweep.held_out;
     assert_eq!(held.episodes, episodes.len());
     assert_eq!((held.mean_reward, held.mean_steps), (reward, steps), "other start poses");
     // table3.csv: the saved policy's evaluation and the constants' held-out scores in the

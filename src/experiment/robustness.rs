@@ -49,7 +49,7 @@ use crate::store::layout::{
 use crate::store::manifest::{self, Trust};
 use crate::store::policy::{Policy, load_policy, policy_path};
 use crate::store::record::{EpisodeRecord, read_episodes, write_episodes};
-use crate::store::scan::{damaged, finished_runs};
+use crate::store::scan::finished_runs;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -488,19 +488,13 @@ fn learner(
 /// The subject of the best constant of the finished sweep of `dir`, if it has one.
 fn best_constant(dir: &Path, episodes: usize) -> Result<Option<Subject>> {
     let sweep_dir = dir.join(SWEEP_DIR);
-    match manifest::trust(&sweep_dir) {
-        Trust::Unfinished => return Ok(None),
-        Trust::Damaged(why) => return Err(damaged(&sweep_dir, &why)),
-        Trust::Intact(_) => {}
-    }
-    let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
-    let base = ExperimentConfig::load(&sweep_dir.join(CONFIG))?;
-    let best = sweep::best(&rows)
+    let Some(sweep) = sweep::read_finished(&sweep_dir)? else { return Ok(None) };
+    let best = sweep::best(&sweep.rows)
         .ok_or_else(|| Error::format(sweep_dir.join(SWEEP_CSV), "no constant"))?;
     Ok(Some(Subject {
         method: Method::Constant,
         seed: None,
-        config: sweep::constant_config(&base, best.stiffness(), episodes, EVAL_SEED),
+        config: sweep::constant_config(&sweep.config, best.stiffness(), episodes, EVAL_SEED),
         policy: None,
         policy_sha256: None,
     }))

@@ -2,13 +2,13 @@
 //!
 //! The rows of `episodes.csv` and `steps.csv` ([`EpisodeRecord`], [`StepRecord`]) are what
 //! figures and statistics read; [`TraceRecord`] is a row of the within-step trace
-//! (`trace.csv`). Every table of rows pegrl writes — these, `sweep.csv`,
-//! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] / [`write_csv`] under
-//! its header, and every one it reads back is read by [`parse_csv`] / [`read_csv`], which
-//! refuse another header and a file without rows; [`require_finite`] and [`require_rows`]
-//! are the finiteness and row-count checks of the readers (docs/file-formats.md). A table
-//! of rows is a [`Table`]: its header, the name of a row, and the checks of its rows, once;
-//! writing and reading it are the trait's.
+//! (`trace.csv`). Every table of rows pegrl writes — these, `sweep.csv`, `held_out.csv`,
+//! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] under its header, and
+//! every one it reads back is read by [`parse_csv`], which refuses another header and a
+//! file without rows; [`require_finite`] and [`require_rows`] are the finiteness and
+//! row-count checks of the readers (docs/file-formats.md). A table pegrl reads back is a
+//! [`Table`]: its header, the name of a row, and the checks of its rows, once; writing and
+//! reading it are the trait's (`table3.csv`, written for people, is never read back).
 
 use crate::config::ExperimentConfig;
 use crate::env::Outcome;
@@ -245,11 +245,6 @@ pub fn csv_bytes<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Resu
     w.into_inner().map_err(|e| Error::format(path, e.to_string()))
 }
 
-/// Write [`csv_bytes`] to `path`, atomically.
-pub fn write_csv<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Result<()> {
-    write_atomic(path, &csv_bytes(path, header, rows)?)
-}
-
 /// Write `episodes.csv` at `path`: the file every run folder holds and Table 3 reads, as
 /// any recorder of episodes (pegrl's own runs, a Python training loop) should write it.
 pub fn write_episodes(path: &Path, rows: &[EpisodeRecord]) -> Result<()> {
@@ -301,12 +296,6 @@ pub fn parse_csv<T: DeserializeOwned>(
         ));
     }
     Ok(rows)
-}
-
-/// [`parse_csv`] of the file at `path`.
-pub fn read_csv<T: DeserializeOwned>(path: &Path, header: &[&str], what: &str) -> Result<Vec<T>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_csv(&bytes, path, header, what)
 }
 
 /// `Ok` when every named value of row `row` (from 1) is finite, else the error naming the

@@ -44,8 +44,10 @@ pub(crate) fn run(args: SweepArgs) -> Result<()> {
     let empty = || Error::Other("empty sweep".into());
     let best = sweep::best(rows).ok_or_else(empty)?;
     let uniform = sweep::best_uniform(rows).ok_or_else(empty)?;
-    let [held_best, held_uniform] =
-        sweep::read_held_out(&out.join(pegrl::store::layout::HELD_OUT_CSV), rows)?;
+    // The held-out scores as the folder holds them, read as Table 3 and check read them.
+    let finished = sweep::read_finished(&out)?
+        .ok_or_else(|| Error::Other(format!("{} has no DONE after its sweep", out.display())))?;
+    let [held_best, held_uniform] = finished.held_out;
     let done = match (run.already_finished, run.resumed) {
         (true, _) => "already finished there, nothing run".to_string(),
         (false, 0) => format!("in {:.1} s", started.elapsed().as_secs_f64()),

@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::experiment::reproduce::plan::{Job, Reproduction, config_hash};
 use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, SweepRow};
-use crate::store::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_CSV, SWEEP_DIR, run_dir};
+use crate::store::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_DIR, run_dir};
 use crate::store::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
 use crate::store::scan::{SeedFolder, evaluation_of, seed_folders};
 use std::collections::BTreeMap;
@@ -392,10 +392,12 @@ impl<'a> Found<'a> {
                 record.config_sha256.get(SWEEP_DIR) == Some(&sha256_hex(c.to_toml().as_bytes()))
             })
         };
-        let whole = matches!(sweep_trust, Trust::Intact(_))
-            && of_record(&sweep_dir).is_some()
-            && sweep::read_csv(&sweep_dir.join(SWEEP_CSV))
-                .is_ok_and(|rows| sweep::grid_of(&rows) == record.sweep_grid);
+        // A damaged sweep is a problem above already: here only whether it is the record's.
+        let whole = sweep::read_finished(&sweep_dir).ok().flatten().is_some_and(|sweep| {
+            record.config_sha256.get(SWEEP_DIR)
+                == Some(&sha256_hex(sweep.config.to_toml().as_bytes()))
+                && sweep::grid_of(&sweep.rows) == record.sweep_grid
+        });
         if whole {
             return SweepState::Whole;
         }

@@ -6,10 +6,8 @@ use crate::config::ExperimentConfig;
 use crate::config::kind::ExperimentKind;
 use crate::error::{Error, Result};
 use crate::experiment::sweep::{self, SweepRow};
-use crate::store::layout::{CONFIG, HELD_OUT_CSV, SWEEP_CSV, SWEEP_DIR};
-use crate::store::manifest::{Trust, trust};
+use crate::store::layout::SWEEP_DIR;
 use crate::store::scan::RunFolder;
-use crate::store::scan::damaged;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -41,16 +39,9 @@ impl Baseline {
     /// The baseline of the sweep in `dir/sweep/`, if it is finished; an unreadable
     /// `sweep.csv` or `held_out.csv` under a `DONE` is an error.
     pub fn read(dir: &Path) -> Result<Option<Self>> {
-        let sweep_dir = dir.join(SWEEP_DIR);
-        match trust(&sweep_dir) {
-            Trust::Unfinished => return Ok(None),
-            Trust::Damaged(why) => return Err(damaged(&sweep_dir, &why)),
-            Trust::Intact(_) => {}
-        }
-        let rows = sweep::read_csv(&sweep_dir.join(SWEEP_CSV))?;
-        let [best, best_uniform] = sweep::read_held_out(&sweep_dir.join(HELD_OUT_CSV), &rows)?;
-        let config = ExperimentConfig::load(&sweep_dir.join(CONFIG))?;
-        Ok(Self::of(&rows, [best, best_uniform]).map(|b| Baseline { config: Some(config), ..b }))
+        let Some(sweep) = sweep::read_finished(&dir.join(SWEEP_DIR))? else { return Ok(None) };
+        Ok(Self::of(&sweep.rows, sweep.held_out)
+            .map(|b| Baseline { config: Some(sweep.config), ..b }))
     }
 
     /// Refuse a sweep whose task or physics differ from the runs it is compared with (all
