@@ -15,8 +15,7 @@ mod cli_support;
 use cli_support::{fails, ok, pegrl, s, stderr, stdout, tiny_reproduction};
 
 const EPISODES_HEADER: &str = "episode,reward,steps,depth_mm,success,max_force_n,outcome";
-const STEPS_HEADER: &str =
-    "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,action,reward,duration_s,settled";
+const STEPS_HEADER: &str = "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,k1,k2,k3,dx_mm,reward,duration_s,settled";
 const QTABLE_HEADER: &str = "{\n  \"format\": \"pegrl-qtable\",\n  \"version\": 2,\n";
 
 /// File names directly in `dir`.
@@ -169,14 +168,23 @@ fn check_run_folder(dir: &Path, experiment: &str, episodes: usize) {
     let total: usize = rows.iter().map(|r| r[2].parse::<usize>().unwrap()).sum();
     assert_eq!(step_rows.len(), total, "{what}: steps.csv rows outside any episode");
     for r in &step_rows {
+        // Columns 10–13 are the action, k1 k2 k3 or dx_mm, the other kind's empty; 16 is
+        // `settled`.
         for (j, v) in r.iter().enumerate() {
-            if j != 10 && j != 13 {
+            if !(10..=13).contains(&j) && j != 16 {
                 assert!(v.parse::<f64>().is_ok_and(f64::is_finite), "{what}: step row {r:?}");
             }
         }
-        assert!(!r[10].is_empty(), "{what}: empty action in {r:?}");
-        assert!(r[12].parse::<f64>().is_ok_and(|d| d > 0.0), "{what}: duration in {r:?}");
-        assert!(r[13] == "true" || r[13] == "false", "{what}: settled in {r:?}");
+        let given: Vec<bool> = r[10..14].iter().map(|v| !v.is_empty()).collect();
+        assert!(
+            given == [true, true, true, false] || given == [false, false, false, true],
+            "{what}: the action of {r:?} is neither a stiffness nor a move"
+        );
+        for v in r[10..14].iter().filter(|v| !v.is_empty()) {
+            assert!(v.parse::<f64>().is_ok_and(f64::is_finite), "{what}: action in {r:?}");
+        }
+        assert!(r[15].parse::<f64>().is_ok_and(|d| d > 0.0), "{what}: duration in {r:?}");
+        assert!(r[16] == "true" || r[16] == "false", "{what}: settled in {r:?}");
     }
 
     assert_eq!(png_size(&dir.join("figure.png")), (1200, 1000), "{what}: figure.png size");
@@ -758,7 +766,7 @@ fn constant_stiffness_flag_sets_k1_k2_k3_and_bad_values_are_refused_without_file
     let config = read_text(&out.join("config.toml"));
     assert!(config.contains("[constant]\nstiffness = [4.0, 1.0, 0.1]"), "{config}");
     let (_, steps) = csv(&out.join("steps.csv"));
-    assert!(steps.iter().all(|r| r[10] == "4.0000;1.0000;0.1000"), "{:?}", steps[0]);
+    assert!(steps.iter().all(|r| r[10..14] == ["4.0", "1.0", "0.1", ""]), "{:?}", steps[0]);
     for (value, needle) in [
         ("1,2", "three values"),
         ("1,2,3,4", "three values"),

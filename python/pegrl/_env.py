@@ -447,7 +447,9 @@ class PegInHoleEnv(gymnasium.Env[ObsT, ActT]):
               ``step_limit``, or None while the episode goes on;
             - ``stiffness`` (``np.ndarray`` float64, shape (3,)): K1, K2 (N/mm), K3
               (N·m/rad) applied; for the ``position`` experiment ``dx_mm`` (float) instead;
-            - ``action_label`` (str): the action as ``steps.csv`` of ``pegrl run`` writes it;
+            - ``action_label`` (str): the action as text, for people (one stiffness,
+              ``k1;k2;k3`` to 4 decimals, or ``x±dx``); ``steps.csv`` records the numbers,
+              as ``stiffness`` and ``dx_mm`` give them;
             - ``step`` (int): the step's number in the episode, from 1;
             - ``duration_s`` (float): how long the adjustment step lasted, s (its inner
               cycles × the inner period);

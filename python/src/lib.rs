@@ -440,7 +440,7 @@ fn step_values(step: &Step<Obs, PegInfo>, applied: Vec<f64>) -> StepTuple {
         i.depth_mm,
         i.max_force_n,
         i.outcome.map(|o| o.as_str()),
-        i.action.clone(),
+        i.action.label(),
         i.step,
         applied,
         i.duration_s,

@@ -214,7 +214,7 @@ impl PegAction {
         PegAction::Stiffness { k_xy: k, k_z: k, k_rot: k }
     }
 
-    /// The action as written to `steps.csv`.
+    /// The action as text, for people: one stiffness, `k1;k2;k3`, or `x±dx`.
     pub fn label(&self) -> String {
         match *self {
             PegAction::Stiffness { k_xy, k_z, k_rot } if k_xy == k_z && k_z == k_rot => {
@@ -313,8 +313,8 @@ pub struct PegInfo {
     pub contact_regions: usize,
     /// How the episode ended, if it did at this step.
     pub outcome: Option<Outcome>,
-    /// The action applied, as text.
-    pub action: String,
+    /// The action applied.
+    pub action: PegAction,
     /// How long the step lasted, s (inner cycles × period).
     pub duration_s: f64,
     /// Whether the step came to rest by the settling rule (always true for fixed slices;
@@ -574,7 +574,7 @@ impl Environment for PegInHole {
                 max_force_n: obs.max_force_n,
                 contact_regions: regions,
                 outcome,
-                action: action.label(),
+                action: *action,
                 duration_s: inner.cycles as f64 * self.config.control.translation.period_s,
                 settled: inner.settled,
             },

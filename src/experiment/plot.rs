@@ -268,21 +268,6 @@ pub fn trace_figure(
     figure.write(out_stem)
 }
 
-/// The stiffness an action label of `steps.csv` sets: [K1, K2, K3] from `k` (one stiffness
-/// on every axis) or `k1;k2;k3`; `None` for a position-control label (`x+0.5`).
-pub fn stiffness_of_label(label: &str) -> Option<[f64; 3]> {
-    let parts: Vec<f64> = label
-        .split(';')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .ok()?;
-    match parts.as_slice() {
-        [k] => Some([*k; 3]),
-        [a, b, c] => Some([*a, *b, *c]),
-        _ => None,
-    }
-}
-
 /// What a learner learned: the stiffness it applies against the depth at which it chose it,
 /// over the greedy episodes of `steps` (an evaluation's `steps.csv`), one panel per
 /// stiffness K1 (x, y), K2 (z), K3 (rotation). `schedule`, when given, is drawn as a step:
@@ -303,7 +288,7 @@ pub fn schedule_figure(
             Some(p) if p.episode == s.episode => p.depth_mm,
             _ => 0.0,
         };
-        if let Some(k) = stiffness_of_label(&s.action) {
+        if let Some(k) = s.stiffness() {
             for (i, v) in k.iter().enumerate() {
                 chosen[i].push((depth, *v));
             }
@@ -417,7 +402,10 @@ mod tests {
                 my: 0.0,
                 theta_x_deg: 0.0,
                 theta_y_deg: 0.0,
-                action: "1".into(),
+                k1: Some(1.0),
+                k2: Some(1.0),
+                k3: Some(1.0),
+                dx_mm: None,
                 reward: -0.1,
                 duration_s: 2.5,
                 settled: true,

@@ -67,6 +67,7 @@ fn records(
         total += s.reward;
         max_force = max_force.max(s.info.max_force_n);
         let w = &s.info.wrench;
+        let [k1, k2, k3, dx_mm] = StepRecord::action_columns(&s.info.action);
         rows.push(StepRecord {
             episode,
             step: s.info.step,
@@ -78,7 +79,10 @@ fn records(
             my: w.torque.y,
             theta_x_deg: s.info.tilt.0.to_degrees(),
             theta_y_deg: s.info.tilt.1.to_degrees(),
-            action: s.info.action.clone(),
+            k1,
+            k2,
+            k3,
+            dx_mm,
             reward: s.reward,
             duration_s: s.info.duration_s,
             settled: s.info.settled,
@@ -501,7 +505,14 @@ mod tests {
         position.discrete.position_actions_mm = vec![-1.0, 1.0];
         let result = evaluate(&position, &policy, &mut |_, _| {}).unwrap();
         assert_eq!(result.episodes.len(), 1);
-        assert!(result.steps.iter().all(|s| s.action.starts_with('x')), "{:?}", result.steps[0]);
+        assert!(
+            result.steps.iter().all(|s| matches!(
+                s.action(),
+                Some(PegAction::PositionX { dx_mm }) if dx_mm == -1.0 || dx_mm == 1.0
+            )),
+            "{:?}",
+            result.steps[0]
+        );
     }
 
     #[test]

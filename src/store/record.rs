@@ -12,6 +12,7 @@
 
 use crate::config::ExperimentConfig;
 use crate::env::Outcome;
+use crate::env::peg::PegAction;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::store::layout::{CONFIG, EPISODES};
@@ -61,8 +62,15 @@ pub struct StepRecord {
     pub theta_x_deg: f64,
     /// Peg tilt about the hole-frame y axis, degrees.
     pub theta_y_deg: f64,
-    /// The action, as text (one stiffness, `k1;k2;k3`, or an x displacement in mm).
-    pub action: String,
+    /// The stiffness action's K1 (x, y), N/mm; empty for a position action.
+    pub k1: Option<f64>,
+    /// The stiffness action's K2 (z), N/mm; empty for a position action.
+    pub k2: Option<f64>,
+    /// The stiffness action's K3 (rotation about x and y), N·m/rad; empty for a position
+    /// action.
+    pub k3: Option<f64>,
+    /// The position action's displacement along x, mm; empty for a stiffness action.
+    pub dx_mm: Option<f64>,
     /// Reward of the step.
     pub reward: f64,
     /// How long the step lasted, s: inner cycles × the inner period.
@@ -73,12 +81,45 @@ pub struct StepRecord {
     pub settled: bool,
 }
 
+impl StepRecord {
+    /// The action columns of `action`: `(k1, k2, k3, dx_mm)`, the other kind's empty.
+    pub fn action_columns(action: &PegAction) -> [Option<f64>; 4] {
+        match *action {
+            PegAction::Stiffness { k_xy, k_z, k_rot } => [Some(k_xy), Some(k_z), Some(k_rot), None],
+            PegAction::PositionX { dx_mm } => [None, None, None, Some(dx_mm)],
+        }
+    }
+
+    /// The action the step applied, from its columns: `None` only for a row
+    /// [`Table::check`] refuses (neither kind's columns, or both).
+    pub fn action(&self) -> Option<PegAction> {
+        match (self.k1, self.k2, self.k3, self.dx_mm) {
+            (Some(k_xy), Some(k_z), Some(k_rot), None) => {
+                Some(PegAction::Stiffness { k_xy, k_z, k_rot })
+            }
+            (None, None, None, Some(dx_mm)) => Some(PegAction::PositionX { dx_mm }),
+            _ => None,
+        }
+    }
+
+    /// The stiffness [K1, K2, K3] of a stiffness action; `None` for a position action.
+    pub fn stiffness(&self) -> Option<[f64; 3]> {
+        Some([self.k1?, self.k2?, self.k3?])
+    }
+}
+
+/// What a `steps.csv` of a pegrl that wrote each action as text is refused with: the text
+/// was rounded (to 4 decimals for DDPG's stiffness), so it cannot be read as the action.
+const TEXT_ACTIONS: &str = "column `action` holds each action as text, as an older pegrl \
+    wrote it (rounded); this pegrl records actions as numbers, in the columns k1, k2, k3 (a \
+    stiffness) or dx_mm (a move along x), and reads no other: run the experiment again";
+
 /// The header of `episodes.csv`: the fields of [`EpisodeRecord`].
 pub const EPISODES_HEADER: [&str; 7] =
     ["episode", "reward", "steps", "depth_mm", "success", "max_force_n", "outcome"];
 
 /// The header of `steps.csv`: the fields of [`StepRecord`].
-pub const STEPS_HEADER: [&str; 14] = [
+pub const STEPS_HEADER: [&str; 17] = [
     "episode",
     "step",
     "depth_mm",
@@ -89,7 +130,10 @@ pub const STEPS_HEADER: [&str; 14] = [
     "my",
     "theta_x_deg",
     "theta_y_deg",
-    "action",
+    "k1",
+    "k2",
+    "k3",
+    "dx_mm",
     "reward",
     "duration_s",
     "settled",
@@ -440,6 +484,18 @@ impl Table for StepRecord {
     const HEADER: &'static [&'static str] = &STEPS_HEADER;
     const ROW: &'static str = "step";
 
+    /// [`Table::parse`], after refusing a file of actions as text by its `action` column,
+    /// naming that column, which the header check alone would refuse without saying why.
+    fn parse(bytes: &[u8], path: &Path) -> Result<Vec<Self>> {
+        let header = bytes.split(|b| *b == b'\n').next().unwrap_or_default();
+        if String::from_utf8_lossy(header).trim_end().split(',').any(|c| c == "action") {
+            return Err(Error::format(path, TEXT_ACTIONS));
+        }
+        let rows = parse_csv(bytes, path, Self::HEADER, Self::ROW)?;
+        Self::check(&rows, path)?;
+        Ok(rows)
+    }
+
     /// What [`parse_steps`] says.
     fn check(rows: &[Self], path: &Path) -> Result<()> {
         let mut previous: Option<&StepRecord> = None;
@@ -476,6 +532,17 @@ impl Table for StepRecord {
                 ("duration_s", s.duration_s),
             ];
             require_finite(path, i + 1, &values)?;
+            if s.action().is_none() {
+                return Err(row(
+                    "the action is k1, k2 and k3 (a stiffness) or dx_mm (a move along x), \
+                     the other columns empty"
+                        .to_string(),
+                ));
+            }
+            let action = [("k1", s.k1), ("k2", s.k2), ("k3", s.k3), ("dx_mm", s.dx_mm)];
+            let given: Vec<(&str, f64)> =
+                action.iter().filter_map(|(name, v)| v.map(|v| (*name, v))).collect();
+            require_finite(path, i + 1, &given)?;
             if s.duration_s <= 0.0 {
                 return Err(row(format!(
                     "field `duration_s` is {}: a step lasts at least one inner cycle",
@@ -531,7 +598,10 @@ mod tests {
             my: 0.0,
             theta_x_deg: 0.0,
             theta_y_deg: 0.0,
-            action: "1".into(),
+            k1: Some(1.0),
+            k2: Some(1.0),
+            k3: Some(1.0),
+            dx_mm: None,
             reward: 0.0,
             duration_s: 0.04,
             settled: true,
@@ -582,5 +652,61 @@ mod tests {
                 text.lines().next().unwrap().to_string()
             }
         }
+    }
+
+    fn step(action: PegAction) -> StepRecord {
+        let [k1, k2, k3, dx_mm] = StepRecord::action_columns(&action);
+        StepRecord {
+            episode: 1,
+            step: 1,
+            depth_mm: 1.0,
+            fx: 0.0,
+            fy: 0.0,
+            fz: 0.0,
+            mx: 0.0,
+            my: 0.0,
+            theta_x_deg: 0.0,
+            theta_y_deg: 0.0,
+            k1,
+            k2,
+            k3,
+            dx_mm,
+            reward: 0.0,
+            duration_s: 0.04,
+            settled: true,
+        }
+    }
+
+    #[test]
+    fn actions_are_numbers_read_back_exactly_and_text_actions_are_refused() {
+        let path = Path::new("run/steps.csv");
+        // A DDPG stiffness that 4 decimals would round, and a move along x.
+        let actions = [
+            PegAction::Stiffness { k_xy: 0.123_456_789, k_z: 3.999_999_9, k_rot: 1.0 / 3.0 },
+            PegAction::PositionX { dx_mm: -0.25 },
+        ];
+        for action in actions {
+            let row = step(action);
+            let bytes = StepRecord::csv(std::slice::from_ref(&row), path).unwrap();
+            let back = parse_steps(&bytes, path).unwrap();
+            assert_eq!(back, [row]);
+            assert_eq!(back[0].action(), Some(action));
+        }
+        // Both kinds of action in one row, or neither: refused, naming the row.
+        let mut both = step(actions[0]);
+        both.dx_mm = Some(1.0);
+        let mut neither = step(actions[1]);
+        neither.dx_mm = None;
+        for row in [both, neither] {
+            let bytes = csv_bytes(path, &STEPS_HEADER, &[row]).unwrap();
+            let e = parse_steps(&bytes, path).unwrap_err().to_string();
+            assert!(e.contains("row 1") && e.contains("dx_mm"), "{e}");
+        }
+        // A file of an older pegrl, its action as text in one column.
+        let old = "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,action,reward,\
+                   duration_s,settled\n1,1,1,0,0,0,0,0,0,0,0.1235;4.0000;0.3333,0,0.04,true\n";
+        let e = parse_steps(old.as_bytes(), path).unwrap_err().to_string();
+        assert!(e.contains("run/steps.csv") && e.contains("column `action`"), "{e}");
+        assert!(e.contains("k1, k2, k3") && e.contains("dx_mm"), "{e}");
     }
 }
