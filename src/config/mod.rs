@@ -158,6 +158,17 @@ pub struct ExperimentConfig {
     pub fuzzy: FuzzyControlConfig,
 }
 
+/// One setting in which two configurations differ ([`ExperimentConfig::differing`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Difference {
+    /// The setting's TOML key, `section.field` (`run.episodes`).
+    pub key: String,
+    /// Its value in the first configuration, as TOML writes it; `None` where it has none.
+    pub ours: Option<String>,
+    /// Its value in the second.
+    pub theirs: Option<String>,
+}
+
 impl ExperimentConfig {
     /// The built-in defaults of `kind`: the paper's values.
     pub fn defaults(kind: ExperimentKind) -> Self {
@@ -303,30 +314,51 @@ impl ExperimentConfig {
         )
     }
 
-    /// The fields in which `self` and `other` differ, as `section.field: A against B`, in
-    /// the order of the TOML text (at most `limit`, and how many more): what a refusal of a
-    /// folder of another configuration names instead of a guess.
-    pub fn differences(&self, other: &Self, limit: usize) -> Vec<String> {
-        fn walk(prefix: &str, a: &toml::Value, b: Option<&toml::Value>, out: &mut Vec<String>) {
+    /// The settings in which `self` and `other` differ, in the order of `self`'s TOML text
+    /// and then those only `other` has: the one walk over two configurations, which each
+    /// refusal words its own way ([`Self::differences`], a sweep folder's).
+    pub fn differing(&self, other: &Self) -> Vec<Difference> {
+        fn walk(
+            prefix: &str,
+            a: Option<&toml::Value>,
+            b: Option<&toml::Value>,
+            out: &mut Vec<Difference>,
+        ) {
             match (a, b) {
-                (toml::Value::Table(ta), Some(toml::Value::Table(tb))) => {
-                    for (k, va) in ta {
+                (Some(toml::Value::Table(ta)), Some(toml::Value::Table(tb))) => {
+                    for k in ta.keys().chain(tb.keys().filter(|k| !ta.contains_key(*k))) {
                         let path =
                             if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                        walk(&path, va, tb.get(k), out);
+                        walk(&path, ta.get(k), tb.get(k), out);
                     }
                 }
-                (a, Some(b)) if a == b => {}
-                (a, b) => out.push(format!(
-                    "{prefix}: {a} against {}",
-                    b.map_or("nothing".to_string(), |b| b.to_string())
-                )),
+                (a, b) if a == b => {}
+                (a, b) => out.push(Difference {
+                    key: prefix.to_string(),
+                    ours: a.map(toml::Value::to_string),
+                    theirs: b.map(toml::Value::to_string),
+                }),
             }
         }
-        let value = |c: &Self| toml::from_str::<toml::Value>(&c.to_toml()).ok();
-        let (Some(a), Some(b)) = (value(self), value(other)) else { return Vec::new() };
+        // The values serde writes, as the TOML text holds them, without the text between.
+        let value = |c: &Self| toml::Value::try_from(c).ok();
         let mut out = Vec::new();
-        walk("", &a, Some(&b), &mut out);
+        walk("", value(self).as_ref(), value(other).as_ref(), &mut out);
+        out
+    }
+
+    /// The fields in which `self` and `other` differ ([`Self::differing`]), as
+    /// `section.field: A against B` (at most `limit`, and how many more): what a refusal of
+    /// a folder of another configuration names instead of a guess.
+    pub fn differences(&self, other: &Self, limit: usize) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .differing(other)
+            .into_iter()
+            .map(|d| {
+                let value = |v: Option<String>| v.unwrap_or_else(|| "nothing".to_string());
+                format!("{}: {} against {}", d.key, value(d.ours), value(d.theirs))
+            })
+            .collect();
         if out.len() > limit {
             let more = out.len() - limit;
             out.truncate(limit);

@@ -5,7 +5,8 @@
 //! run for `episodes` episodes ([`SELECTION_EPISODES`] by default) on the selection starts
 //! ([`SELECTION_SEED`] by default). The
 //! best constant of the grid and the best single stiffness are chosen there, then scored
-//! on the held-out evaluation starts ([`EVAL_SEED`], [`EVAL_EPISODES`] episodes): exactly
+//! on the held-out evaluation starts ([`EVAL_SEED`](crate::config::EVAL_SEED),
+//! [`EVAL_EPISODES`](crate::config::EVAL_EPISODES) episodes): exactly
 //! what `pegrl eval` runs a saved policy on (the same calibration, the same start pose of
 //! episode k). A learner's evaluation and the baseline's score therefore differ only in the
 //! stiffness, and the baseline is not chosen on the episodes it is judged on (choosing the
@@ -50,7 +51,7 @@ pub struct SweepOptions {
     /// Episodes per constant.
     pub episodes: usize,
     /// Seed of the start poses and the sensor on which the constants are compared and the
-    /// best chosen (the held-out scores always use [`EVAL_SEED`]).
+    /// best chosen (the held-out scores always use [`crate::config::EVAL_SEED`]).
     pub seed: u64,
     /// An experiment file whose physics and task the constants run under.
     pub overlay: Option<PathBuf>,

@@ -218,37 +218,14 @@ fn same_config(dir: &Path, cfg: &ExperimentConfig) -> std::result::Result<(), St
     Err(format!("another configuration: {}", config_differences(&there, cfg)))
 }
 
-/// The settings in which `there` and `now` differ, `a.b = x there, y now`, the first few.
+/// The settings in which `there` and `now` differ ([`ExperimentConfig::differing`]),
+/// `a.b = x there, y now`, the first few.
 fn config_differences(there: &ExperimentConfig, now: &ExperimentConfig) -> String {
-    fn flat(prefix: &str, value: &toml::Value, out: &mut Vec<(String, String)>) {
-        match value {
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                    flat(&key, v, out);
-                }
-            }
-            v => out.push((prefix.to_string(), v.to_string())),
-        }
-    }
-    let table = |c: &ExperimentConfig| {
-        let mut out = Vec::new();
-        if let Ok(v) = toml::from_str::<toml::Value>(&c.to_toml()) {
-            flat("", &v, &mut out);
-        }
-        out
-    };
-    let (a, b) = (table(there), table(now));
-    let value = |list: &[(String, String)], key: &str| {
-        list.iter().find(|(k, _)| k == key).map_or("(none)".to_string(), |(_, v)| v.clone())
-    };
-    let mut keys: Vec<&String> = a.iter().chain(&b).map(|(k, _)| k).collect();
-    keys.sort();
-    keys.dedup();
-    let differing: Vec<String> = keys
+    let value = |v: Option<String>| v.unwrap_or_else(|| "(none)".to_string());
+    let differing: Vec<String> = there
+        .differing(now)
         .into_iter()
-        .filter(|k| value(&a, k) != value(&b, k))
-        .map(|k| format!("{k} = {} there, {} now", value(&a, k), value(&b, k)))
+        .map(|d| format!("{} = {} there, {} now", d.key, value(d.ours), value(d.theirs)))
         .collect();
     const SHOWN: usize = 4;
     match differing.len() {
@@ -277,7 +254,7 @@ pub fn sweep_finished(dir: &Path, cfg: &ExperimentConfig, grid: &[f64]) -> bool 
     matches!(found(dir, cfg, &cells(grid)), Found::Same(_))
 }
 
-/// How many of the constants of the sweep of `cfg` over `grid` in `dir` [`run_sweep`] (with
+/// How many of the constants of the sweep of `cfg` over `grid` in `dir` [`super::run_sweep`] (with
 /// `replace`) will not run again: those an interrupted sweep of the same configuration
 /// finished, all of them for this finished sweep unless `replace`, else none.
 pub fn finished_cells(dir: &Path, cfg: &ExperimentConfig, grid: &[f64], replace: bool) -> usize {
