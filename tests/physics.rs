@@ -280,16 +280,31 @@ fn fast_arm() -> PegEnvConfig {
     overlay::resolve(Some(ExperimentKind::Constant), Some(&overlay)).unwrap().env_config()
 }
 
+/// How far past the failure force a step's forces may go: a step stops at the first inner
+/// cycle (or bisected instant) whose reading passes the failure force, so what is left is
+/// one cycle's rise (the fast arm's 250 mm/s × 0.5 ms against 5 N/mm: 0.6 N) and the
+/// sensor's noise on the reading.
+const FAILURE_OVERSHOOT_N: f64 = 5.0;
+
 /// Everything in one step's info and observation is finite and physically bounded: the
-/// peg no deeper than the floor plus the penalty contact's give at the failure force.
-fn assert_sane(info: &PegInfo, floor_give: (f64, f64), context: &str) {
+/// peg no deeper than the floor plus the penalty contact's give at the failure force, and
+/// no net force, read or true, much past the failure force that stops the step.
+fn assert_sane(info: &PegInfo, floor_give: (f64, f64), failure_n: f64, context: &str) {
     let (hole_depth, give) = floor_give;
     let values = [info.depth_mm, info.max_force_n, info.tilt.0, info.tilt.1];
     assert!(values.iter().all(|v| v.is_finite()), "{context}: {info:?}");
     assert!(info.wrench.is_finite() && info.contact.is_finite(), "{context}: {info:?}");
     assert!((-5.0..=hole_depth + give + 1.0).contains(&info.depth_mm), "{context}: {info:?}");
-    assert!(info.max_force_n < 1000.0, "{context}: {info:?}");
-    assert!(info.wrench.force_norm() < 1000.0 && info.contact.force_norm() < 1000.0);
+    let most = failure_n + FAILURE_OVERSHOOT_N;
+    for (what, force) in [
+        ("largest read force", info.max_force_n),
+        ("read force", info.wrench.force_norm()),
+        ("true contact force", info.contact.force_norm()),
+    ] {
+        assert!(force <= most, "{context}: {what} {force} N over {most} N: {info:?}");
+    }
+    // Torques are not bounded by the net force (two wall points of a jammed peg push
+    // against each other), so only a blow-up is refused here.
     assert!(info.wrench.torque.norm() < 100.0 && info.contact.torque.norm() < 100.0);
 }
 
@@ -307,6 +322,7 @@ fn random_stiffness_soak(config: PegEnvConfig, seed: u64, inner_cycles: usize) -
         config.geometry.hole_depth_mm,
         config.task.failure_force_n / config.contact.stiffness_n_per_mm,
     );
+    let failure_n = config.task.failure_force_n;
     let mut env = PegInHole::new(config, seed).unwrap();
     let mut actions = seeding::rng(seed, Stream::Exploration, 0);
     let (mut cycles, mut episodes) = (0, 0);
@@ -320,7 +336,7 @@ fn random_stiffness_soak(config: PegEnvConfig, seed: u64, inner_cycles: usize) -
             let step = env.step(&action).unwrap();
             cycles += per_step;
             let context = format!("seed {seed}, episode {episodes}, {action:?}");
-            assert_sane(&step.info, floor_give, &context);
+            assert_sane(&step.info, floor_give, failure_n, &context);
             let o = &step.observation;
             assert!(o.wrench.is_finite() && o.tilt.0.is_finite() && o.tilt.1.is_finite());
             assert!(step.reward.is_finite(), "{context}: reward {}", step.reward);

@@ -586,8 +586,16 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
             (pegrl::config::EVAL_SEED, pegrl::config::EVAL_EPISODES)
         );
     }
+    // Each run's policy success is the share of successes of its own evaluation (not of its
+    // training, nor of another seed's evaluation).
     let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
-    assert!(sarsa.iter().all(|r| r.policy_success.is_some_and(|p| (0.0..=1.0).contains(&p))));
+    assert_eq!(sarsa.iter().map(|r| r.seed).collect::<Vec<_>>(), [1, 2]);
+    for r in sarsa {
+        let eval = run_dir(a.path(), ExperimentKind::Sarsa, r.seed).join(files::EVAL_DIR);
+        let episodes = pegrl::store::read_episodes(&eval.join(files::EPISODES)).unwrap();
+        let share = episodes.iter().filter(|e| e.success).count() as f64 / episodes.len() as f64;
+        assert_eq!(r.policy_success, Some(share), "seed {}", r.seed);
+    }
     for (path, bytes) in &ra {
         assert!(
             rb[path] == *bytes,

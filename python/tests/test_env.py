@@ -208,17 +208,23 @@ def test_vector_env_of_two(vector):
         envs.close()
 
 
+# A stiff action that the default task lets run past 4 steps: only a step limit from an
+# overlay then ends its episode at 3 or 4 (a soft one can end any episode in one step, onto
+# the floor, overlay or not).
+STIFF = [[4.0, 4.0, 4.0]]
+
+
+def test_the_stiff_action_outlasts_the_overlays_step_limits():
+    """What the two overlay tests below need: without the overlay, more than 4 steps."""
+    assert len(rollout(pegrl.PegInHoleEnv("ddpg"), 0, 1, STIFF)) > 4
+
+
 def test_gymnasium_make_takes_overrides():
-    env = gymnasium.make("pegrl/PegInHole-v0", overlay={"task": {"max_steps": 3}})
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    # A soft action can end the episode in one settled step (onto the floor); the overlay's
-    # limit ends it after 3 at the latest.
-    for _ in range(3):
-        _, _, te, tr, info = env.step(env.action_space.sample())
-        if te or tr:
-            break
-    assert te or tr
+    env = gymnasium.make("pegrl/PegInHole-v0", overlay={"task": {"max_steps": 3}}).unwrapped
+    rows = rollout(env, 0, 1, STIFF)
+    assert [r[1] for r in rows] == [1, 2, 3]
+    *_, terminated, truncated, info = rows[-1]
+    assert truncated and not terminated and info["outcome"] == "step_limit"
     assert set(info) >= {"depth_mm", "max_force_n", "outcome", "stiffness"}
 
 
@@ -226,7 +232,8 @@ def test_overlay_from_a_toml_file(tmp_path):
     path = tmp_path / "short.toml"
     path.write_text("[task]\nmax_steps = 4\n")
     env = pegrl.PegInHoleEnv("ddpg", path)
-    assert len(rollout(env, 0, 1, [[0.1, 0.1, 0.1]])) <= 4
+    rows = rollout(env, 0, 1, STIFF)
+    assert [r[1] for r in rows] == [1, 2, 3, 4] and rows[-1][6]["outcome"] == "step_limit"
     bad = tmp_path / "bad.toml"
     bad.write_text("[task]\nmax_stepz = 4\n")
     with pytest.raises(ValueError, match="max_stepz"):

@@ -584,7 +584,20 @@ mod tests {
         records[2].reward = f64::NAN;
         records[3].depth_mm = f64::INFINITY;
         episode_figure(&records, "nan", &dir.path().join("e5")).unwrap();
-        assert_eq!(png_size(&dir.path().join("e5.png")), EPISODE_FIGURE_SIZE);
+        // Every one of the five is a whole figure of its size, titled, not only the last.
+        for (stem, size, title) in [
+            ("e1", EPISODE_FIGURE_SIZE, "empty"),
+            ("e2", EPISODE_FIGURE_SIZE, "empty"),
+            ("e3", TWO_PANEL_FIGURE_SIZE, "empty"),
+            ("e4", TWO_PANEL_FIGURE_SIZE, "empty"),
+            ("e5", EPISODE_FIGURE_SIZE, "nan"),
+        ] {
+            let (png, svg) = figure_paths(&dir.path().join(stem));
+            assert_eq!(png_size(&png), size, "{stem}");
+            let svg = std::fs::read_to_string(&svg).unwrap();
+            assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}");
+            assert!(svg.contains(title), "{stem}: no title `{title}`");
+        }
     }
 
     #[test]
