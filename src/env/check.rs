@@ -100,6 +100,45 @@ where
     E::Action: AsElement + Debug,
 {
     let mut env = make();
+    let mut summary = CheckSummary { steps: 0, terminated: 0, truncated: 0, rejected: 0 };
+    let rollouts = random_rollouts(&mut env, options, &mut summary)?;
+    if options.reset_fixes_episode {
+        replay_all(&mut env, &rollouts, "the same seed again")?;
+    }
+    let first = rollouts.first();
+    let after_rejections = reject_outside(&mut env, first, &mut summary)?;
+    // The same calls, without the rejected actions, on a second environment.
+    let mut twin = make();
+    replay_all(&mut twin, &rollouts, "a second environment")?;
+    if options.reset_fixes_episode {
+        replay_all(&mut twin, &rollouts, "a second environment, the same seed again")?;
+    }
+    if let Some(first) = first {
+        twin.reset(first.seed);
+        let twin_steps = steps(&mut twin, &first.actions, "a second environment")?;
+        if twin_steps != after_rejections {
+            return fail(format!(
+                "rejected actions changed the environment: after them rollout 0 went \
+                 {after_rejections:?}, without them {twin_steps:?}"
+            ));
+        }
+    }
+    Ok(summary)
+}
+
+/// The first pass: both spaces well formed, then `options.rollouts` episodes of random
+/// in-space actions, each observation in its space, each reward finite, never both
+/// `terminated` and `truncated`. Counts its steps and endings into `summary`.
+fn random_rollouts<E>(
+    env: &mut E,
+    options: &CheckOptions,
+    summary: &mut CheckSummary,
+) -> Result<Vec<Rollout<E::Action>>>
+where
+    E: Environment,
+    E::Observation: AsElement,
+    E::Action: AsElement + Debug,
+{
     let observation_space = env.observation_space();
     let action_space = env.action_space();
     for (name, space) in [("observation", &observation_space), ("action", &action_space)] {
@@ -118,7 +157,6 @@ where
             ))
         }
     };
-    let mut summary = CheckSummary { steps: 0, terminated: 0, truncated: 0, rejected: 0 };
     let mut rollouts = Vec::with_capacity(options.rollouts);
     for r in 0..options.rollouts {
         let seed = seeding::derive(options.seed, Stream::InitialPose, r as u64);
@@ -157,11 +195,24 @@ where
         }
         rollouts.push(Rollout { seed, start, actions, records });
     }
-    if options.reset_fixes_episode {
-        replay_all(&mut env, &rollouts, "the same seed again")?;
-    }
-    // Out-of-space actions at the start of the first episode, which then goes on.
-    let first = rollouts.first();
+    Ok(rollouts)
+}
+
+/// Every representable out-of-space action ([`Space::outside`](crate::env::Space::outside))
+/// at the start of the first episode, each of which must be rejected (counted into
+/// `summary`); then that episode's actions again: its steps after the rejections, which a
+/// second environment never offered them must repeat.
+fn reject_outside<E>(
+    env: &mut E,
+    first: Option<&Rollout<E::Action>>,
+    summary: &mut CheckSummary,
+) -> Result<Vec<Record>>
+where
+    E: Environment,
+    E::Observation: AsElement,
+    E::Action: AsElement + Debug,
+{
+    let action_space = env.action_space();
     if let Some(first) = first {
         env.reset(first.seed);
     }
@@ -175,27 +226,10 @@ where
         }
         summary.rejected += 1;
     }
-    let after_rejections = match first {
-        Some(first) => steps(&mut env, &first.actions, "after the rejected actions")?,
-        None => Vec::new(),
-    };
-    // The same calls, without the rejected actions, on a second environment.
-    let mut twin = make();
-    replay_all(&mut twin, &rollouts, "a second environment")?;
-    if options.reset_fixes_episode {
-        replay_all(&mut twin, &rollouts, "a second environment, the same seed again")?;
+    match first {
+        Some(first) => steps(env, &first.actions, "after the rejected actions"),
+        None => Ok(Vec::new()),
     }
-    if let Some(first) = first {
-        twin.reset(first.seed);
-        let twin_steps = steps(&mut twin, &first.actions, "a second environment")?;
-        if twin_steps != after_rejections {
-            return fail(format!(
-                "rejected actions changed the environment: after them rollout 0 went \
-                 {after_rejections:?}, without them {twin_steps:?}"
-            ));
-        }
-    }
-    Ok(summary)
 }
 
 fn fail<T>(what: String) -> Result<T> {

@@ -175,47 +175,10 @@ pub struct ContactModel {
 /// A conservative bound on where the peg can be, for culling hole parts before parry sees
 /// them (all in the hole frame, mm).
 ///
-/// Why a culled part cannot produce a contact point: parry reports a point with `dist < 0`
-/// only for a pair its GJK finds intersecting or touching. With zero prediction, GJK returns
-/// `NoIntersection` (and the manifold is emptied) as soon as one support point certifies a
-/// positive separation; its other exits for a separated pair are numerical stalls that
-/// need the Minkowski difference within about √(10·ε_f64)·|support| ≈ 5·10⁻⁸ · 60 mm ≈ 3 nm
-/// of the origin. So a part farther than [`CULL_MARGIN_MM`] (1 µm) from the peg yields no
-/// point (nor does a culled part's manifold, which is emptied), and each rule below
-/// proves that distance from the geometry, by separating planes of the part's box grown
-/// by the margin.
-///
-/// - Floor: its top face is the plane z = −depth, and the lowest point of the cylinder is
-///   min(z of the two face centres) − r·sinθ (θ the tilt, sinθ = |horizontal part of the
-///   axis|, the largest drop of a face's rim below its centre).
-/// - Wall stave k, with outward unit u (horizontal, through the stave's centre): the stave
-///   box lies in u·p ≥ R (R the hole radius: its inner face) and z ≤ 0 (the block's top
-///   face). Let C be the cylinder and H = {z ≤ m}. A point of C within m of the box lies in
-///   H ∩ {u·p ≥ R − m}, so if max over C ∩ H of u·p is below R − m the stave is farther
-///   than m. That maximum is attained at an extreme point of the convex set C ∩ H, and its
-///   extreme points are extreme points of C inside H (points of the two rim circles) or
-///   points of C on the plane z = m. Over a rim circle with centre e, u·p is a sinusoid
-///   with the single maximum e·u + r·√(1 − (a·u)²) (a the unit axis), at the point
-///   e + r·w/|w|, w = u − (a·u)a; if that point is above H the maximum over the part of the
-///   rim inside H is at the ends of that arc, which lie on z = m and are covered by the
-///   next term. C ∩ {z = m} lies in the ellipse that plane cuts from the infinite cylinder:
-///   centre q (the axis point at z = m), {v horizontal: |v|² − (v·a)² ≤ r²}, whose support
-///   along u is q·u + r·√(1 + (a·u)²/a_z²). The bound is the maximum of the terms that
-///   apply: the exact support of C ∩ H except that the ellipse ignores the end faces.
-///
-/// A cheaper bound screens the staves first: each term above is at most c·u + r/a_z for
-/// its centre c (a face centre or the mouth point q), because (a·u)² ≤ 1 − a_z² for a
-/// horizontal unit u, so the rim's √(1 − (a·u)²) ≤ 1 ≤ 1/a_z and the cross-section's
-/// √(1 + (a·u)²/a_z²) ≤ 1/a_z. A face whose rim lies wholly above z = m (its centre more
-/// than r·sinθ above) has no term, so its centre is left out of that bound too.
-///
-/// The sides of a stave's box could cull too (its inner face is a finite rectangle, an
-/// angular test), but the boxes are cut wide so that neighbours overlap: each inner face
-/// runs 1.3 mm past the polygon's corner into the next stave, so a peg that reaches a
-/// stave's inner plane beyond its sides is deep in the neighbour. In two-point contact the
-/// bound above already leaves only the two staves touched, so that test would buy nothing
-/// where it matters. A peg tilted past 60° (a_z < ½) is not culled at all: the ellipse
-/// degenerates there and such poses are not part of an insertion.
+/// Why a culled part cannot produce a contact point, and the bound of the floor and of each
+/// wall stave (a separating plane of the part's box grown by [`CULL_MARGIN_MM`]), are
+/// derived in docs/model.md §2, "Culling the hole's parts": a change to these bounds must
+/// keep that proof true.
 struct PegBound {
     /// Centres of the tip face and the top face.
     ends: [Vector; 2],
