@@ -12,6 +12,8 @@
 #![forbid(unsafe_code)]
 
 pub mod agents;
+pub mod config;
+pub mod draw;
 pub mod env;
 pub mod error;
 pub mod experiment;
@@ -20,4 +22,5 @@ pub mod io;
 pub mod report;
 pub mod seeding;
 pub mod sim;
+pub mod store;
 pub mod workflow;

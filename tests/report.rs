@@ -1,15 +1,17 @@
 //! Table 3 and the regression check on hand-made run folders, and the reproduction's
 //! sharding, restart and merge on tiny real runs.
 
+use pegrl::config::ExperimentConfig;
+use pegrl::config::kind::ExperimentKind;
 use pegrl::env::Outcome;
 use pegrl::error::Result;
-use pegrl::experiment::layout::{self as files, run_dir};
-use pegrl::experiment::manifest;
-use pegrl::experiment::record::{EpisodeRecord, write_episodes};
-use pegrl::experiment::reproduce::{ReproduceOptions, Shard};
-use pegrl::experiment::{self, ExperimentConfig, ExperimentKind};
+use pegrl::experiment::reproduce::ReproduceOptions;
+use pegrl::experiment::shard::Shard;
 use pegrl::report::stats::ConvergenceRule;
 use pegrl::report::{self, Expectations, TABLE3_CSV_HEADER};
+use pegrl::store::layout::{self as files, run_dir};
+use pegrl::store::manifest;
+use pegrl::store::record::{EpisodeRecord, write_episodes};
 use pegrl::workflow::{ReproduceOutcome, Stages};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -58,8 +60,9 @@ fn write_fixture_run(
 /// 100 episodes succeed.
 fn write_fixture_evaluation(dir: &Path, kind: ExperimentKind, seed: u64, successes: usize) {
     let run = run_dir(dir, kind, seed);
-    let cfg = experiment::eval_config(&ExperimentConfig::load(&run.join(files::CONFIG)).unwrap());
-    let records: Vec<EpisodeRecord> = (0..experiment::EVAL_EPISODES)
+    let cfg =
+        pegrl::config::eval_config(&ExperimentConfig::load(&run.join(files::CONFIG)).unwrap());
+    let records: Vec<EpisodeRecord> = (0..pegrl::config::EVAL_EPISODES)
         .map(|i| EpisodeRecord {
             episode: i + 1,
             reward: -2.0,
@@ -473,21 +476,20 @@ fn a_sarsa_forced_to_one_stiffness_is_the_swept_constant_and_fails_the_margin() 
     opts.sweep_grid = None;
     let summary = reproduce_all(&opts).unwrap();
     assert!(summary.summary.swept);
-    let rows =
-        pegrl::experiment::sweep::read_csv(&opts.out.join(files::SWEEP_DIR).join(files::SWEEP_CSV))
-            .unwrap();
+    let sweep = pegrl::experiment::sweep::read_finished(&opts.out.join(files::SWEEP_DIR))
+        .unwrap()
+        .expect("a finished sweep");
+    let rows = &sweep.rows;
     assert_eq!(rows.len(), 1, "a one-value grid is one constant");
     assert_eq!(rows[0].stiffness(), [1.5; 3]);
     let eval = run_dir(&opts.out, ExperimentKind::Sarsa, 1).join(files::EVAL_DIR);
-    let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
+    let episodes = pegrl::store::read_episodes(&eval.join(files::EPISODES)).unwrap();
     let n = episodes.len() as f64;
     let reward = episodes.iter().map(|e| e.reward).sum::<f64>() / n;
     let steps = episodes.iter().map(|e| e.steps as f64).sum::<f64>() / n;
     // The sweep chose on its own starts; the constant's held-out score is on eval's.
-    assert_eq!(rows[0].episodes, experiment::SELECTION_EPISODES);
-    let sweep_dir = opts.out.join(files::SWEEP_DIR);
-    let [held, _] =
-        pegrl::experiment::sweep::read_held_out(&sweep_dir.join("held_out.csv"), &rows).unwrap();
+    assert_eq!(rows[0].episodes, pegrl::config::SELECTION_EPISODES);
+    let [held, _] = &sweep.held_out;
     assert_eq!(held.episodes, episodes.len());
     assert_eq!((held.mean_reward, held.mean_steps), (reward, steps), "other start poses");
     // table3.csv: the saved policy's evaluation and the constants' held-out scores in the
@@ -576,16 +578,24 @@ fn shards_union_equals_unsharded_run_byte_for_byte_and_restart_skips() {
         let constant = run_dir(a.path(), ExperimentKind::Constant, seed);
         assert!(!constant.join(files::EVAL_DIR).exists(), "no policy, no evaluation");
         let eval = run_dir(a.path(), ExperimentKind::Sarsa, seed).join(files::EVAL_DIR);
-        let episodes = experiment::read_episodes(&eval.join(files::EPISODES)).unwrap();
-        assert_eq!(episodes.len(), experiment::EVAL_EPISODES);
+        let episodes = pegrl::store::read_episodes(&eval.join(files::EPISODES)).unwrap();
+        assert_eq!(episodes.len(), pegrl::config::EVAL_EPISODES);
         let cfg = ExperimentConfig::load(&eval.join(files::CONFIG)).unwrap();
         assert_eq!(
             (cfg.run.seed, cfg.run.episodes),
-            (experiment::EVAL_SEED, experiment::EVAL_EPISODES)
+            (pegrl::config::EVAL_SEED, pegrl::config::EVAL_EPISODES)
         );
     }
+    // Each run's policy success is the share of successes of its own evaluation (not of its
+    // training, nor of another seed's evaluation).
     let sarsa = &report::collect(a.path()).unwrap()[&ExperimentKind::Sarsa];
-    assert!(sarsa.iter().all(|r| r.policy_success.is_some_and(|p| (0.0..=1.0).contains(&p))));
+    assert_eq!(sarsa.iter().map(|r| r.seed).collect::<Vec<_>>(), [1, 2]);
+    for r in sarsa {
+        let eval = run_dir(a.path(), ExperimentKind::Sarsa, r.seed).join(files::EVAL_DIR);
+        let episodes = pegrl::store::read_episodes(&eval.join(files::EPISODES)).unwrap();
+        let share = episodes.iter().filter(|e| e.success).count() as f64 / episodes.len() as f64;
+        assert_eq!(r.policy_success, Some(share), "seed {}", r.seed);
+    }
     for (path, bytes) in &ra {
         assert!(
             rb[path] == *bytes,
@@ -744,9 +754,9 @@ fn method_file_names_the_row_and_mixed_methods_are_refused() {
     // As the recorder writes it: the label first, then the manifest that lists it.
     let label = |seed: u64, text: &str| {
         let run = run_dir(a.path(), ExperimentKind::Constant, seed);
-        let policy = pegrl::experiment::manifest::manifest(&run).unwrap().policy_sha256;
+        let policy = pegrl::store::manifest::manifest(&run).unwrap().policy_sha256;
         std::fs::write(run.join(files::METHOD_FILE), text).unwrap();
-        pegrl::experiment::manifest::write(&run, files::FolderKind::Run, policy).unwrap();
+        pegrl::store::manifest::write(&run, files::FolderKind::Run, policy).unwrap();
     };
     let run = run_dir(a.path(), ExperimentKind::Constant, 1);
     std::fs::write(run.join(files::METHOD_FILE), "label = \"SAC (Stable-Baselines3)\"\n").unwrap();
@@ -779,7 +789,7 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     let baseline = table.baseline.as_ref().expect("the sweep is the baseline");
     assert_eq!(
         (baseline.seed(), baseline.episodes, baseline.grid.clone()),
-        (Some(experiment::SELECTION_SEED), experiment::SELECTION_EPISODES, vec![1.0])
+        (Some(pegrl::config::SELECTION_SEED), pegrl::config::SELECTION_EPISODES, vec![1.0])
     );
     assert!(
         table
@@ -798,7 +808,7 @@ fn a_sweep_of_other_physics_is_refused_as_the_baseline() {
     );
     // Written so (its manifest made again), it is a sweep of other physics.
     let sweep = a.path().join(files::SWEEP_DIR);
-    pegrl::experiment::manifest::write(&sweep, files::FolderKind::Sweep, None).unwrap();
+    pegrl::store::manifest::write(&sweep, files::FolderKind::Sweep, None).unwrap();
     let e = report::table3(a.path()).unwrap_err().to_string();
     assert!(e.contains("sweep") && e.contains("physics"), "{e}");
 }
@@ -825,7 +835,12 @@ fn a_reproduction_resumes_its_interrupted_sweep_constant_by_constant() {
     }
     let partial = sweep.join("sweep.partial.csv");
     let done = [rows[7].clone(), rows[1].clone(), rows[4].clone()];
-    std::fs::write(&partial, pegrl::experiment::sweep::to_csv(&done, &partial).unwrap()).unwrap();
+    std::fs::write(
+        &partial,
+        <pegrl::experiment::sweep::SweepRow as pegrl::store::record::Table>::csv(&done, &partial)
+            .unwrap(),
+    )
+    .unwrap();
     let record = pegrl::experiment::sweep::partial_record_text(&done).unwrap();
     std::fs::write(sweep.join("sweep.partial.toml"), record).unwrap();
     let calls = Calls(Mutex::new(Vec::new()));

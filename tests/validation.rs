@@ -275,7 +275,7 @@ fn seeds_are_limited_to_what_config_toml_holds_and_round_trip_at_the_limit() {
     }
     // A configuration built in code (as the Python binding does) is held to the same limit.
     let mut cfg =
-        pegrl::experiment::ExperimentConfig::defaults(pegrl::experiment::ExperimentKind::Sarsa);
+        pegrl::config::ExperimentConfig::defaults(pegrl::config::kind::ExperimentKind::Sarsa);
     cfg.run.seed = 1 << 63;
     let e = cfg.validate("<code>").unwrap_err().to_string();
     contains_all(&e, &["<code>: field `run.seed`", &format!("[0, {max}]")]);
@@ -393,7 +393,7 @@ fn reproduction() -> (TempDir, PathBuf, PathBuf) {
 /// file and writes its manifest again would leave it: then the files' contents are all
 /// that the readers can check.
 fn forge_manifest(dir: &Path) {
-    use pegrl::experiment::{layout::FolderKind, manifest};
+    use pegrl::store::{layout::FolderKind, manifest};
     manifest::write(dir, FolderKind::Run, None).unwrap();
 }
 
@@ -429,12 +429,12 @@ fn a_truncated_steps_csv_is_refused_not_drawn() {
     let (_tmp, _repro, dir) = reproduction();
     let steps = dir.join("steps.csv");
     let whole = std::fs::read_to_string(&steps).unwrap();
-    pegrl::experiment::read_steps(&steps).unwrap();
+    pegrl::store::read_steps(&steps).unwrap();
     let cut: String =
         whole.lines().take(whole.lines().count() - 2).map(|l| format!("{l}\n")).collect();
     std::fs::write(&steps, cut).unwrap();
     forge_manifest(&dir);
-    let e = pegrl::experiment::read_steps(&steps).unwrap_err().to_string();
+    let e = pegrl::store::read_steps(&steps).unwrap_err().to_string();
     contains_all(&e, &[&format!("{}: ", steps.display()), "should have", "incomplete"]);
     // The figures of a reproduction read it: they are refused too.
     let repro = dir.parent().unwrap().parent().unwrap();
@@ -498,7 +498,9 @@ fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn the_fuzz_corpora_replay_without_a_panic() {
-    use pegrl::experiment::{ExperimentConfig, ExperimentKind, check_policy, parse_policy};
+    use pegrl::config::ExperimentConfig;
+    use pegrl::config::kind::ExperimentKind;
+    use pegrl::store::{check_policy, parse_policy};
     let p = Path::new("fuzz.input");
     let mut parsed = 0;
     for target in ["policy_qtable", "policy_actor"] {
@@ -517,10 +519,9 @@ fn the_fuzz_corpora_replay_without_a_panic() {
     for (path, bytes) in corpus("config_overlay") {
         let Ok(text) = std::str::from_utf8(&bytes) else { continue };
         let Ok(value) = toml::from_str::<toml::Value>(text) else { continue };
-        if let Ok(config) = pegrl::experiment::config_file::resolve_value(None, value, "fuzz.toml")
-        {
+        if let Ok(config) = pegrl::config::overlay::resolve_value(None, value, "fuzz.toml") {
             let back = toml::from_str::<toml::Value>(&config.to_toml()).unwrap();
-            let again = pegrl::experiment::config_file::resolve_value(
+            let again = pegrl::config::overlay::resolve_value(
                 Some(config.run.experiment),
                 back,
                 "config.toml",
@@ -529,10 +530,10 @@ fn the_fuzz_corpora_replay_without_a_panic() {
         }
     }
     for (_, bytes) in corpus("episodes_csv") {
-        let _ = pegrl::experiment::parse_episodes(&bytes, p);
+        let _ = pegrl::store::parse_episodes(&bytes, p);
     }
     for (_, bytes) in corpus("steps_csv") {
-        let _ = pegrl::experiment::parse_steps(&bytes, p);
+        let _ = pegrl::store::parse_steps(&bytes, p);
     }
     let mut sweeps = 0;
     for (_, bytes) in corpus("sweep_csv") {
@@ -546,7 +547,9 @@ fn the_fuzz_corpora_replay_without_a_panic() {
     let mut tables = 0;
     for (_, bytes) in corpus("robustness_csv") {
         use pegrl::report::robustness;
-        if let Ok(rows) = robustness::parse_csv(&bytes, p) {
+        if let Ok(rows) =
+            <robustness::RobustnessRow as pegrl::store::record::Table>::parse(&bytes, p)
+        {
             tables += 1;
             let _ = (robustness::claims(&rows), robustness::markdown(&rows, None, &[]));
         }

@@ -17,18 +17,20 @@
 //!
 //! `pegrl.RunRecorder` writes its run folders with pegrl's own rules, through
 //! [`claim_run_folder`], [`write_file`] and [`write_run_manifest`]: the write-once claim of
-//! `pegrl::experiment::claim` and the manifest of `pegrl::experiment::manifest`, so that a
+//! `pegrl::store::claim` and the manifest of `pegrl::store::manifest`, so that a
 //! recorder's folder is refused and verified as a `pegrl run` folder is.
 
+use pegrl::config::envs::{self, View};
+use pegrl::config::kind::ExperimentKind;
+use pegrl::config::{ExperimentConfig, overlay};
 use pegrl::env::peg::{PegAction, PegInHole, PegInfo};
 use pegrl::env::render::{self, Frame, SideView};
 use pegrl::env::tasks::{ContinuousPeg, DepthBins};
 use pegrl::env::{Environment, Space, Step};
 use pegrl::error::{Error, Remedy};
-use pegrl::experiment::claim;
-use pegrl::experiment::config_file;
-use pegrl::experiment::manifest::{self, FolderKind};
-use pegrl::experiment::run::{ExperimentConfig, ExperimentKind};
+use pegrl::store::claim;
+use pegrl::store::layout::FolderKind;
+use pegrl::store::manifest;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileExistsError, PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -159,31 +161,14 @@ impl<'py> IntoPyObject<'py> for Obs {
 }
 
 impl Task {
-    /// The view of `config`'s experiment, its environment seeded with `run_seed`.
+    /// The view of `config`'s experiment, its environment seeded with `run_seed`: the
+    /// library's own ([`envs::view`]), so that Python steps what the CLI runs.
     fn build(config: &ExperimentConfig, run_seed: u64) -> pegrl::error::Result<Task> {
-        let peg = PegInHole::new(config.env_config(), run_seed)?;
-        let d = &config.discrete;
-        Ok(match config.run.experiment {
-            ExperimentKind::Sarsa => Task::Discrete(DepthBins::new(
-                peg,
-                d.depth_bins_mm.clone(),
-                d.stiffness_actions.iter().map(|&k| PegAction::uniform(k)).collect(),
-            )?),
-            ExperimentKind::Position => Task::Discrete(DepthBins::new(
-                peg,
-                d.depth_bins_mm.clone(),
-                d.position_actions_mm
-                    .iter()
-                    .map(|&dx| PegAction::PositionX { dx_mm: dx })
-                    .collect(),
-            )?),
-            ExperimentKind::Ddpg | ExperimentKind::Constant | ExperimentKind::Fuzzy => {
-                Task::Continuous(ContinuousPeg::new(
-                    peg,
-                    config.continuous.observation_scale.clone(),
-                    config.continuous.stiffness_range,
-                )?)
-            }
+        let mut config = config.clone();
+        config.run.seed = run_seed;
+        Ok(match envs::view(&config)? {
+            View::Discrete(t) => Task::Discrete(t),
+            View::Continuous(t) => Task::Continuous(t),
         })
     }
 
@@ -332,11 +317,11 @@ fn resolve(experiment: &str, overlay: Option<&Bound<'_, PyAny>>) -> PyResult<Exp
     let kind: ExperimentKind =
         experiment.parse().map_err(|e: Error| PyValueError::new_err(format!("experiment: {e}")))?;
     let Some(overlay) = overlay.filter(|o| !o.is_none()) else {
-        return config_file::resolve(Some(kind), None).map_err(value_error);
+        return overlay::resolve(Some(kind), None).map_err(value_error);
     };
     if overlay.is_instance_of::<PyDict>() {
         let user = to_toml(overlay, "")?;
-        return config_file::resolve_value(Some(kind), user, "<overlay dict>").map_err(value_error);
+        return overlay::resolve_value(Some(kind), user, "<overlay dict>").map_err(value_error);
     }
     let path: PathBuf = overlay.extract().map_err(|_| {
         PyTypeError::new_err(format!(
@@ -344,7 +329,7 @@ fn resolve(experiment: &str, overlay: Option<&Bound<'_, PyAny>>) -> PyResult<Exp
             overlay.get_type().name().map(|n| n.to_string()).unwrap_or_default()
         ))
     })?;
-    config_file::resolve(Some(kind), Some(&path)).map_err(value_error)
+    overlay::resolve(Some(kind), Some(&path)).map_err(value_error)
 }
 
 /// A space as plain Python data: `("discrete", n)` or `("box", low, high)`.
@@ -455,7 +440,7 @@ fn step_values(step: &Step<Obs, PegInfo>, applied: Vec<f64>) -> StepTuple {
         i.depth_mm,
         i.max_force_n,
         i.outcome.map(|o| o.as_str()),
-        i.action.clone(),
+        i.action.label(),
         i.step,
         applied,
         i.duration_s,
@@ -865,7 +850,7 @@ fn native_rollout<'py>(
 }
 
 /// Make `folder` ready for a run, as `pegrl run` claims its folder
-/// (`pegrl::experiment::claim::claim`): refused, untouched, when it holds files pegrl does
+/// (`pegrl::store::claim::claim`): refused, untouched, when it holds files pegrl does
 /// not write in a run folder, or (unless `replace`) any file it does, finished or not;
 /// then the files pegrl writes there are removed, and the folder created if missing.
 #[pyfunction]

@@ -8,27 +8,27 @@
 //! run that goes on across episodes, so the episodes before K are run too, undrawn.
 
 use crate::agents::sarsa::Sarsa;
+use crate::config::ExperimentConfig;
+use crate::config::envs::{PegTask, continuous_env, peg_env};
+use crate::config::kind::ExperimentKind;
+use crate::config::overlay;
 use crate::env::peg::PegAction;
 use crate::env::render::{Frame, SIZE_RANGE, SideView};
 use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::FuzzyAgent;
 use crate::env::{Agent, Outcome};
 use crate::error::{Error, Result};
-use crate::experiment::claim::claim_beside;
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::config_file;
-use crate::experiment::envs::{PegTask, continuous_env, peg_env};
-use crate::experiment::kind::ExperimentKind;
-use crate::experiment::layout::{
-    ANIMATION_FRAME, ANIMATION_GIF, CONFIG, FolderKind, default_animation_dir,
-};
-use crate::experiment::manifest;
 use crate::experiment::options::{EvalOptions, SETTINGS};
-use crate::experiment::policy::{Policy, policy_sha256};
 use crate::experiment::run::qtable_env;
 use crate::fuzzy::controller::FuzzyStiffness;
 use crate::io::write_atomic;
 use crate::seeding::{self, Stream};
+use crate::store::claim::claim_beside;
+use crate::store::layout::{
+    ANIMATION_FRAME, ANIMATION_GIF, CONFIG, FolderKind, default_animation_dir,
+};
+use crate::store::manifest;
+use crate::store::policy::{Policy, policy_sha256};
 use std::path::PathBuf;
 
 /// The frame delays a GIF holds, ms: GIF counts in 10 ms, and a minute per step is already
@@ -147,7 +147,7 @@ impl AnimateOptions {
                 ),
             )),
             AnimationSource::Experiment(kind) => {
-                let mut config = config_file::resolve(Some(*kind), self.overlay.as_deref())?;
+                let mut config = overlay::resolve(Some(*kind), self.overlay.as_deref())?;
                 config.run.episodes = self.episode;
                 if let Some(seed) = self.seed {
                     config.run.seed = seed;
@@ -236,7 +236,7 @@ impl AnimateOptions {
         let hash = policy.as_ref().map(policy_sha256).transpose()?;
         manifest::write(&dir, FolderKind::Animation, hash)?;
         claimed.commit()?;
-        files.push(out.join(crate::experiment::layout::DONE));
+        files.push(out.join(crate::store::layout::DONE));
         Ok(Animation { out, frames: frames.len(), outcome, files })
     }
 

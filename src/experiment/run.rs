@@ -5,33 +5,31 @@
 
 use crate::agents::ddpg::Ddpg;
 use crate::agents::sarsa::{QTable, Sarsa};
+use crate::config::ExperimentConfig;
+use crate::config::envs::{
+    PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
+};
+use crate::config::eval_config;
+use crate::config::kind::ExperimentKind;
 use crate::env::peg::{CycleRecord, PegAction, PegInfo, StepEnd};
 use crate::env::runner::{ConstantAgent, run_episode};
 use crate::env::tasks::{DepthBins, FuzzyAgent};
 use crate::env::{Agent, Outcome, Step};
 use crate::error::{Error, Result};
-use crate::experiment::claim::{self, claim_evaluation_beside};
-use crate::experiment::config::eval_config;
-use crate::experiment::envs::{
-    PegTask, continuous_env, depth_bins_env, discrete_values, labels, peg_env,
-};
-use crate::experiment::layout::{
-    CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
-};
-use crate::experiment::manifest;
 use crate::experiment::plot;
-use crate::experiment::policy::{Policy, check_policy, policy_sha256};
-use crate::experiment::record::{
-    EpisodeRecord, StepRecord, TraceRecord, write_episodes, write_steps, write_trace,
-};
 use crate::fuzzy::controller::FuzzyStiffness;
 use crate::io::{create_dir_all, write_atomic};
 use crate::seeding::{self, Stream};
+use crate::store::claim::{self, claim_evaluation_beside};
+use crate::store::layout::{
+    CONFIG, DONE, EPISODES, FIGURE_STEM, FolderKind, SCHEDULE_FIGURE, STEPS, TRACE, TRACE_FIGURE,
+};
+use crate::store::manifest;
+use crate::store::policy::{Policy, check_policy, policy_sha256};
+use crate::store::record::{
+    EpisodeRecord, StepRecord, TraceRecord, write_episodes, write_steps, write_trace,
+};
 use std::path::Path;
-
-// Where these were first defined; the Python binding still names them here.
-pub use crate::experiment::config::ExperimentConfig;
-pub use crate::experiment::kind::ExperimentKind;
 
 /// What a finished run produced.
 #[derive(Debug, Clone)]
@@ -52,14 +50,6 @@ impl RunResult {
     pub fn successes(&self) -> usize {
         self.episodes.iter().filter(|e| e.success).count()
     }
-
-    /// The median of the adjustment steps per episode (the upper one of an even count);
-    /// 0 for no episode.
-    pub fn median_steps(&self) -> usize {
-        let mut steps: Vec<usize> = self.episodes.iter().map(|e| e.steps).collect();
-        steps.sort_unstable();
-        steps.get(steps.len() / 2).copied().unwrap_or(0)
-    }
 }
 
 /// Progress of a run: called after each episode with (episodes done, successes so far).
@@ -77,6 +67,7 @@ fn records(
         total += s.reward;
         max_force = max_force.max(s.info.max_force_n);
         let w = &s.info.wrench;
+        let [k1, k2, k3, dx_mm] = StepRecord::action_columns(&s.info.action);
         rows.push(StepRecord {
             episode,
             step: s.info.step,
@@ -88,7 +79,10 @@ fn records(
             my: w.torque.y,
             theta_x_deg: s.info.tilt.0.to_degrees(),
             theta_y_deg: s.info.tilt.1.to_degrees(),
-            action: s.info.action.clone(),
+            k1,
+            k2,
+            k3,
+            dx_mm,
             reward: s.reward,
             duration_s: s.info.duration_s,
             settled: s.info.settled,
@@ -368,7 +362,7 @@ pub fn write_evaluation(
 /// `cfg`, into `dir/eval/`, replacing the evaluation there: what a reproduction writes for
 /// every learning run, before the run's `DONE`.
 pub fn write_default_evaluation(dir: &Path, cfg: &ExperimentConfig, policy: &Policy) -> Result<()> {
-    let eval_dir = dir.join(crate::experiment::layout::EVAL_DIR);
+    let eval_dir = dir.join(crate::store::layout::EVAL_DIR);
     write_evaluation(&eval_dir, &eval_config(cfg), policy, &mut |_, _| {}, true)?;
     Ok(())
 }
@@ -511,11 +505,18 @@ mod tests {
         position.discrete.position_actions_mm = vec![-1.0, 1.0];
         let result = evaluate(&position, &policy, &mut |_, _| {}).unwrap();
         assert_eq!(result.episodes.len(), 1);
-        assert!(result.steps.iter().all(|s| s.action.starts_with('x')), "{:?}", result.steps[0]);
+        assert!(
+            result.steps.iter().all(|s| matches!(
+                s.action(),
+                Some(PegAction::PositionX { dx_mm }) if dx_mm == -1.0 || dx_mm == 1.0
+            )),
+            "{:?}",
+            result.steps[0]
+        );
     }
 
     #[test]
-    fn the_median_of_the_steps_is_the_upper_one() {
+    fn the_successes_are_the_episodes_that_succeeded() {
         let result = |steps: &[usize]| RunResult {
             episodes: steps
                 .iter()
@@ -534,8 +535,7 @@ mod tests {
             policy: None,
             trace: Vec::new(),
         };
-        assert_eq!(result(&[9, 1, 4, 7]).median_steps(), 7);
         assert_eq!(result(&[9, 1, 4]).successes(), 2);
-        assert_eq!(result(&[]).median_steps(), 0);
+        assert_eq!(result(&[]).successes(), 0);
     }
 }

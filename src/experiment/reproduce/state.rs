@@ -9,14 +9,14 @@
 //! ([`Inspection::refuse_merging`]); `check` reuses a folder only when the record of the
 //! reproduction it would run finds none.
 
+use crate::config::ExperimentConfig;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::layout::scan::{SeedFolder, evaluation_of, seed_folders};
-use crate::experiment::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_CSV, SWEEP_DIR, run_dir};
-use crate::experiment::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
 use crate::experiment::reproduce::plan::{Job, Reproduction, config_hash};
-use crate::experiment::reproduce::shard::Shard;
+use crate::experiment::shard::Shard;
 use crate::experiment::sweep::{self, SweepRow};
+use crate::store::layout::{CONFIG, EVAL_DIR, RECORD_FILE, SWEEP_DIR, run_dir};
+use crate::store::manifest::{Depends, Manifest, Trust, sha256_hex, trust};
+use crate::store::scan::{SeedFolder, evaluation_of, seed_folders};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -260,7 +260,7 @@ struct Found<'a> {
     record: Option<&'a Reproduction>,
     problems: Vec<Problem>,
     depends: Vec<(Depends, PathBuf)>,
-    finished: BTreeMap<(crate::experiment::kind::ExperimentKind, u64), FinishedRun>,
+    finished: BTreeMap<(crate::config::kind::ExperimentKind, u64), FinishedRun>,
 }
 
 impl<'a> Found<'a> {
@@ -392,10 +392,12 @@ impl<'a> Found<'a> {
                 record.config_sha256.get(SWEEP_DIR) == Some(&sha256_hex(c.to_toml().as_bytes()))
             })
         };
-        let whole = matches!(sweep_trust, Trust::Intact(_))
-            && of_record(&sweep_dir).is_some()
-            && sweep::read_csv(&sweep_dir.join(SWEEP_CSV))
-                .is_ok_and(|rows| sweep::grid_of(&rows) == record.sweep_grid);
+        // A damaged sweep is a problem above already: here only whether it is the record's.
+        let whole = sweep::read_finished(&sweep_dir).ok().flatten().is_some_and(|sweep| {
+            record.config_sha256.get(SWEEP_DIR)
+                == Some(&sha256_hex(sweep.config.to_toml().as_bytes()))
+                && sweep::grid_of(&sweep.rows) == record.sweep_grid
+        });
         if whole {
             return SweepState::Whole;
         }

@@ -2,16 +2,16 @@
 //! folder when that is exactly the reproduction the check would run, or a reproduction it
 //! runs first.
 
+use crate::config::overlay;
+use crate::config::{EVAL_EPISODES, ExperimentConfig};
 use crate::error::Result;
-use crate::experiment::config::{EVAL_EPISODES, ExperimentConfig};
-use crate::experiment::config_file;
-use crate::experiment::layout::{CHECK_DIR, CONFIG, REPRODUCE_DIR, ROBUSTNESS_DIR, SWEEP_DIR};
-use crate::experiment::manifest::{Trust, trust};
 use crate::experiment::reproduce::state::inspect;
 use crate::experiment::reproduce::{ReproduceOptions, Reproduction};
 use crate::experiment::robustness::{self, CONDITIONS};
 use crate::experiment::sweep;
 use crate::report::check::Expectations;
+use crate::store::layout::{CHECK_DIR, CONFIG, REPRODUCE_DIR, ROBUSTNESS_DIR, SWEEP_DIR};
+use crate::store::manifest::{Trust, trust};
 use std::path::{Path, PathBuf};
 
 /// What `pegrl check` is asked for.
@@ -62,7 +62,7 @@ impl CheckOptions {
     /// it is exactly the reproduction the check would run ([`unfinished_reproduction`]);
     /// else a reproduction into the folder first.
     pub fn plan(&self) -> Result<CheckPlan> {
-        config_file::require_no_experiment(
+        overlay::require_no_experiment(
             self.overlay.as_deref(),
             "a check lays the file over every experiment",
         )?;

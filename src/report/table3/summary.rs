@@ -6,14 +6,14 @@
 //! episode is the trivial last window (k = n − window + 1, where the only window compares
 //! with itself) has not demonstrably converged and counts as not converged.
 
+use crate::config::kind::ExperimentKind;
 use crate::error::Result;
-use crate::experiment::kind::ExperimentKind;
-use crate::experiment::layout::{RunFolder, read_runs};
-use crate::experiment::record::EpisodeRecord;
 use crate::report::stats::{
     ConvergenceRule, TABLE_CONFIDENCE, TABLE_RESAMPLES, bootstrap_ci, bootstrap_rng, mean, median,
     quantile,
 };
+use crate::store::record::EpisodeRecord;
+use crate::store::scan::{RunFolder, read_runs};
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -2,28 +2,13 @@
 //! mean across seeds with a bootstrap band, the force and depth trajectory of one episode,
 //! the inner cycles of a traced episode, and the gravity-compensation check (Fig. 11).
 //!
-//! Every figure is written twice, `<stem>.png` and `<stem>.svg`: the suffix is appended to
-//! the whole file name of `out_stem`, so a stem such as `figs/fig9.sarsa` keeps its dot.
-//! The folder must exist (see [`crate::io::create_dir_all`]). Both files are drawn to
-//! temporary siblings ([`crate::io::TEMP_PREFIX`]) and renamed into place, the SVG first and
-//! the PNG only after it, so a failure while drawing or writing leaves neither a partial
-//! file, nor a temporary one, nor a lone new file (a previous pair, if any, stays).
-//!
-//! Text is rendered with the DejaVu Sans font embedded in the binary (crate `dejavu`),
-//! registered with plotters as the `sans-serif` family, so figures render the same on a
-//! machine without any system fonts. In the SVG the text stays text, with
-//! `font-family="sans-serif"`.
+//! Each is a [`crate::draw`] figure built from the records: how it is written (a PNG and an
+//! SVG, atomically, in the embedded font) is that layer's.
 
-mod chart;
-mod heat;
-
-pub use chart::{FONT_FAMILY, figure_paths, register_fonts};
-pub use heat::{HeatCell, HeatMap, HeatPanel, Outline, heat_map_figure};
-
+use crate::draw::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
 use crate::error::Result;
-use crate::experiment::plot::chart::{Band, Drawing, Figure, Line, Markers, Panel, Shape};
-use crate::experiment::policy::ScheduleBin;
-use crate::experiment::record::{EpisodeRecord, StepRecord, TraceRecord};
+use crate::store::policy::ScheduleBin;
+use crate::store::record::{EpisodeRecord, StepRecord, TraceRecord};
 use plotters::style::full_palette::{BLUE_700, GREEN_700, GREY_500, ORANGE_800};
 use plotters::style::{BLACK, RED};
 use std::path::Path;
@@ -283,21 +268,6 @@ pub fn trace_figure(
     figure.write(out_stem)
 }
 
-/// The stiffness an action label of `steps.csv` sets: [K1, K2, K3] from `k` (one stiffness
-/// on every axis) or `k1;k2;k3`; `None` for a position-control label (`x+0.5`).
-pub fn stiffness_of_label(label: &str) -> Option<[f64; 3]> {
-    let parts: Vec<f64> = label
-        .split(';')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .ok()?;
-    match parts.as_slice() {
-        [k] => Some([*k; 3]),
-        [a, b, c] => Some([*a, *b, *c]),
-        _ => None,
-    }
-}
-
 /// What a learner learned: the stiffness it applies against the depth at which it chose it,
 /// over the greedy episodes of `steps` (an evaluation's `steps.csv`), one panel per
 /// stiffness K1 (x, y), K2 (z), K3 (rotation). `schedule`, when given, is drawn as a step:
@@ -318,7 +288,7 @@ pub fn schedule_figure(
             Some(p) if p.episode == s.episode => p.depth_mm,
             _ => 0.0,
         };
-        if let Some(k) = stiffness_of_label(&s.action) {
+        if let Some(k) = s.stiffness() {
             for (i, v) in k.iter().enumerate() {
                 chosen[i].push((depth, *v));
             }
@@ -397,8 +367,9 @@ pub fn calibration_figure(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::draw::chart::{padded, tick};
+    use crate::draw::{FONT_FAMILY, figure_paths, register_fonts};
     use crate::env::Outcome;
-    use crate::experiment::plot::chart::{padded, tick};
     use plotters::style::IntoFont;
 
     fn episodes(n: usize, shift: f64) -> Vec<EpisodeRecord> {
@@ -431,7 +402,10 @@ mod tests {
                 my: 0.0,
                 theta_x_deg: 0.0,
                 theta_y_deg: 0.0,
-                action: "1".into(),
+                k1: Some(1.0),
+                k2: Some(1.0),
+                k3: Some(1.0),
+                dx_mm: None,
                 reward: -0.1,
                 duration_s: 2.5,
                 settled: true,
@@ -610,7 +584,20 @@ mod tests {
         records[2].reward = f64::NAN;
         records[3].depth_mm = f64::INFINITY;
         episode_figure(&records, "nan", &dir.path().join("e5")).unwrap();
-        assert_eq!(png_size(&dir.path().join("e5.png")), EPISODE_FIGURE_SIZE);
+        // Every one of the five is a whole figure of its size, titled, not only the last.
+        for (stem, size, title) in [
+            ("e1", EPISODE_FIGURE_SIZE, "empty"),
+            ("e2", EPISODE_FIGURE_SIZE, "empty"),
+            ("e3", TWO_PANEL_FIGURE_SIZE, "empty"),
+            ("e4", TWO_PANEL_FIGURE_SIZE, "empty"),
+            ("e5", EPISODE_FIGURE_SIZE, "nan"),
+        ] {
+            let (png, svg) = figure_paths(&dir.path().join(stem));
+            assert_eq!(png_size(&png), size, "{stem}");
+            let svg = std::fs::read_to_string(&svg).unwrap();
+            assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}");
+            assert!(svg.contains(title), "{stem}: no title `{title}`");
+        }
     }
 
     #[test]
@@ -641,8 +628,8 @@ mod tests {
     /// written is the whole PNG, encoded in memory, never one whose last flush failed unseen.
     #[test]
     fn a_png_is_written_whole_or_refused_naming_the_file_and_the_os_error() {
+        use crate::draw::chart::{Drawing, Figure};
         use crate::error::Error;
-        use crate::experiment::plot::chart::{Drawing, Figure};
         let dir = tempfile::tempdir().unwrap();
         register_fonts().unwrap();
         let mut panel = Panel::new("(a) a caption", "Episode", "Value");

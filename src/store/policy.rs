@@ -3,14 +3,14 @@
 
 use crate::agents::ddpg::{ACTOR_FORMAT, Actor};
 use crate::agents::sarsa::QTable;
+use crate::config::ExperimentConfig;
+use crate::config::envs::{continuous_env, discrete_values};
+use crate::config::kind::ExperimentKind;
 use crate::env::Environment;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::envs::{continuous_env, discrete_values};
-use crate::experiment::kind::ExperimentKind;
-use crate::experiment::layout::{ACTOR_FILE, EPISODES, QTABLE_FILE, STEPS};
-use crate::experiment::manifest::{self, Trust, sha256_hex};
 use crate::io::write_atomic;
+use crate::store::layout::{ACTOR_FILE, EPISODES, QTABLE_FILE, STEPS};
+use crate::store::manifest::{self, Trust, sha256_hex};
 use std::path::{Path, PathBuf};
 
 /// A learned policy, ready to save.
@@ -475,6 +475,12 @@ fn check_qtable(table: &QTable, config: &ExperimentConfig) -> Result<()> {
 }
 
 fn check_actor(actor: &Actor, config: &ExperimentConfig) -> Result<()> {
+    if config.run.experiment != ExperimentKind::Ddpg {
+        return Err(Error::Other(format!(
+            "an actor is the policy of ddpg, not of the {} experiment",
+            config.run.experiment
+        )));
+    }
     let env = continuous_env(config)?;
     let crate::env::Space::Box { low, .. } = env.observation_space() else {
         return Err(Error::Other("the ddpg observation is a box".into()));

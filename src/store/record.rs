@@ -2,17 +2,20 @@
 //!
 //! The rows of `episodes.csv` and `steps.csv` ([`EpisodeRecord`], [`StepRecord`]) are what
 //! figures and statistics read; [`TraceRecord`] is a row of the within-step trace
-//! (`trace.csv`). Every table of rows pegrl writes — these, `sweep.csv`,
-//! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] / [`write_csv`] under
-//! its header, and every one it reads back is read by [`parse_csv`] / [`read_csv`], which
-//! refuse another header and a file without rows; [`require_finite`] and [`require_rows`]
-//! are the finiteness and row-count checks of the readers (docs/file-formats.md).
+//! (`trace.csv`). Every table of rows pegrl writes — these, `sweep.csv`, `held_out.csv`,
+//! `robustness.csv` and `table3.csv` — is written by [`csv_bytes`] under its header, and
+//! every one it reads back is read by [`parse_csv`], which refuses another header and a
+//! file without rows; [`require_finite`] and [`require_rows`] are the finiteness and
+//! row-count checks of the readers (docs/file-formats.md). A table pegrl reads back is a
+//! [`Table`]: its header, the name of a row, and the checks of its rows, once; writing and
+//! reading it are the trait's (`table3.csv`, written for people, is never read back).
 
+use crate::config::ExperimentConfig;
 use crate::env::Outcome;
+use crate::env::peg::PegAction;
 use crate::error::{Error, Result};
-use crate::experiment::config::ExperimentConfig;
-use crate::experiment::layout::{CONFIG, EPISODES};
 use crate::io::write_atomic;
+use crate::store::layout::{CONFIG, EPISODES};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -59,8 +62,15 @@ pub struct StepRecord {
     pub theta_x_deg: f64,
     /// Peg tilt about the hole-frame y axis, degrees.
     pub theta_y_deg: f64,
-    /// The action, as text (one stiffness, `k1;k2;k3`, or an x displacement in mm).
-    pub action: String,
+    /// The stiffness action's K1 (x, y), N/mm; empty for a position action.
+    pub k1: Option<f64>,
+    /// The stiffness action's K2 (z), N/mm; empty for a position action.
+    pub k2: Option<f64>,
+    /// The stiffness action's K3 (rotation about x and y), N·m/rad; empty for a position
+    /// action.
+    pub k3: Option<f64>,
+    /// The position action's displacement along x, mm; empty for a stiffness action.
+    pub dx_mm: Option<f64>,
     /// Reward of the step.
     pub reward: f64,
     /// How long the step lasted, s: inner cycles × the inner period.
@@ -71,12 +81,45 @@ pub struct StepRecord {
     pub settled: bool,
 }
 
+impl StepRecord {
+    /// The action columns of `action`: `(k1, k2, k3, dx_mm)`, the other kind's empty.
+    pub fn action_columns(action: &PegAction) -> [Option<f64>; 4] {
+        match *action {
+            PegAction::Stiffness { k_xy, k_z, k_rot } => [Some(k_xy), Some(k_z), Some(k_rot), None],
+            PegAction::PositionX { dx_mm } => [None, None, None, Some(dx_mm)],
+        }
+    }
+
+    /// The action the step applied, from its columns: `None` only for a row
+    /// [`Table::check`] refuses (neither kind's columns, or both).
+    pub fn action(&self) -> Option<PegAction> {
+        match (self.k1, self.k2, self.k3, self.dx_mm) {
+            (Some(k_xy), Some(k_z), Some(k_rot), None) => {
+                Some(PegAction::Stiffness { k_xy, k_z, k_rot })
+            }
+            (None, None, None, Some(dx_mm)) => Some(PegAction::PositionX { dx_mm }),
+            _ => None,
+        }
+    }
+
+    /// The stiffness [K1, K2, K3] of a stiffness action; `None` for a position action.
+    pub fn stiffness(&self) -> Option<[f64; 3]> {
+        Some([self.k1?, self.k2?, self.k3?])
+    }
+}
+
+/// What a `steps.csv` of a pegrl that wrote each action as text is refused with: the text
+/// was rounded (to 4 decimals for DDPG's stiffness), so it cannot be read as the action.
+const TEXT_ACTIONS: &str = "column `action` holds each action as text, as an older pegrl \
+    wrote it (rounded); this pegrl records actions as numbers, in the columns k1, k2, k3 (a \
+    stiffness) or dx_mm (a move along x), and reads no other: run the experiment again";
+
 /// The header of `episodes.csv`: the fields of [`EpisodeRecord`].
 pub const EPISODES_HEADER: [&str; 7] =
     ["episode", "reward", "steps", "depth_mm", "success", "max_force_n", "outcome"];
 
 /// The header of `steps.csv`: the fields of [`StepRecord`].
-pub const STEPS_HEADER: [&str; 14] = [
+pub const STEPS_HEADER: [&str; 17] = [
     "episode",
     "step",
     "depth_mm",
@@ -87,7 +130,10 @@ pub const STEPS_HEADER: [&str; 14] = [
     "my",
     "theta_x_deg",
     "theta_y_deg",
-    "action",
+    "k1",
+    "k2",
+    "k3",
+    "dx_mm",
     "reward",
     "duration_s",
     "settled",
@@ -178,7 +224,56 @@ pub const TRACE_HEADER: [&str; 24] = [
 
 /// Write `trace.csv` at `path`.
 pub fn write_trace(path: &Path, rows: &[TraceRecord]) -> Result<()> {
-    write_csv(path, &TRACE_HEADER, rows)
+    TraceRecord::write(rows, path)
+}
+
+/// A CSV table of rows pegrl writes and reads back: its header, what one row is called in
+/// errors, and the checks of the rows read. Writing ([`Table::csv`], [`Table::write`]) and
+/// reading ([`Table::parse`], [`Table::read`]: the header exactly, at least one row, then
+/// [`Table::check`]) are the same for every table.
+pub trait Table: Serialize + DeserializeOwned {
+    /// The header: the fields of a row, in order.
+    const HEADER: &'static [&'static str];
+    /// What one row is, in errors (`episode`).
+    const ROW: &'static str;
+
+    /// `Ok` when `rows`, read from `path` under the right header, are rows pegrl writes;
+    /// else the error naming the file, the row and the field.
+    fn check(rows: &[Self], path: &Path) -> Result<()>;
+
+    /// The CSV bytes of `rows` under [`Table::HEADER`]; `path` only names the file in errors.
+    fn csv(rows: &[Self], path: &Path) -> Result<Vec<u8>> {
+        csv_bytes(path, Self::HEADER, rows)
+    }
+
+    /// Write [`Table::csv`] to `path`, atomically.
+    fn write(rows: &[Self], path: &Path) -> Result<()> {
+        write_atomic(path, &Self::csv(rows, path)?)
+    }
+
+    /// The checked rows of the bytes of a file; `path` only names it in errors.
+    fn parse(bytes: &[u8], path: &Path) -> Result<Vec<Self>> {
+        let rows = parse_csv(bytes, path, Self::HEADER, Self::ROW)?;
+        Self::check(&rows, path)?;
+        Ok(rows)
+    }
+
+    /// [`Table::parse`] of the file at `path`.
+    fn read(path: &Path) -> Result<Vec<Self>> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&bytes, path)
+    }
+}
+
+impl Table for TraceRecord {
+    const HEADER: &'static [&'static str] = &TRACE_HEADER;
+    const ROW: &'static str = "inner cycle";
+
+    /// A trace is read by people and notebooks, never by pegrl: the header and the
+    /// fields' types are all a reader of it can ask.
+    fn check(_: &[Self], _: &Path) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The CSV bytes of `header` and then one line per row; `path` only names the file in
@@ -194,20 +289,15 @@ pub fn csv_bytes<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Resu
     w.into_inner().map_err(|e| Error::format(path, e.to_string()))
 }
 
-/// Write [`csv_bytes`] to `path`, atomically.
-pub fn write_csv<T: Serialize>(path: &Path, header: &[&str], rows: &[T]) -> Result<()> {
-    write_atomic(path, &csv_bytes(path, header, rows)?)
-}
-
 /// Write `episodes.csv` at `path`: the file every run folder holds and Table 3 reads, as
 /// any recorder of episodes (pegrl's own runs, a Python training loop) should write it.
 pub fn write_episodes(path: &Path, rows: &[EpisodeRecord]) -> Result<()> {
-    write_csv(path, &EPISODES_HEADER, rows)
+    EpisodeRecord::write(rows, path)
 }
 
 /// Write `steps.csv` at `path`.
 pub fn write_steps(path: &Path, rows: &[StepRecord]) -> Result<()> {
-    write_csv(path, &STEPS_HEADER, rows)
+    StepRecord::write(rows, path)
 }
 
 /// The rows of a CSV file with exactly `header`, at least one; `path` only names the file
@@ -250,12 +340,6 @@ pub fn parse_csv<T: DeserializeOwned>(
         ));
     }
     Ok(rows)
-}
-
-/// [`parse_csv`] of the file at `path`.
-pub fn read_csv<T: DeserializeOwned>(path: &Path, header: &[&str], what: &str) -> Result<Vec<T>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_csv(&bytes, path, header, what)
 }
 
 /// `Ok` when every named value of row `row` (from 1) is finite, else the error naming the
@@ -319,30 +403,39 @@ pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRecord>> {
 /// # Errors
 /// [`Error::Format`] naming the file, the row and the field.
 pub fn parse_episodes(bytes: &[u8], path: &Path) -> Result<Vec<EpisodeRecord>> {
-    let rows: Vec<EpisodeRecord> = parse_csv(bytes, path, &EPISODES_HEADER, "episode")?;
-    for (i, e) in rows.iter().enumerate() {
-        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
-        if e.episode != i + 1 {
-            return Err(row(format!("field `episode` is {}, expected {}", e.episode, i + 1)));
+    EpisodeRecord::parse(bytes, path)
+}
+
+impl Table for EpisodeRecord {
+    const HEADER: &'static [&'static str] = &EPISODES_HEADER;
+    const ROW: &'static str = "episode";
+
+    /// What [`parse_episodes`] says.
+    fn check(rows: &[Self], path: &Path) -> Result<()> {
+        for (i, e) in rows.iter().enumerate() {
+            let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+            if e.episode != i + 1 {
+                return Err(row(format!("field `episode` is {}, expected {}", e.episode, i + 1)));
+            }
+            let values =
+                [("reward", e.reward), ("depth_mm", e.depth_mm), ("max_force_n", e.max_force_n)];
+            require_finite(path, i + 1, &values)?;
+            if e.max_force_n < 0.0 {
+                return Err(row(format!("field `max_force_n` is {}, must be ≥ 0", e.max_force_n)));
+            }
+            if e.steps == 0 {
+                return Err(row("field `steps` is 0: an episode has at least one step".into()));
+            }
+            if e.success != (e.outcome == Outcome::Success) {
+                return Err(row(format!(
+                    "field `success` is {} but `outcome` is {}",
+                    e.success,
+                    e.outcome.as_str()
+                )));
+            }
         }
-        let values =
-            [("reward", e.reward), ("depth_mm", e.depth_mm), ("max_force_n", e.max_force_n)];
-        require_finite(path, i + 1, &values)?;
-        if e.max_force_n < 0.0 {
-            return Err(row(format!("field `max_force_n` is {}, must be ≥ 0", e.max_force_n)));
-        }
-        if e.steps == 0 {
-            return Err(row("field `steps` is 0: an episode has at least one step".into()));
-        }
-        if e.success != (e.outcome == Outcome::Success) {
-            return Err(row(format!(
-                "field `success` is {} but `outcome` is {}",
-                e.success,
-                e.outcome.as_str()
-            )));
-        }
+        Ok(())
     }
-    Ok(rows)
 }
 
 /// Read `steps.csv` ([`parse_steps`]), and when the run folder holding it has its
@@ -384,50 +477,82 @@ pub fn read_steps(path: &Path) -> Result<Vec<StepRecord>> {
 /// # Errors
 /// [`Error::Format`] naming the file, the row and the field.
 pub fn parse_steps(bytes: &[u8], path: &Path) -> Result<Vec<StepRecord>> {
-    let rows: Vec<StepRecord> = parse_csv(bytes, path, &STEPS_HEADER, "step")?;
-    let mut previous: Option<&StepRecord> = None;
-    for (i, s) in rows.iter().enumerate() {
-        let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
-        let expected = match previous {
-            Some(p) if p.episode == s.episode => (p.episode, p.step + 1),
-            Some(p) if s.episode > p.episode => (s.episode, 1),
-            Some(p) => {
+    StepRecord::parse(bytes, path)
+}
+
+impl Table for StepRecord {
+    const HEADER: &'static [&'static str] = &STEPS_HEADER;
+    const ROW: &'static str = "step";
+
+    /// [`Table::parse`], after refusing a file of actions as text by its `action` column,
+    /// naming that column, which the header check alone would refuse without saying why.
+    fn parse(bytes: &[u8], path: &Path) -> Result<Vec<Self>> {
+        let header = bytes.split(|b| *b == b'\n').next().unwrap_or_default();
+        if String::from_utf8_lossy(header).trim_end().split(',').any(|c| c == "action") {
+            return Err(Error::format(path, TEXT_ACTIONS));
+        }
+        let rows = parse_csv(bytes, path, Self::HEADER, Self::ROW)?;
+        Self::check(&rows, path)?;
+        Ok(rows)
+    }
+
+    /// What [`parse_steps`] says.
+    fn check(rows: &[Self], path: &Path) -> Result<()> {
+        let mut previous: Option<&StepRecord> = None;
+        for (i, s) in rows.iter().enumerate() {
+            let row = |message: String| Error::format(path, format!("row {}: {message}", i + 1));
+            let expected = match previous {
+                Some(p) if p.episode == s.episode => (p.episode, p.step + 1),
+                Some(p) if s.episode > p.episode => (s.episode, 1),
+                Some(p) => {
+                    return Err(row(format!(
+                        "field `episode` is {} after {}: episodes never decrease",
+                        s.episode, p.episode
+                    )));
+                }
+                None => (s.episode.max(1), 1),
+            };
+            if (s.episode, s.step) != expected {
                 return Err(row(format!(
-                    "field `episode` is {} after {}: episodes never decrease",
-                    s.episode, p.episode
+                    "episode {} step {}, expected episode {} step {} (episodes from 1, steps 1, 2, \
+                 3 … within each)",
+                    s.episode, s.step, expected.0, expected.1
                 )));
             }
-            None => (s.episode.max(1), 1),
-        };
-        if (s.episode, s.step) != expected {
-            return Err(row(format!(
-                "episode {} step {}, expected episode {} step {} (episodes from 1, steps 1, 2, \
-                 3 … within each)",
-                s.episode, s.step, expected.0, expected.1
-            )));
+            let values = [
+                ("depth_mm", s.depth_mm),
+                ("fx", s.fx),
+                ("fy", s.fy),
+                ("fz", s.fz),
+                ("mx", s.mx),
+                ("my", s.my),
+                ("theta_x_deg", s.theta_x_deg),
+                ("theta_y_deg", s.theta_y_deg),
+                ("reward", s.reward),
+                ("duration_s", s.duration_s),
+            ];
+            require_finite(path, i + 1, &values)?;
+            if s.action().is_none() {
+                return Err(row(
+                    "the action is k1, k2 and k3 (a stiffness) or dx_mm (a move along x), \
+                     the other columns empty"
+                        .to_string(),
+                ));
+            }
+            let action = [("k1", s.k1), ("k2", s.k2), ("k3", s.k3), ("dx_mm", s.dx_mm)];
+            let given: Vec<(&str, f64)> =
+                action.iter().filter_map(|(name, v)| v.map(|v| (*name, v))).collect();
+            require_finite(path, i + 1, &given)?;
+            if s.duration_s <= 0.0 {
+                return Err(row(format!(
+                    "field `duration_s` is {}: a step lasts at least one inner cycle",
+                    s.duration_s
+                )));
+            }
+            previous = Some(s);
         }
-        let values = [
-            ("depth_mm", s.depth_mm),
-            ("fx", s.fx),
-            ("fy", s.fy),
-            ("fz", s.fz),
-            ("mx", s.mx),
-            ("my", s.my),
-            ("theta_x_deg", s.theta_x_deg),
-            ("theta_y_deg", s.theta_y_deg),
-            ("reward", s.reward),
-            ("duration_s", s.duration_s),
-        ];
-        require_finite(path, i + 1, &values)?;
-        if s.duration_s <= 0.0 {
-            return Err(row(format!(
-                "field `duration_s` is {}: a step lasts at least one inner cycle",
-                s.duration_s
-            )));
-        }
-        previous = Some(s);
+        Ok(())
     }
-    Ok(rows)
 }
 
 #[cfg(test)]
@@ -473,7 +598,10 @@ mod tests {
             my: 0.0,
             theta_x_deg: 0.0,
             theta_y_deg: 0.0,
-            action: "1".into(),
+            k1: Some(1.0),
+            k2: Some(1.0),
+            k3: Some(1.0),
+            dx_mm: None,
             reward: 0.0,
             duration_s: 0.04,
             settled: true,
@@ -524,5 +652,61 @@ mod tests {
                 text.lines().next().unwrap().to_string()
             }
         }
+    }
+
+    fn step(action: PegAction) -> StepRecord {
+        let [k1, k2, k3, dx_mm] = StepRecord::action_columns(&action);
+        StepRecord {
+            episode: 1,
+            step: 1,
+            depth_mm: 1.0,
+            fx: 0.0,
+            fy: 0.0,
+            fz: 0.0,
+            mx: 0.0,
+            my: 0.0,
+            theta_x_deg: 0.0,
+            theta_y_deg: 0.0,
+            k1,
+            k2,
+            k3,
+            dx_mm,
+            reward: 0.0,
+            duration_s: 0.04,
+            settled: true,
+        }
+    }
+
+    #[test]
+    fn actions_are_numbers_read_back_exactly_and_text_actions_are_refused() {
+        let path = Path::new("run/steps.csv");
+        // A DDPG stiffness that 4 decimals would round, and a move along x.
+        let actions = [
+            PegAction::Stiffness { k_xy: 0.123_456_789, k_z: 3.999_999_9, k_rot: 1.0 / 3.0 },
+            PegAction::PositionX { dx_mm: -0.25 },
+        ];
+        for action in actions {
+            let row = step(action);
+            let bytes = StepRecord::csv(std::slice::from_ref(&row), path).unwrap();
+            let back = parse_steps(&bytes, path).unwrap();
+            assert_eq!(back, [row]);
+            assert_eq!(back[0].action(), Some(action));
+        }
+        // Both kinds of action in one row, or neither: refused, naming the row.
+        let mut both = step(actions[0]);
+        both.dx_mm = Some(1.0);
+        let mut neither = step(actions[1]);
+        neither.dx_mm = None;
+        for row in [both, neither] {
+            let bytes = csv_bytes(path, &STEPS_HEADER, &[row]).unwrap();
+            let e = parse_steps(&bytes, path).unwrap_err().to_string();
+            assert!(e.contains("row 1") && e.contains("dx_mm"), "{e}");
+        }
+        // A file of an older pegrl, its action as text in one column.
+        let old = "episode,step,depth_mm,fx,fy,fz,mx,my,theta_x_deg,theta_y_deg,action,reward,\
+                   duration_s,settled\n1,1,1,0,0,0,0,0,0,0,0.1235;4.0000;0.3333,0,0.04,true\n";
+        let e = parse_steps(old.as_bytes(), path).unwrap_err().to_string();
+        assert!(e.contains("run/steps.csv") && e.contains("column `action`"), "{e}");
+        assert!(e.contains("k1, k2, k3") && e.contains("dx_mm"), "{e}");
     }
 }
