@@ -6,14 +6,12 @@
 //! shows what is left after compensation: ideally noise only.
 
 use crate::error::{Error, Result};
-use crate::io::write_atomic;
 use crate::seeding::{self, Stream};
 use crate::sim::sensor::{FtSensor, GravityCompensation, SensorConfig};
 use crate::sim::wrench::Wrench;
 use nalgebra::{Rotation3, Unit, Vector3};
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// How the calibration samples its free-space poses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -174,30 +172,7 @@ pub fn run_calibration(
     })
 }
 
-/// Column names of the calibration CSV.
-pub const CSV_HEADER: [&str; 13] = [
-    "sample", "raw_fx", "raw_fy", "raw_fz", "raw_mx", "raw_my", "raw_mz", "comp_fx", "comp_fy",
-    "comp_fz", "comp_mx", "comp_my", "comp_mz",
-];
-
 impl CalibrationReport {
-    /// Write the validation series to `path` atomically: one row per reading, columns
-    /// [`CSV_HEADER`] (sample index from 0; forces in N, torques in N·m, sensor frame;
-    /// numbers in Rust's shortest round-trip form).
-    pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let mut out = csv::Writer::from_writer(Vec::new());
-        let io_err = |e: csv::Error| Error::io(path, e.into());
-        out.write_record(CSV_HEADER).map_err(io_err)?;
-        for (i, (raw, comp)) in self.raw.iter().zip(&self.compensated).enumerate() {
-            let mut row = Vec::with_capacity(CSV_HEADER.len());
-            row.push(i.to_string());
-            row.extend(raw.iter().chain(comp).map(|v| v.to_string()));
-            out.write_record(&row).map_err(io_err)?;
-        }
-        let bytes = out.into_inner().map_err(|e| Error::io(path, e.into_error()))?;
-        write_atomic(path, &bytes)
-    }
-
     /// A human-readable account: identified values against the truth, and the residuals.
     pub fn summary(&self) -> String {
         let (id, tr) = (&self.identified, &self.truth);
@@ -272,48 +247,6 @@ mod tests {
         assert_eq!(report.raw.len(), 500);
         assert_eq!(report.compensated.len(), 500);
         eprintln!("{}", report.summary());
-    }
-
-    #[test]
-    fn same_seed_same_bytes() {
-        let dir = tempfile::tempdir().unwrap();
-        let (a, b, c) =
-            (dir.path().join("a.csv"), dir.path().join("b.csv"), dir.path().join("c.csv"));
-        let cfg = CalibrationConfig { poses: 12, max_tilt_deg: 20.0, validation_samples: 30 };
-        let sensor = SensorConfig::default();
-        let r1 = run_calibration(&sensor, &cfg, 5).unwrap();
-        let r2 = run_calibration(&sensor, &cfg, 5).unwrap();
-        let r3 = run_calibration(&sensor, &cfg, 6).unwrap();
-        r1.write_csv(&a).unwrap();
-        r2.write_csv(&b).unwrap();
-        r3.write_csv(&c).unwrap();
-        let (ba, bb, bc) =
-            (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), std::fs::read(&c).unwrap());
-        assert_eq!(ba, bb);
-        assert_ne!(ba, bc);
-        assert_eq!(r1.summary(), r2.summary());
-        // Only the three result files: no temporary left behind.
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
-    }
-
-    #[test]
-    fn csv_holds_the_validation_series() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("calibration.csv");
-        let cfg = CalibrationConfig { poses: 10, max_tilt_deg: 25.0, validation_samples: 7 };
-        let report = run_calibration(&SensorConfig::default(), &cfg, 9).unwrap();
-        report.write_csv(&path).unwrap();
-        let mut reader = csv::Reader::from_path(&path).unwrap();
-        let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
-        assert_eq!(header, CSV_HEADER);
-        let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
-        assert_eq!(rows.len(), 7);
-        for (i, row) in rows.iter().enumerate() {
-            assert_eq!(row[0].parse::<usize>().unwrap(), i);
-            let values: Vec<f64> = row.iter().skip(1).map(|v| v.parse().unwrap()).collect();
-            assert_eq!(values[..6], report.raw[i]);
-            assert_eq!(values[6..], report.compensated[i]);
-        }
     }
 
     #[test]
