@@ -25,7 +25,10 @@ use crate::error::{Error, Result};
 use crate::io::write_atomic_with;
 use crate::sim::contact::{ContactModel, ContactPoint};
 use crate::sim::geometry::{GeometryConfig, PegPose};
+use plotters::chart::ChartContext;
 use plotters::coord::Shift;
+use plotters::coord::cartesian::Cartesian2d;
+use plotters::coord::types::RangedCoordf64;
 use plotters::drawing::{DrawingArea, DrawingAreaErrorKind, IntoDrawingArea};
 use plotters::element::{Circle, PathElement, Polygon, Rectangle, Text};
 use plotters::prelude::{BitMapBackend, ChartBuilder, DrawingBackend};
@@ -232,12 +235,30 @@ impl SideView {
         self.draw_panel(&panel, frame, font)
     }
 
+    /// The scene: the hole's block, its depth scale, the peg and the contact, drawn in that
+    /// order so that the peg covers the block and the contact covers the peg.
     fn draw_scene<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
         frame: &Frame,
         font: u32,
     ) -> DrawResult<DB> {
+        let (mut chart, scale) = self.scene_chart(area, font)?;
+        self.draw_block(&mut chart, &scale)?;
+        self.draw_depth_scale(&mut chart, &scale)?;
+        let plane = TiltPlane::of(&frame.pose);
+        self.draw_peg(&mut chart, &scale, frame, &plane)?;
+        draw_contact(&mut chart, &scale, frame, &plane)
+    }
+
+    /// The chart of the scene in mm, with equal scales on both axes: from a strip of the
+    /// floor below the hole to a little above the peg's length.
+    fn scene_chart<'a, DB: DrawingBackend>(
+        &self,
+        area: &'a DrawingArea<DB, Shift>,
+        font: u32,
+    ) -> std::result::Result<(SceneChart<'a, DB>, SceneScale), DrawingAreaErrorKind<DB::ErrorType>>
+    {
         let g = &self.geometry;
         let r = g.hole_diameter_mm / 2.0;
         let depth = g.hole_depth_mm;
@@ -251,21 +272,30 @@ impl SideView {
         let (aw, ah) = area.dim_in_pixel();
         let plot_w = aw.saturating_sub(2 * margin).max(1) as f64;
         let plot_h = ah.saturating_sub(2 * margin).max(1) as f64;
-        // Equal scales on both axes: the half-width follows from the height's mm per px,
-        // and is at least the block's plus room for the depth labels left of it.
+        // The half-width follows from the height's mm per px, and is at least the block's
+        // plus room for the depth labels left of it.
         let mm_per_px = (z_hi - z_lo) / plot_h;
         let labels_mm = 2.2 * font as f64 * mm_per_px;
         let half = (plot_w * mm_per_px / 2.0).max(r + wall + labels_mm);
-        let mut chart =
+        let chart =
             ChartBuilder::on(area).margin(margin).build_cartesian_2d(-half..half, z_lo..z_hi)?;
-        // The block: the walls' section and the floor.
+        Ok((chart, SceneScale { r, wall, depth, z_lo, mm_per_px, font }))
+    }
+
+    /// The hole's block: the walls' section and the floor, with the success depth dashed
+    /// across the hole.
+    fn draw_block<DB: DrawingBackend>(
+        &self,
+        chart: &mut SceneChart<'_, DB>,
+        scale: &SceneScale,
+    ) -> DrawResult<DB> {
+        let SceneScale { r, wall, depth, z_lo, .. } = *scale;
         let block = GREY_400.filled();
         chart.draw_series([
             Rectangle::new([(-r - wall, -depth), (-r, 0.0)], block),
             Rectangle::new([(r, -depth), (r + wall, 0.0)], block),
             Rectangle::new([(-r - wall, z_lo), (r + wall, -depth)], block),
         ])?;
-        // The success depth, dashed across the hole.
         let s = -self.success_depth_mm;
         chart.draw_series(DashedLineSeries::new(
             [(-r, s), (r, s)],
@@ -273,12 +303,19 @@ impl SideView {
             3,
             GREEN_700.stroke_width(1),
         ))?;
+        Ok(())
+    }
 
-        // The depth scale left of the block: a tick every 5 mm, labelled every 10 mm.
-        let x_scale = -r - wall;
-        let tick = 0.8 * font as f64 * mm_per_px;
+    /// The depth scale left of the block: a tick every 5 mm, labelled every 10 mm.
+    fn draw_depth_scale<DB: DrawingBackend>(
+        &self,
+        chart: &mut SceneChart<'_, DB>,
+        scale: &SceneScale,
+    ) -> DrawResult<DB> {
+        let (x_scale, tick) = scale.ruler();
+        let font = scale.font;
         let label_style = text(font * 4 / 5).pos(Pos::new(HPos::Right, VPos::Center));
-        for d in (0..=(depth as i32)).step_by(5) {
+        for d in (0..=(scale.depth as i32)).step_by(5) {
             let z = -(d as f64);
             let len = if d % 10 == 0 { tick } else { tick / 2.0 };
             chart.draw_series([PathElement::new([(x_scale - len, z), (x_scale, z)], BLACK)])?;
@@ -295,11 +332,19 @@ impl SideView {
             (x_scale, tick * 1.2),
             text(font * 4 / 5).pos(Pos::new(HPos::Center, VPos::Bottom)),
         )])?;
+        Ok(())
+    }
 
-        // The peg, as its projection on the tilt plane.
-        let (u, axis) = tilt_plane(&frame.pose);
-        let project = |p: [f64; 3]| (p[0] * u[0] + p[1] * u[1], p[2]);
-        let tip = project([frame.pose.tip.x, frame.pose.tip.y, frame.pose.tip.z]);
+    /// The peg, as its projection on the tilt plane, and its depth marked on the scale.
+    fn draw_peg<DB: DrawingBackend>(
+        &self,
+        chart: &mut SceneChart<'_, DB>,
+        scale: &SceneScale,
+        frame: &Frame,
+        plane: &TiltPlane,
+    ) -> DrawResult<DB> {
+        let g = &self.geometry;
+        let (tip, axis) = (plane.tip(&frame.pose), plane.axis);
         let normal = (axis.1, -axis.0);
         let rp = g.peg_diameter_mm / 2.0;
         let l = g.peg_length_mm;
@@ -311,34 +356,13 @@ impl SideView {
         let mut closed = outline;
         closed.push(closed[0]);
         chart.draw_series([PathElement::new(closed, BLUE_700.stroke_width(2))])?;
-        // The current depth on the scale: a blue mark across the block's wall.
+        // A blue mark across the block's wall.
+        let (x_scale, tick) = scale.ruler();
         let h = -frame.depth_mm;
         chart.draw_series([PathElement::new(
-            [(x_scale - tick, h), (-r, h)],
+            [(x_scale - tick, h), (-scale.r, h)],
             BLUE_700.stroke_width(2),
         )])?;
-
-        // Contact points and the contact force on the peg, from their centroid.
-        let points: Vec<(f64, f64)> =
-            frame.contacts.iter().map(|c| project([c.point.x, c.point.y, c.point.z])).collect();
-        let px = (font / 3).max(3);
-        chart.draw_series(points.iter().map(|&p| Circle::new(p, px, RED.filled())))?;
-        let norm = frame.force_norm();
-        if norm > ARROW_MIN_N {
-            let from = if points.is_empty() {
-                tip
-            } else {
-                let n = points.len() as f64;
-                (
-                    points.iter().map(|p| p.0).sum::<f64>() / n,
-                    points.iter().map(|p| p.1).sum::<f64>() / n,
-                )
-            };
-            let (fs, fz) = project(frame.force_n);
-            let scale = (norm * ARROW_MM_PER_N).min(ARROW_MAX_MM) / norm;
-            let to = (from.0 + fs * scale, from.1 + fz * scale);
-            chart.draw_series(arrow(from, to, mm_per_px * px as f64 * 2.5, RED.stroke_width(3)))?;
-        }
         Ok(())
     }
 
@@ -405,19 +429,97 @@ impl SideView {
     }
 }
 
-/// The horizontal unit direction `u` of the tilt plane, and the peg axis in (u, z)
-/// coordinates. An upright peg has no tilt plane: the tip's offset direction is used, or x.
-fn tilt_plane(pose: &PegPose) -> ([f64; 2], (f64, f64)) {
-    let a = pose.axis();
-    let horizontal = (a.x * a.x + a.y * a.y).sqrt();
-    let u = if horizontal > 1e-9 {
-        [a.x / horizontal, a.y / horizontal]
-    } else {
-        let t = (pose.tip.x * pose.tip.x + pose.tip.y * pose.tip.y).sqrt();
-        if t > 1e-9 { [pose.tip.x / t, pose.tip.y / t] } else { [1.0, 0.0] }
-    };
-    // The axis has no component normal to the plane, so its projection is a unit vector.
-    (u, (horizontal, a.z))
+/// The chart the scene is drawn on: mm of the tilt plane, horizontal and vertical.
+type SceneChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What the parts of the scene are drawn to: the hole's radius and depth, the wall shown
+/// beside it, the bottom of the floor strip (mm), the mm a pixel spans on both axes, and
+/// the font size the marks follow.
+#[derive(Clone, Copy)]
+struct SceneScale {
+    r: f64,
+    wall: f64,
+    depth: f64,
+    z_lo: f64,
+    mm_per_px: f64,
+    font: u32,
+}
+
+impl SceneScale {
+    /// Where the depth scale stands (the block's left edge) and its long tick, mm.
+    fn ruler(&self) -> (f64, f64) {
+        (-self.r - self.wall, 0.8 * self.font as f64 * self.mm_per_px)
+    }
+}
+
+/// The vertical plane the scene is drawn in: `u`, its horizontal unit direction, and the
+/// peg axis in (u, z) coordinates.
+struct TiltPlane {
+    u: [f64; 2],
+    axis: (f64, f64),
+}
+
+impl TiltPlane {
+    /// The plane containing `pose`'s axis. An upright peg has no tilt plane: the tip's
+    /// offset direction is used, or x.
+    fn of(pose: &PegPose) -> Self {
+        let a = pose.axis();
+        let horizontal = (a.x * a.x + a.y * a.y).sqrt();
+        let u = if horizontal > 1e-9 {
+            [a.x / horizontal, a.y / horizontal]
+        } else {
+            let t = (pose.tip.x * pose.tip.x + pose.tip.y * pose.tip.y).sqrt();
+            if t > 1e-9 { [pose.tip.x / t, pose.tip.y / t] } else { [1.0, 0.0] }
+        };
+        // The axis has no component normal to the plane, so its projection is a unit vector.
+        TiltPlane { u, axis: (horizontal, a.z) }
+    }
+
+    /// `p` (hole frame, mm) projected on the plane.
+    fn project(&self, p: [f64; 3]) -> (f64, f64) {
+        (p[0] * self.u[0] + p[1] * self.u[1], p[2])
+    }
+
+    /// The peg's tip, projected.
+    fn tip(&self, pose: &PegPose) -> (f64, f64) {
+        self.project([pose.tip.x, pose.tip.y, pose.tip.z])
+    }
+}
+
+/// The contact points and the contact force on the peg, an arrow from their centroid (from
+/// the tip when there are none), its length [`ARROW_MM_PER_N`] up to [`ARROW_MAX_MM`].
+fn draw_contact<DB: DrawingBackend>(
+    chart: &mut SceneChart<'_, DB>,
+    scale: &SceneScale,
+    frame: &Frame,
+    plane: &TiltPlane,
+) -> DrawResult<DB> {
+    let points: Vec<(f64, f64)> =
+        frame.contacts.iter().map(|c| plane.project([c.point.x, c.point.y, c.point.z])).collect();
+    let px = (scale.font / 3).max(3);
+    chart.draw_series(points.iter().map(|&p| Circle::new(p, px, RED.filled())))?;
+    let norm = frame.force_norm();
+    if norm > ARROW_MIN_N {
+        let from = if points.is_empty() {
+            plane.tip(&frame.pose)
+        } else {
+            let n = points.len() as f64;
+            (
+                points.iter().map(|p| p.0).sum::<f64>() / n,
+                points.iter().map(|p| p.1).sum::<f64>() / n,
+            )
+        };
+        let (fs, fz) = plane.project(frame.force_n);
+        let k = (norm * ARROW_MM_PER_N).min(ARROW_MAX_MM) / norm;
+        let to = (from.0 + fs * k, from.1 + fz * k);
+        chart.draw_series(arrow(
+            from,
+            to,
+            scale.mm_per_px * px as f64 * 2.5,
+            RED.stroke_width(3),
+        ))?;
+    }
+    Ok(())
 }
 
 /// A line from `from` to `to` with a two-stroke head `head` long (chart units).
