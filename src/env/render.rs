@@ -16,10 +16,10 @@
 //! animation atomically. A [`Frame`] holds plain values, captured from an environment with
 //! [`Frame::capture`] or built by hand (e.g. from a saved run's rows).
 //!
-//! Text uses the DejaVu Sans font embedded in the binary, registered with plotters here
-//! under the `sans-serif` family (the same bytes `report::plot` registers under that name:
-//! `env` sits below `report` and cannot call it).
+//! Text uses the DejaVu Sans font embedded in the binary, registered once for every figure
+//! of the crate by [`crate::draw::register_fonts`].
 
+use crate::draw::{FONT_FAMILY, register_fonts};
 use crate::env::peg::{PegAction, PegInHole, PegInfo};
 use crate::error::{Error, Result};
 use crate::io::write_atomic_with;
@@ -35,12 +35,8 @@ use plotters::prelude::{BitMapBackend, ChartBuilder, DrawingBackend};
 use plotters::series::DashedLineSeries;
 use plotters::style::full_palette::{BLUE_700, GREEN_700, GREY_400, GREY_600};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use plotters::style::{BLACK, Color, FontStyle, IntoFont, RED, RGBColor, TextStyle, WHITE};
+use plotters::style::{BLACK, Color, IntoFont, RED, RGBColor, TextStyle, WHITE};
 use std::path::Path;
-use std::sync::OnceLock;
-
-/// The font family of every text of the view.
-const FONT_FAMILY: &str = "sans-serif";
 
 /// The smallest and largest image side, px: below 160 the text panel does not fit; above
 /// 4096 a frame is 48 MB, more than any video or notebook wants.
@@ -163,7 +159,7 @@ impl SideView {
     /// # Errors
     /// If the embedded font cannot be registered or plotters fails to draw.
     pub fn render_rgb(&self, frame: &Frame) -> Result<Vec<u8>> {
-        register_font()?;
+        register_fonts()?;
         let (w, h) = self.size;
         let mut buffer = vec![0u8; w as usize * h as usize * 3];
         {
@@ -204,7 +200,7 @@ impl SideView {
                 format!("must be in [10, 60000] ms, got {delay_ms}"),
             ));
         }
-        register_font()?;
+        register_fonts()?;
         let name = path.display().to_string();
         write_atomic_with(path, |tmp| {
             let backend = BitMapBackend::gif(tmp, self.size, delay_ms)
@@ -547,18 +543,6 @@ fn text(size: u32) -> TextStyle<'static> {
 
 fn draw_error<E: std::error::Error + Send + Sync>(what: &str, e: DrawingAreaErrorKind<E>) -> Error {
     Error::Other(format!("{what}: cannot draw the side view: {e}"))
-}
-
-/// Register the embedded DejaVu Sans as [`FONT_FAMILY`] once per process.
-fn register_font() -> Result<()> {
-    static REGISTERED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
-    REGISTERED
-        .get_or_init(|| {
-            plotters::style::register_font(FONT_FAMILY, FontStyle::Normal, dejavu::sans::regular())
-                .map_err(|_| "the embedded DejaVu Sans is not a valid font".to_string())
-        })
-        .clone()
-        .map_err(Error::Other)
 }
 
 #[cfg(test)]
