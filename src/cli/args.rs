@@ -277,7 +277,8 @@ pub(crate) struct RunArgs {
     /// Record every inner cycle of episode N (from 1, at most --episodes) into trace.csv
     /// in the run folder, drawn in trace.png/.svg: the depth, the commanded and the robot's
     /// z, the forces and the robot's speed within each adjustment step. One row per cycle
-    /// (2000 per simulated second), so a long episode makes a large file.
+    /// (4000 per simulated second at the default period T = 0.25 ms), so a long episode
+    /// makes a large file.
     #[arg(long, value_name = "N", value_parser = whole::<u64>(1, Some(EPISODES)))]
     pub(crate) trace_episode: Option<u64>,
 }

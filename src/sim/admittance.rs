@@ -162,9 +162,9 @@ pub(crate) fn check_contact_stability(
 /// a torque k_env·r²·δθ back: the rotation axes meet a spring of stiffness k_env·r², one
 /// cycle late, as the translation meets k_env. The longest lever of a contact on the peg
 /// is its top rim, r = √(L² + (d/2)²) (`lever_mm`); k_env in N/mm and r in mm give
-/// N·mm/rad, 10⁻³ N·m/rad. With the defaults (2 N/mm, r = 40.3 mm, T = 0.5 ms) the loop
-/// delay is 0.0016 N·m·s/rad against B_rot = 0.02: this rule, not the translation's,
-/// bounds k_env first, at 24.6 N/mm against the translation's 40.
+/// N·mm/rad, 10⁻³ N·m/rad. With the defaults (40 N/mm, r = 40.3 mm, T = 0.25 ms) the loop
+/// delay is 0.016 N·m·s/rad against B_rot = 0.02: this rule, not the translation's, bounds
+/// k_env first (at T = 0.5 ms it would stop k_env at 24.6 N/mm, against the translation's 40).
 ///
 /// # Errors
 /// [`crate::error::Error::Config`] for `control.rotation.damping` when the rule fails (a

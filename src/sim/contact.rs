@@ -594,11 +594,11 @@ fn manifold_cylinder_cuboid(
 /// it is, the boundary of the block beneath the hole. GJK and EPA would find the same
 /// normal (straight up) and deepest point while the peg is shallow in it, but EPA converges
 /// slowly on the cylinder's round support map, and the floor takes the deepest penetrations
-/// of the task (tens of newtons at k_env = 2 N/mm are millimetres), so it dominated the cost
-/// of a settled step that presses on the floor. Past the floor cuboid's thickness EPA would
-/// also start to push the peg out sideways, which a block does not do. The deepest point is
-/// the cylinder's support point straight down; the manifold is then built from the two
-/// support features exactly as for any other pair.
+/// of the task (at the 2 N/mm it was written for, tens of newtons were millimetres), so it
+/// dominated the cost of a settled step that presses on the floor. Past the floor cuboid's
+/// thickness EPA would also start to push the peg out sideways, which a block does not do.
+/// The deepest point is the cylinder's support point straight down; the manifold is then
+/// built from the two support features exactly as for any other pair.
 fn manifold_cylinder_floor(
     pos12: &Pose,
     peg_pose: &Pose,

@@ -2,7 +2,7 @@
 //! (docs/model.md §3.2, "Numerics").
 //!
 //! A full evaluation ([`ContactModel::evaluate`]) asks parry for the contact manifolds at one
-//! pose: a few microseconds, too dear to repeat at every 0.5 ms period of a step that lasts
+//! pose: a few microseconds, too dear to repeat at every period T (0.25 ms) of a step that lasts
 //! seconds. Between two of them the peg moves at most `control.contact_resolution_mm`
 //! (0.1 mm), and no part it did not touch can come within reach (the clearance
 //! [`ContactModel::clearance_of_others`] proves). Over such a motion the contact is its

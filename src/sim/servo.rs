@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
     /// Period at which the robot controller accepts a new target pose, s. By default the
-    /// admittance's own period T = 0.5 ms: the robot takes every output of Eq. 5, and the
+    /// admittance's own period T = 0.25 ms: the robot takes every output of Eq. 5, and the
     /// contact loop's stability rule k_env·T < B (docs/model.md §3.1) is this loop's. The UR
     /// CB-series `servoj` runs at 125 Hz, 0.008 s (the fast-arm overlay), the e-series at
     /// 500 Hz.

@@ -26,8 +26,8 @@ pub struct ControlConfig {
     /// period (the default, Eq. 5 as a controller runs it), or the reading at rest at the
     /// step's start, held (the protocol before issue 27, `experiments/held-error.toml`).
     pub step_force: StepForce,
-    /// Inner admittance cycles per adjustment step under [`StepEnd::Fixed`] (80 × 0.5 ms =
-    /// 40 ms: the fast-arm overlay's slice of a moving arm). Unused when steps settle.
+    /// Inner admittance cycles per adjustment step under [`StepEnd::Fixed`] (the fast-arm
+    /// overlay's 80 × 0.5 ms = 40 ms, a slice of a moving arm). Unused when steps settle.
     pub inner_cycles: usize,
     /// Largest lateral motion of one adjustment step on x and on y, mm.
     pub max_lateral_step_mm: f64,
@@ -39,10 +39,10 @@ pub struct ControlConfig {
     pub contact_sampling: ContactSampling,
     /// Under [`ContactSampling::Adaptive`], in contact: the contact is evaluated again once
     /// a point of the peg may have moved this far, mm. The contact force changes by at most
-    /// about k_env times this between evaluations (0.2 N at 2 N/mm and 0.1 mm), and a force
-    /// limit crossed between two evaluations is found by bisection; the step's reading at
-    /// rest is exact whatever it is. 0.1 mm: against the plain per-cycle loop, outcomes and
-    /// step counts agreed at 0.02 and at 0.1 mm alike, at 2–5× less cost
+    /// about k_env times this between evaluations (4 N at the default 40 N/mm and 0.1 mm),
+    /// and a force limit crossed between two evaluations is found by bisection; the step's
+    /// reading at rest is exact whatever it is. 0.1 mm: against the plain per-cycle loop,
+    /// outcomes and step counts agreed at 0.02 and at 0.1 mm alike, at 2–5× less cost
     /// (docs/measurements.md, "Settled steps"); the tests hold it to the plain loop.
     pub contact_resolution_mm: f64,
 }
@@ -177,10 +177,9 @@ pub enum StepReference {
 
 impl Default for ControlConfig {
     fn default() -> Self {
-        // T = 0.5 ms (AdmittanceParams::default): the force is measured at the pose reached
-        // one cycle earlier, a negative damping k_env·T that must stay well below B (here
-        // 2 N/mm × 0.5 ms = 0.001 against B = 0.02 N·s/mm; the fast arm's 5 N/mm, 0.0025).
-        // In a settled step the error is held, so this delay acts only in fixed slices. The robot's own lag
+        // T = 0.25 ms (AdmittanceParams::default): the force is measured at the pose reached
+        // one cycle earlier, a negative damping k_env·T that must stay below B (here
+        // 40 N/mm × 0.25 ms = 0.01 against B = 0.02 N·s/mm). The robot's own lag
         // (crate::sim::servo) comes on top of it.
         let translation = AdmittanceParams::default();
         ControlConfig {
