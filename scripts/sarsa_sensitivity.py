@@ -18,7 +18,8 @@ reproduces Table 3's SARSA row (6/10, median 17, saved 78.5 %), which checks thi
 the rule.
 
 Usage: PEGRL=target/release/pegrl python3 scripts/sarsa_sensitivity.py OUT_DIR
-Writes OUT_DIR/sensitivity.csv and OUT_DIR/sensitivity.md; each run stays in
+Writes OUT_DIR/sensitivity.csv, OUT_DIR/sensitivity.md and, where matplotlib is installed,
+OUT_DIR/sensitivity.png (each seed's converged episode and saved table's success per cell); each run stays in
 OUT_DIR/a<α>_w<ω>/seed-<s>/ (its evaluations beside it, eval-<starts>-seed-<s>/)
 and a finished run or evaluation is read back, not rerun.
 """
@@ -133,6 +134,42 @@ def main():
         )
     (out / "sensitivity.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    figure(out / "sensitivity.png", results)
+
+
+def figure(path, results):
+    """Per cell, each seed's converged episode (unconverged drawn above the episodes) and
+    its saved table's success on the held-out starts."""
+    try:
+        import matplotlib
+    except ImportError:
+        print("matplotlib is not installed: no figure", file=sys.stderr)
+        return
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [f"α {r['alpha']}\nω {float(r['trace_weight']):g}" for r in results]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    unconverged = 33
+    for i, r in enumerate(results):
+        jitter = [i + 0.03 * (s - 5.5) for s in SEEDS]
+        episodes = [k if k is not None else unconverged for k in r["converged"]]
+        top.scatter(jitter, episodes, s=18, color="tab:blue")
+        success = [100 * s for s, _, _ in r["eval"]["held-out"]]
+        bottom.scatter(jitter, success, s=18, color="tab:green")
+        bottom.hlines(statistics.mean(success), i - 0.25, i + 0.25, color="black")
+    top.axhline(25, color="grey", linestyle="--", linewidth=1)
+    top.set_ylim(0, unconverged + 2)
+    top.set_yticks([0, 10, 20, 25, 30, unconverged], ["0", "10", "20", "25", "30", "none"])
+    top.set_ylabel("converged episode")
+    top.set_title("SARSA, 10 seeds × 30 episodes per cell (Table 1: α 0.95, ω 1)")
+    bottom.axhline(86, color="grey", linestyle=":", linewidth=1)
+    bottom.set_ylabel("saved table's success, %\n(100 held-out starts)")
+    bottom.set_ylim(-5, 105)
+    bottom.set_xticks(range(len(results)), labels)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
