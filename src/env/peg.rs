@@ -1,23 +1,28 @@
 //! The peg-in-hole insertion task as an [`Environment`] (paper §2.1, §3.1; docs/model.md §1–4).
 //!
-//! One adjustment step (docs/model.md §3.2), by default a *settled* step: the agent picks
-//! the admittance stiffness (or, in the position-control experiment, the x displacement);
-//! the admittance turns the force error read at rest at the end of the previous step
-//! (contact wrench → F/T sensor → gravity compensation → force error, held through the
-//! step) into a pose increment of the peg about its tip (the compliance centre), limited to
-//! 1 mm laterally on x and y and 5° of rotation about x and y (paper §3.1); the robot
-//! executes it within the paper's speed and acceleration limits ([`crate::sim::servo`]);
-//! the step ends when the robot and the command have settled, or at the longest duration,
-//! and its state, forces and success are read there, at rest. The motion is computed in
-//! closed form, the contact evaluated along it wherever the peg may touch
-//! (`closed_form`); the plain per-cycle loop (`inner_loop`) is its test reference.
+//! One adjustment step (docs/model.md §3.2), by default a *settled* step on the *live*
+//! force: the agent picks the admittance stiffness (or, in the position-control experiment,
+//! the x displacement) at the step's start; every control period T the admittance reads the
+//! F/T sensor (contact wrench → noisy reading → gravity compensation → force error) and
+//! turns the error into a command of the peg about its tip (the compliance centre), its
+//! displacement from the step's start pose limited to 1 mm laterally on x and y and 5° of
+//! rotation about x and y (paper §3.1); the robot follows each command within the paper's
+//! speed and acceleration limits ([`crate::sim::servo`]); the step ends when the robot and
+//! the command have settled, or at the longest duration, and its state, forces and success
+//! are read there, at rest. The contact is evaluated where the peg may have moved far
+//! enough for it to change and carried by its points in between (`live`); the plain
+//! per-cycle loop (`inner_loop`) is its test reference. Between steps the admittance keeps
+//! nothing but the robot's pose.
 //!
-//! Under `control.step_end = "fixed"` (experiments/fast-arm.toml) a step is instead
-//! `inner_cycles` cycles of the live loop, force error → Tustin admittance → command → the
-//! robot's servo with its command rate and lag, whose motion and the admittance's history
-//! carry over to the next step; the rest point of the admittance's spring moves to the
-//! command (or the robot) at each step, so the stiffness sets how far one step pulls
-//! (free-space travel ≈ desired force / K).
+//! Under `control.step_force = "held"` (experiments/held-error.toml) the error read at rest
+//! at the end of the previous step is held through the step instead, so the step is one
+//! pose increment executed blind, computed in closed form (`closed_form`). Under
+//! `control.step_end = "fixed"` (experiments/fast-arm.toml) a step is `inner_cycles` cycles
+//! of the live loop, force error → Tustin admittance → command → the robot's servo with its
+//! command rate and lag, whose motion and the admittance's history carry over to the next
+//! step; the rest point of the admittance's spring moves to the command (or the robot) at
+//! each step, so the stiffness sets how far one step pulls (free-space travel ≈ desired
+//! force / K).
 
 use crate::env::Outcome;
 use crate::env::reward::{Reward, RewardConfig};

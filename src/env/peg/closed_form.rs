@@ -1,4 +1,5 @@
-//! A settled adjustment step in closed form (`control.contact_sampling = "adaptive"`).
+//! A settled adjustment step on the held error in closed form (`control.step_force = "held"`,
+//! `control.contact_sampling = "adaptive"`; the overlay `experiments/held-error.toml`).
 //!
 //! A settled step holds the force error read at rest, so the admittance's command converges
 //! to its fixed point, the pose increment e/K clamped to the per-step limits (the Tustin

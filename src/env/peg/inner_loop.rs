@@ -3,22 +3,25 @@
 //! Every inner cycle: the contact at the current pose (parry manifolds, penalty, friction) →
 //! the F/T reading, gravity-compensated → the force error → the Tustin admittance per axis →
 //! the commanded pose, clamped to the per-step limits → the robot's servo
-//! ([`crate::sim::servo`]) → the new pose. How the step uses the force and when it ends
-//! depend on `control.step_end`:
+//! ([`crate::sim::servo`]) → the new pose. When the step ends depends on
+//! `control.step_end`, and which force the admittance sees on `control.step_force`:
 //!
-//! - **Settled** (the default, the paper's protocol): the force error is the reading at rest
-//!   at the start of the step, held for the whole step, so the admittance turns it into one
-//!   pose increment that the robot executes within its limits. The robot's path therefore
-//!   does not depend on the contact it meets on the way: the contact only decides the forces
-//!   on the way (the failure force, the friction springs' stretch) and where the peg comes to
-//!   rest. The step ends when the motion has settled ([`SettleConfig`]).
-//! - **Fixed**: a slice of `control.inner_cycles` cycles whose force error is the reading of
-//!   every cycle, the motion carried over to the next slice (the fast-arm overlay).
+//! - **Settled, live** (the default, Eq. 5 as a controller runs it): the force error is the
+//!   reading of every cycle, so the command yields to the contact it meets; the step ends
+//!   when the motion has settled ([`SettleConfig`]) or at its longest duration, and is read
+//!   at rest.
+//! - **Settled, held** (`experiments/held-error.toml`, the protocol before issue 27): the
+//!   error is the reading at rest at the start of the step, held for the whole step, so the
+//!   admittance turns it into one pose increment that the robot executes blind.
+//! - **Fixed**: a slice of `control.inner_cycles` cycles on the reading of every cycle, the
+//!   motion carried over to the next slice (the fast-arm overlay).
 //!
-//! Because a settled step's path is fixed in advance, `control.contact_sampling =
-//! "adaptive"` (the default) computes it in closed form instead of cycle by cycle
-//! ([`super::closed_form`]); `"every_cycle"` runs this loop, evaluating the contact and
-//! reading the sensor at every cycle: the plain loop the closed form is tested against.
+//! This file runs the plain loop, evaluating the contact and reading the sensor every cycle
+//! (`control.contact_sampling = "every_cycle"`, and every fixed slice). Under `"adaptive"`
+//! (the default) a settled step is run by [`super::live`] on the live force (the contact
+//! evaluated only where it can have changed) or, with the held error, whose path does not
+//! depend on the contact, in closed form by [`super::closed_form`]; both are tested against
+//! this loop (`tests/live_steps.rs`, `tests/settled_steps.rs`).
 //!
 //! [`SettleConfig`]: super::SettleConfig
 
