@@ -587,25 +587,7 @@ mod tests {
             outcome: Outcome::Success,
         };
         assert_eq!(derived(&e), EPISODES_HEADER.join(","));
-        let s = StepRecord {
-            episode: 1,
-            step: 1,
-            depth_mm: 1.0,
-            fx: 0.0,
-            fy: 0.0,
-            fz: 0.0,
-            mx: 0.0,
-            my: 0.0,
-            theta_x_deg: 0.0,
-            theta_y_deg: 0.0,
-            k1: Some(1.0),
-            k2: Some(1.0),
-            k3: Some(1.0),
-            dx_mm: None,
-            reward: 0.0,
-            duration_s: 0.04,
-            settled: true,
-        };
+        let s = step(PegAction::Stiffness { k_xy: 1.0, k_z: 1.0, k_rot: 1.0 });
         assert_eq!(derived(&s), STEPS_HEADER.join(","));
         let t = TraceRecord {
             episode: 1,
